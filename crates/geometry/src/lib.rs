@@ -1,0 +1,26 @@
+//! Geometry core of shapegrasp.
+//!
+//! Everything else in the pipeline (sensor simulation, training data, the completion network, the
+//! grasp planner, evaluation) stands on this crate:
+//!
+//! - [`math`]: the one import point for vector types (glam, as parry3d uses it).
+//! - [`mesh`]: the indexed triangle [`Mesh`], its measures and the normalisation used project-wide.
+//! - [`primitives`]: analytic meshes (box, sphere) for tests and scenes.
+//! - [`bvh`]: ray casts, closest points and distances through parry3d's BVH.
+//! - [`io`]: atomic file writing shared by every crate that writes outputs.
+//!
+//! Units are metres unless a function says "normalised frame" (bounding box centred at the origin,
+//! longest side 1; see [`mesh::Normalization`]).
+#![warn(missing_docs)]
+
+pub mod bvh;
+pub mod error;
+pub mod io;
+pub mod math;
+pub mod mesh;
+pub mod primitives;
+pub mod rng;
+
+pub use bvh::Bvh;
+pub use error::{GeometryError, Result};
+pub use mesh::{Aabb, Mesh, Normalization};
