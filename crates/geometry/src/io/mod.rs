@@ -107,11 +107,16 @@ pub fn load_mesh(path: &Path) -> Result<Mesh> {
 pub fn load_mesh_with_report(path: &Path) -> Result<(Mesh, LoadReport)> {
     let format = MeshFormat::from_path(path)?;
     let bytes = read_bytes(path)?;
+    mesh_from_bytes(&bytes, format, path)
+}
+
+/// Parses and cleans a mesh file held in memory; `path` names it in errors.
+pub fn mesh_from_bytes(bytes: &[u8], format: MeshFormat, path: &Path) -> Result<(Mesh, LoadReport)> {
     let raw = match format {
-        MeshFormat::Ply => ply::parse(&bytes, path)?,
-        MeshFormat::Obj => obj::parse(&bytes, path)?,
-        MeshFormat::Stl => stl::parse(&bytes, path)?,
-        MeshFormat::Off => off::parse(&bytes, path)?,
+        MeshFormat::Ply => ply::parse(bytes, path)?,
+        MeshFormat::Obj => obj::parse(bytes, path)?,
+        MeshFormat::Stl => stl::parse(bytes, path)?,
+        MeshFormat::Off => off::parse(bytes, path)?,
     };
     let (file_vertices, file_triangles) = (raw.vertices.len(), raw.faces.len());
     let mut mesh = Mesh::try_new(raw.vertices, raw.faces, &path.display().to_string())?;
@@ -207,5 +212,318 @@ mod tests {
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
         atomic_write(&path, |w| w.write_all(b"done")).unwrap();
         assert_eq!(std::fs::read(&path).unwrap(), b"done");
+    }
+
+    use crate::primitives;
+
+    /// The test box: unequal sides, 8 vertices, 12 triangles (6 quads).
+    fn test_box() -> Mesh {
+        primitives::cuboid(Vec3::new(0.1, 0.06, 0.04))
+    }
+
+    const BOX_QUADS: [[u32; 4]; 6] =
+        [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
+
+    fn box_obj() -> String {
+        let m = test_box();
+        let mut s = String::from("# box\nmtllib missing.mtl\no box\n");
+        for v in &m.vertices {
+            s += &format!("v {} {} {}\n", v.x, v.y, v.z);
+        }
+        s += "vt 0 0\nvt 1 0\nvt 1 1\nvn 0 0 1\nusemtl nothing\n";
+        for (k, q) in BOX_QUADS.iter().enumerate() {
+            // Mix the index styles: plain, v/vt, v//vn, negative.
+            let t = |i: u32| match k % 4 {
+                0 => format!("{}", i + 1),
+                1 => format!("{}/{}", i + 1, i % 3 + 1),
+                2 => format!("{}//1", i + 1),
+                _ => format!("{}", i as i64 - 8),
+            };
+            s += &format!("f {} {} {} {}\n", t(q[0]), t(q[1]), t(q[2]), t(q[3]));
+        }
+        s
+    }
+
+    fn box_off() -> String {
+        let m = test_box();
+        let mut s = String::from("OFF\n# a box\n8 6 12\n");
+        for v in &m.vertices {
+            s += &format!("{} {} {}\n", v.x, v.y, v.z);
+        }
+        for q in BOX_QUADS {
+            s += &format!("4 {} {} {} {}\n", q[0], q[1], q[2], q[3]);
+        }
+        s
+    }
+
+    fn box_ascii_ply(list: &str, name: &str) -> String {
+        let m = test_box();
+        let mut s = format!(
+            "ply\nformat ascii 1.0\ncomment test\nelement vertex 8\nproperty double x\nproperty double y\n\
+             property double z\nproperty uchar red\nelement face 6\nproperty list {list} {name}\n\
+             property float quality\nelement edge 1\nproperty int vertex1\nproperty int vertex2\nend_header\n"
+        );
+        for v in &m.vertices {
+            s += &format!("{} {} {} 255\n", v.x, v.y, v.z);
+        }
+        for q in BOX_QUADS {
+            s += &format!("4 {} {} {} {} 0.5\n", q[0], q[1], q[2], q[3]);
+        }
+        s += "0 1\n";
+        s
+    }
+
+    fn box_be_ply() -> Vec<u8> {
+        let m = test_box();
+        let mut b =
+            b"ply\nformat binary_big_endian 1.0\nelement vertex 8\nproperty float x\nproperty float y\n\
+            property float z\nelement face 6\nproperty list uchar ushort vertex_index\nend_header\n"
+                .to_vec();
+        for v in &m.vertices {
+            for c in v.to_array() {
+                b.extend_from_slice(&c.to_be_bytes());
+            }
+        }
+        for q in BOX_QUADS {
+            b.push(4);
+            for i in q {
+                b.extend_from_slice(&(i as u16).to_be_bytes());
+            }
+        }
+        b
+    }
+
+    fn stl_binary(m: &Mesh, header: &[u8]) -> Vec<u8> {
+        let mut b = vec![0u8; 80];
+        b[..header.len()].copy_from_slice(header);
+        b.extend_from_slice(&(m.faces.len() as u32).to_le_bytes());
+        for f in 0..m.faces.len() {
+            let n = m.face_normal(f);
+            for v in std::iter::once(n).chain(m.triangle(f)) {
+                for c in v.to_array() {
+                    b.extend_from_slice(&c.to_le_bytes());
+                }
+            }
+            b.extend_from_slice(&[0, 0]);
+        }
+        b
+    }
+
+    fn stl_ascii(m: &Mesh) -> String {
+        let mut s = String::from("solid\n");
+        for f in 0..m.faces.len() {
+            let n = m.face_normal(f);
+            s += &format!("  facet normal {} {} {}\n    outer loop\n", n.x, n.y, n.z);
+            for v in m.triangle(f) {
+                s += &format!("      vertex {} {} {}\n", v.x, v.y, v.z);
+            }
+            s += "    endloop\n  endfacet\n";
+        }
+        s + "endsolid box\n"
+    }
+
+    /// All valid encodings of the test box: (file name, bytes).
+    fn box_files() -> Vec<(&'static str, Vec<u8>)> {
+        let m = test_box();
+        let mut ply = Vec::new();
+        ply::write_binary(&mut ply, &m).unwrap();
+        let mut obj_out = Vec::new();
+        obj::write(&mut obj_out, &m).unwrap();
+        vec![
+            ("box.obj", box_obj().into_bytes()),
+            ("saved.obj", obj_out),
+            ("box.off", box_off().into_bytes()),
+            ("box_ascii.ply", box_ascii_ply("uchar int", "vertex_indices").into_bytes()),
+            ("box_ascii2.ply", box_ascii_ply("int uint", "vertex_index").into_bytes()),
+            ("box_be.ply", box_be_ply()),
+            ("box_le.ply", ply),
+            ("box.stl", stl_binary(&m, b"shapegrasp test box")),
+            ("box_solid_header.stl", stl_binary(&m, b"solid but binary")),
+            ("box_ascii.stl", stl_ascii(&m).into_bytes()),
+        ]
+    }
+
+    /// Same box up to vertex order: compare sorted triangles (each rotated to start at its
+    /// smallest corner, orientation kept).
+    fn same_surface(a: &Mesh, b: &Mesh) -> bool {
+        let canon = |m: &Mesh| {
+            let mut t: Vec<[[u32; 3]; 3]> = (0..m.faces.len())
+                .map(|f| {
+                    let c = m.triangle(f).map(|v| v.to_array().map(f32::to_bits));
+                    let k = (0..3).min_by_key(|&k| c[k]).unwrap();
+                    [c[k], c[(k + 1) % 3], c[(k + 2) % 3]]
+                })
+                .collect();
+            t.sort();
+            t
+        };
+        canon(a) == canon(b)
+    }
+
+    #[test]
+    fn every_format_loads_the_box() {
+        let dir = tempfile::tempdir().unwrap();
+        let reference = test_box();
+        for (name, bytes) in box_files() {
+            let p = dir.path().join(name);
+            std::fs::write(&p, &bytes).unwrap();
+            let (m, report) = load_mesh_with_report(&p).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert_eq!((m.vertices.len(), m.faces.len()), (8, 12), "{name}");
+            assert!(same_surface(&m, &reference), "{name}");
+            assert!((m.signed_volume() - 0.1 * 0.06 * 0.04).abs() < 1e-9, "{name}");
+            assert_eq!(report.file_triangles, 12, "{name}");
+            if name.ends_with(".stl") {
+                assert_eq!((report.file_vertices, report.clean.merged_vertices), (36, 28), "{name}");
+            } else {
+                assert_eq!(report.clean, CleanReport::default(), "{name}");
+            }
+        }
+    }
+
+    #[test]
+    fn save_load_round_trip_is_exact() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut m = primitives::icosphere(0.05, 3);
+        m.transform(&crate::math::Mat4::from_translation(Vec3::new(0.1, -0.2, 1.0 / 3.0)));
+        for name in ["s.ply", "S.PLY", "s.obj"] {
+            let p = dir.path().join(name);
+            save_mesh(&p, &m).unwrap();
+            let back = load_mesh(&p).unwrap();
+            assert_eq!((back.vertices.len(), back.faces.len()), (m.vertices.len(), m.faces.len()));
+            if name.ends_with(".obj") {
+                // tobj numbers vertices in order of first use: same bits, other order.
+                assert!(same_surface(&back, &m), "{name}");
+            } else {
+                assert!(back == m, "{name}: not bit-identical");
+            }
+        }
+        assert!(matches!(
+            save_mesh(&dir.path().join("s.stl"), &m),
+            Err(GeometryError::UnsupportedFormat { .. })
+        ));
+        assert!(!dir.path().join("s.stl").exists());
+    }
+
+    fn load_err(dir: &Path, name: &str, bytes: &[u8]) -> GeometryError {
+        let p = dir.join(name);
+        std::fs::write(&p, bytes).unwrap();
+        let e = load_mesh(&p).expect_err(name);
+        assert!(e.to_string().contains(name), "{name}: message does not name the file: {e}");
+        e
+    }
+
+    #[test]
+    fn typed_errors_name_the_file() {
+        let d = tempfile::tempdir().unwrap();
+        let d = d.path();
+        assert!(matches!(load_err(d, "m.xyz", b"1 2 3"), GeometryError::UnsupportedFormat { .. }));
+        assert!(matches!(load_mesh(&d.join("missing.ply")), Err(GeometryError::Io { .. })));
+        let e = load_err(d, "nan.obj", b"v 0 0 0\nv 1 0 nan\nv 0 1 0\nf 1 2 3\n");
+        assert!(matches!(e, GeometryError::NonFiniteVertex { index: 1, .. }), "{e}");
+        let e = load_err(d, "inf.off", b"OFF\n3 1 0\n0 0 0\n1 0 inf\n0 1 0\n3 0 1 2\n");
+        assert!(matches!(e, GeometryError::NonFiniteVertex { index: 1, .. }), "{e}");
+        let e = load_err(d, "range.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n");
+        assert!(matches!(e, GeometryError::IndexOutOfRange { index: 4, vertex_count: 3, .. }), "{e}");
+        let e = load_err(d, "zero.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n");
+        assert!(matches!(e, GeometryError::IndexOutOfRange { index: 0, .. }), "{e}");
+        let e = load_err(d, "neg.off", b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 -1 2\n");
+        assert!(matches!(e, GeometryError::IndexOutOfRange { index: -1, face: 0, .. }), "{e}");
+        let e = load_err(d, "range.off", b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n");
+        assert!(matches!(e, GeometryError::IndexOutOfRange { index: 3, .. }), "{e}");
+        let e = load_err(d, "vt.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/0 2/1 3/1\n");
+        assert!(e.to_string().contains("texture coordinate index 0"), "{e}");
+        let e = load_err(d, "vn.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1//2 2//1 3//1\n");
+        assert!(e.to_string().contains("normal index 2"), "{e}");
+        let mut ply = box_ascii_ply("uchar int", "vertex_indices");
+        ply = ply.replace("4 0 2 3 1 0.5", "4 0 2 3 8 0.5");
+        let e = load_err(d, "range.ply", ply.as_bytes());
+        assert!(matches!(e, GeometryError::IndexOutOfRange { index: 8, face: 0, .. }), "{e}");
+        // No faces at all, or only degenerate ones.
+        for (name, bytes) in [
+            ("nofaces.obj", &b"v 0 0 0\nv 1 0 0\n"[..]),
+            ("empty.obj", b""),
+            ("nofaces.off", b"OFF\n3 0 0\n0 0 0\n1 0 0\n0 1 0\n"),
+            ("degenerate.off", b"OFF\n3 2 0\n0 0 0\n1 0 0\n2 0 0\n3 0 1 2\n3 0 0 1\n"),
+            ("nofaces.ply", b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n"),
+            ("empty.stl", b"solid x\nendsolid x\n"),
+        ] {
+            let e = load_err(d, name, bytes);
+            assert!(matches!(e, GeometryError::NoFaces { .. }), "{name}: {e}");
+        }
+        for (name, bytes) in [
+            ("text.ply", &b"hello world\n"[..]),
+            ("noend.ply", b"ply\nformat ascii 1.0\nelement vertex 3\n"),
+            ("noxyz.ply", b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float u\nelement face 0\nproperty list uchar int vertex_indices\nend_header\n0\n"),
+            ("floatlist.ply", b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nelement face 0\nproperty list uchar float vertex_indices\nend_header\n0 0 0\n"),
+            ("short.stl", b"\x00\x01"),
+            ("bad.stl", b"solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0\n"),
+            ("bad.off", b"COFF\n1 1\nx y z\n"),
+            ("bad.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n"),
+            ("latin1.obj", b"v 0 0 0\n# \xe9t\xe9\n"),
+        ] {
+            let e = load_err(d, name, bytes);
+            assert!(matches!(e, GeometryError::Parse { .. }), "{name}: {e}");
+        }
+    }
+
+    #[test]
+    fn cleaning_on_load_is_reported() {
+        let d = tempfile::tempdir().unwrap();
+        // A square as two triangles with duplicated corners, one zero-area face, one unused vertex.
+        let off = b"OFF\n8 3 0\n0 0 0\n1 0 0\n1 1 0\n0 0 0\n1 1 0\n0 1 0\n0.5 0 0\n7 7 7\n3 0 1 2\n3 3 4 5\n3 0 6 1\n";
+        let p = d.path().join("soup.off");
+        std::fs::write(&p, off).unwrap();
+        let (m, r) = load_mesh_with_report(&p).unwrap();
+        assert_eq!((r.file_vertices, r.file_triangles), (8, 3));
+        assert_eq!(
+            r.clean,
+            CleanReport { merged_vertices: 2, degenerate_faces: 1, unreferenced_vertices: 2 }
+        );
+        assert_eq!((m.vertices.len(), m.faces.len()), (4, 2));
+        assert!((m.area() - 1.0).abs() < 1e-12);
+    }
+
+    /// Truncating a valid file anywhere, or filling it with random bytes, never panics; binary
+    /// formats always report the truncation.
+    #[test]
+    fn broken_files_never_panic() {
+        use rand::RngExt;
+        let mut rng = crate::rng::seeded(11);
+        let mut files = box_files();
+        let mut sphere = Vec::new();
+        ply::write_binary(&mut sphere, &primitives::icosphere(1.0, 2)).unwrap();
+        files.push(("sphere.ply", sphere));
+        for (name, bytes) in &files {
+            let p = Path::new(name);
+            let format = MeshFormat::from_path(p).unwrap();
+            let load = |b: &[u8]| mesh_from_bytes(b, format, p);
+            let binary = name.ends_with("le.ply")
+                || name.ends_with("be.ply")
+                || *name == "sphere.ply"
+                || (name.ends_with(".stl") && !name.contains("ascii"));
+            let step = (bytes.len() / 200).max(1);
+            for cut in (0..bytes.len()).step_by(step) {
+                let r = load(&bytes[..cut]);
+                if binary {
+                    assert!(r.is_err(), "{name} cut at {cut} loaded");
+                }
+                if let Err(e) = r {
+                    assert!(e.to_string().contains(name), "{e}");
+                }
+            }
+            for _ in 0..40 {
+                // Random bytes, and the valid file with a few bytes overwritten.
+                let len = rng.random_range(0..2 * bytes.len());
+                let junk: Vec<u8> = (0..len).map(|_| rng.random::<u8>()).collect();
+                let _ = load(&junk);
+                let mut b = bytes.clone();
+                for _ in 0..4 {
+                    let i = rng.random_range(0..b.len());
+                    b[i] =
+                        *[b'0', b'9', b'-', b' ', b'\n', b'/', 0xff, 0].get(rng.random_range(0..8)).unwrap();
+                }
+                let _ = load(&b);
+            }
+        }
     }
 }
