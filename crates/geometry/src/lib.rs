@@ -7,7 +7,10 @@
 //! - [`mesh`]: the indexed triangle [`Mesh`], its measures and the normalisation used project-wide.
 //! - [`primitives`]: analytic meshes (box, sphere) for tests and scenes.
 //! - [`bvh`]: ray casts, closest points and distances through parry3d's BVH.
-//! - [`io`]: atomic file writing shared by every crate that writes outputs.
+//! - [`io`]: mesh loading/saving (PLY, OBJ, STL, OFF), `.npy`/`.npz` arrays, and the atomic
+//!   file writing shared by every crate that writes outputs.
+//! - [`topology`]: watertightness, boundary edges, connected components.
+//! - [`sample`]: seeded area-weighted surface sampling.
 //!
 //! Units are metres unless a function says "normalised frame" (bounding box centred at the origin,
 //! longest side 1; see [`mesh::Normalization`]).
@@ -20,6 +23,8 @@ pub mod math;
 pub mod mesh;
 pub mod primitives;
 pub mod rng;
+pub mod sample;
+pub mod topology;
 
 pub use bvh::Bvh;
 pub use error::{GeometryError, Result};
