@@ -20,6 +20,9 @@ pub struct EdgeReport {
     /// Edges used by two faces that traverse them in the same direction (inconsistent
     /// orientation across the edge).
     pub misoriented_edges: usize,
+    /// Edges whose faces do not pair up in opposite directions (as many traversing it one way as
+    /// the other): boundary and misoriented edges, and non-manifold edges that do not balance.
+    pub unbalanced_edges: usize,
 }
 
 impl EdgeReport {
@@ -33,6 +36,14 @@ impl EdgeReport {
     /// positive).
     pub fn is_watertight(&self) -> bool {
         self.is_closed() && self.misoriented_edges == 0
+    }
+
+    /// Every edge is traversed as often in one direction as in the other: the surface is a
+    /// closed, consistently oriented cycle and encloses a volume (winding numbers are integers
+    /// off the surface), though shells may touch along non-manifold edges. Watertight meshes
+    /// are closed volumes; the converse fails where two shells share an edge.
+    pub fn is_closed_volume(&self) -> bool {
+        self.unbalanced_edges == 0
     }
 }
 
@@ -62,6 +73,9 @@ pub fn edge_report(mesh: &Mesh) -> EdgeReport {
         }
         let n = j - i;
         r.edges += 1;
+        if 2 * forward != n {
+            r.unbalanced_edges += 1;
+        }
         match n {
             1 => r.boundary_edges += 1,
             2 if forward != 1 => r.misoriented_edges += 1,
@@ -191,21 +205,32 @@ mod tests {
         m.faces.pop();
         let r = edge_report(&m);
         assert_eq!((r.boundary_edges, r.non_manifold_edges, r.misoriented_edges), (3, 0, 0));
-        assert!(!r.is_closed() && !is_watertight(&m));
+        assert_eq!(r.unbalanced_edges, 3);
+        assert!(!r.is_closed() && !is_watertight(&m) && !r.is_closed_volume());
         assert_eq!(boundary_edge_count(&m), 3);
         // Flip one triangle of a closed box: its 3 edges are misoriented, still closed.
         let mut m = primitives::cuboid(Vec3::ONE);
         m.faces[0].swap(1, 2);
         let r = edge_report(&m);
-        assert_eq!((r.boundary_edges, r.misoriented_edges), (0, 3));
-        assert!(r.is_closed() && !r.is_watertight());
+        assert_eq!((r.boundary_edges, r.misoriented_edges, r.unbalanced_edges), (0, 3, 3));
+        assert!(r.is_closed() && !r.is_watertight() && !r.is_closed_volume());
         // A fin: a third face on an existing edge.
         let mut m = primitives::cuboid(Vec3::ONE);
         let [a, b, _] = m.faces[0];
         m.vertices.push(Vec3::new(5.0, 5.0, 5.0));
         m.faces.push([a, b, 8]);
         let r = edge_report(&m);
-        assert_eq!((r.non_manifold_edges, r.boundary_edges), (1, 2));
+        assert_eq!((r.non_manifold_edges, r.boundary_edges, r.unbalanced_edges), (1, 2, 3));
+        // Two boxes sharing one edge (like the pinched YCB scans): not watertight (4 faces on
+        // the edge), yet a closed volume (two faces each way).
+        let a = primitives::cuboid(Vec3::ONE);
+        let mut m = a.clone();
+        m.append(&a.transformed(&Mat4::from_translation(Vec3::new(1.0, 1.0, 0.0))));
+        crate::io::clean::merge_duplicate_vertices(&mut m);
+        let r = edge_report(&m);
+        assert_eq!((r.non_manifold_edges, r.boundary_edges, r.unbalanced_edges), (1, 0, 0));
+        assert!(!r.is_watertight() && r.is_closed_volume());
+        assert_eq!(component_count(&m), 1);
     }
 
     #[test]
