@@ -8,6 +8,7 @@
 //! - [`primitives`]: analytic meshes (box, sphere) for tests and scenes.
 //! - [`bvh`]: ray casts, closest points and distances through parry3d's BVH.
 //! - [`io`]: atomic file writing shared by every crate that writes outputs.
+//! - [`mc`]: marching cubes (dense grid -> watertight, outward-oriented mesh).
 //!
 //! Units are metres unless a function says "normalised frame" (bounding box centred at the origin,
 //! longest side 1; see [`mesh::Normalization`]).
@@ -17,6 +18,7 @@ pub mod bvh;
 pub mod error;
 pub mod io;
 pub mod math;
+pub mod mc;
 pub mod mesh;
 pub mod primitives;
 pub mod rng;
