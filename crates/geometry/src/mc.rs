@@ -118,7 +118,10 @@ fn check_grid(values: &[f32], dims: [usize; 3], bounds: &Aabb) -> Result<()> {
             format!("min {} max {}: must be finite with max > min on every axis", bounds.min, bounds.max),
         ));
     }
-    if let Some(i) = values.par_iter().position_first(|v| !v.is_finite()) {
+    // Chunked: a per-element parallel `position_first` costs more than marching itself.
+    const CHUNK: usize = 1 << 16;
+    if let Some(c) = values.par_chunks(CHUNK).position_first(|c| c.iter().any(|v| !v.is_finite())) {
+        let i = c * CHUNK + values[c * CHUNK..].iter().position(|v| !v.is_finite()).unwrap_or(0);
         return Err(GeometryError::invalid("grid", format!("value {i} is not finite ({})", values[i])));
     }
     Ok(())
@@ -203,10 +206,23 @@ struct SlabOut {
     last_start: usize,
 }
 
-/// Edge-vertex indices of one x-slice: y-edges and z-edges, both indexed `iy * nz + iz`.
-struct SliceEdges {
+/// Per-slice working data: inside flags, square codes and edge-vertex indices.
+struct SliceData {
+    /// `value > level` per sample, index `iy * nz + iz`.
+    inside: Vec<u8>,
+    /// Per yz-square (lower corner `iy * nz + iz`): inside bits of its four samples, bit
+    /// `(cy << 1) | cz`.
+    square: Vec<u8>,
+    /// Vertex on the y-edge from each sample (or [`NONE`]).
     y: Vec<u32>,
+    /// Vertex on the z-edge from each sample (or [`NONE`]).
     z: Vec<u32>,
+}
+
+impl SliceData {
+    fn new(n: usize) -> Self {
+        Self { inside: vec![0; n], square: vec![0; n], y: vec![NONE; n], z: vec![NONE; n] }
+    }
 }
 
 impl Grid<'_> {
@@ -222,51 +238,57 @@ impl Grid<'_> {
         ((self.level - a) / (b - a)).clamp(0.0, 1.0)
     }
 
-    /// Creates the vertices on the y- and z-edges of slice `x`, in raster order.
-    fn slice_vertices(&self, x: usize, out: &mut SliceEdges, verts: &mut Vec<Vec3>) {
+    /// Fills the inside flags and square codes of slice `x` and creates the vertices on its y-
+    /// and z-edges, in raster order.
+    fn prepare_slice(&self, x: usize, s: &mut SliceData, verts: &mut Vec<Vec3>) {
         let (ny, nz, l) = (self.ny, self.nz, self.level);
         let v = self.slice(x);
+        for (f, &val) in s.inside.iter_mut().zip(v) {
+            *f = (val > l) as u8;
+        }
+        let ins = &s.inside;
+        for iy in 0..ny - 1 {
+            let r = iy * nz;
+            let (row0, row1) = (&ins[r..r + nz], &ins[r + nz..r + 2 * nz]);
+            let sq = &mut s.square[r..r + nz - 1];
+            for (iz, q) in sq.iter_mut().enumerate() {
+                *q = row0[iz] | row0[iz + 1] << 1 | row1[iz] << 2 | row1[iz + 1] << 3;
+            }
+        }
         let px = self.xs[x];
         for iy in 0..ny {
+            let r = iy * nz;
             for iz in 0..nz {
-                let i = iy * nz + iz;
-                let a = v[i];
-                let ia = a > l;
-                out.y[i] = NONE;
-                out.z[i] = NONE;
-                if iy + 1 < ny {
-                    let b = v[i + nz];
-                    if ia != (b > l) {
-                        let t = self.t(a, b);
-                        out.y[i] = verts.len() as u32;
-                        let y = self.ys[iy] + t * (self.ys[iy + 1] - self.ys[iy]);
-                        verts.push(Vec3::new(px, y, self.zs[iz]));
-                    }
+                let i = r + iz;
+                let a = ins[i];
+                s.y[i] = NONE;
+                s.z[i] = NONE;
+                if iy + 1 < ny && a != ins[i + nz] {
+                    let t = self.t(v[i], v[i + nz]);
+                    s.y[i] = verts.len() as u32;
+                    let y = self.ys[iy] + t * (self.ys[iy + 1] - self.ys[iy]);
+                    verts.push(Vec3::new(px, y, self.zs[iz]));
                 }
-                if iz + 1 < nz {
-                    let b = v[i + 1];
-                    if ia != (b > l) {
-                        let t = self.t(a, b);
-                        out.z[i] = verts.len() as u32;
-                        let z = self.zs[iz] + t * (self.zs[iz + 1] - self.zs[iz]);
-                        verts.push(Vec3::new(px, self.ys[iy], z));
-                    }
+                if iz + 1 < nz && a != ins[i + 1] {
+                    let t = self.t(v[i], v[i + 1]);
+                    s.z[i] = verts.len() as u32;
+                    let z = self.zs[iz] + t * (self.zs[iz + 1] - self.zs[iz]);
+                    verts.push(Vec3::new(px, self.ys[iy], z));
                 }
             }
         }
     }
 
     /// Creates the vertices on the x-edges between slices `x` and `x + 1`, in raster order.
-    fn x_vertices(&self, x: usize, out: &mut [u32], verts: &mut Vec<Vec3>) {
-        let l = self.level;
+    fn x_vertices(&self, x: usize, lo: &SliceData, hi: &SliceData, out: &mut [u32], verts: &mut Vec<Vec3>) {
         let (v0, v1) = (self.slice(x), self.slice(x + 1));
         let (x0, x1) = (self.xs[x], self.xs[x + 1]);
         for iy in 0..self.ny {
+            let r = iy * self.nz;
             for iz in 0..self.nz {
-                let i = iy * self.nz + iz;
-                let (a, b) = (v0[i], v1[i]);
-                out[i] = if (a > l) != (b > l) {
-                    let t = self.t(a, b);
+                let i = r + iz;
+                out[i] = if lo.inside[i] != hi.inside[i] {
+                    let t = self.t(v0[i], v1[i]);
                     verts.push(Vec3::new(x0 + t * (x1 - x0), self.ys[iy], self.zs[iz]));
                     (verts.len() - 1) as u32
                 } else {
@@ -282,44 +304,46 @@ impl Grid<'_> {
         let n = ny * nz;
         let mut verts = Vec::new();
         let mut faces = Vec::new();
-        let mut lo = SliceEdges { y: vec![NONE; n], z: vec![NONE; n] };
-        let mut hi = SliceEdges { y: vec![NONE; n], z: vec![NONE; n] };
+        let mut lo = SliceData::new(n);
+        let mut hi = SliceData::new(n);
         let mut xe = vec![NONE; n];
-        self.slice_vertices(x0, &mut lo, &mut verts);
+        self.prepare_slice(x0, &mut lo, &mut verts);
         let first_block = verts.len();
         let mut last_start = 0;
         let mut centers: Vec<u32> = Vec::new();
         for x in x0..x1 {
-            self.x_vertices(x, &mut xe, &mut verts);
+            // The x-edge vertices need both slices' inside flags, but must come before the upper
+            // slice's y/z vertices (the stitching relies on that order): flags first.
+            for (f, &val) in hi.inside.iter_mut().zip(self.slice(x + 1)) {
+                *f = (val > l) as u8;
+            }
+            self.x_vertices(x, &lo, &hi, &mut xe, &mut verts);
             last_start = verts.len();
-            self.slice_vertices(x + 1, &mut hi, &mut verts);
+            self.prepare_slice(x + 1, &mut hi, &mut verts);
             let (v0, v1) = (self.slice(x), self.slice(x + 1));
             for iy in 0..ny - 1 {
                 let r = iy * nz;
-                // Inside flags of the four samples of the previous column (z = iz) and this one.
-                for iz in 0..nz - 1 {
-                    let i = r + iz;
+                let (sq0, sq1) = (&lo.square[r..r + nz - 1], &hi.square[r..r + nz - 1]);
+                for (iz, (&s0, &s1)) in sq0.iter().zip(sq1).enumerate() {
                     // Corner c = (cx << 2) | (cy << 1) | cz.
-                    let f = [
-                        v0[i],
-                        v0[i + 1],
-                        v0[i + nz],
-                        v0[i + nz + 1],
-                        v1[i],
-                        v1[i + 1],
-                        v1[i + nz],
-                        v1[i + nz + 1],
-                    ];
-                    let mut case = 0usize;
-                    for (c, &fv) in f.iter().enumerate() {
-                        case |= ((fv > l) as usize) << c;
-                    }
+                    let case = (s0 | s1 << 4) as usize;
                     if case == 0 || case == 255 {
                         continue;
                     }
+                    let i = r + iz;
                     let mut connect = 0usize;
                     let amb = table.ambiguous[case];
                     if amb != 0 {
+                        let f = [
+                            v0[i],
+                            v0[i + 1],
+                            v0[i + nz],
+                            v0[i + nz + 1],
+                            v1[i],
+                            v1[i + 1],
+                            v1[i + nz],
+                            v1[i + nz + 1],
+                        ];
                         for (face, corners) in FACE_CORNERS.iter().enumerate() {
                             if amb & (1 << face) != 0 {
                                 let [a, b, c, d] = corners.map(|c| f[c as usize] - l);
