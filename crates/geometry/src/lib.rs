@@ -9,6 +9,7 @@
 //! - [`bvh`]: ray casts, closest points and distances through parry3d's BVH.
 //! - [`io`]: atomic file writing shared by every crate that writes outputs.
 //! - [`mc`]: marching cubes (dense grid -> watertight, outward-oriented mesh).
+//! - [`mise`]: multi-resolution iso-surface extraction of implicit functions (ONet MISE).
 //!
 //! Units are metres unless a function says "normalised frame" (bounding box centred at the origin,
 //! longest side 1; see [`mesh::Normalization`]).
@@ -20,6 +21,7 @@ pub mod io;
 pub mod math;
 pub mod mc;
 pub mod mesh;
+pub mod mise;
 pub mod primitives;
 pub mod rng;
 
