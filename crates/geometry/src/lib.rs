@@ -10,6 +10,7 @@
 //! - [`io`]: atomic file writing shared by every crate that writes outputs.
 //! - [`mc`]: marching cubes (dense grid -> watertight, outward-oriented mesh).
 //! - [`mise`]: multi-resolution iso-surface extraction of implicit functions (ONet MISE).
+//! - [`metrics`]: shape metrics (volumetric IoU/F1, Chamfer-L1, F-score, normal consistency).
 //!
 //! Units are metres unless a function says "normalised frame" (bounding box centred at the origin,
 //! longest side 1; see [`mesh::Normalization`]).
@@ -21,6 +22,7 @@ pub mod io;
 pub mod math;
 pub mod mc;
 pub mod mesh;
+pub mod metrics;
 pub mod mise;
 pub mod primitives;
 pub mod rng;

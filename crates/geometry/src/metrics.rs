@@ -1,0 +1,392 @@
+//! Shape metrics as Occupancy Networks / Convolutional Occupancy Networks compute them.
+//!
+//! - Volumetric ([`volume_metrics`], [`VolumeMetrics::from_labels`]): IoU, precision, recall and
+//!   F1 of predicted against ground-truth occupancy on uniform points in the padded unit cube of
+//!   the GT's normalised frame.
+//! - Surface ([`surface_metrics`]): from points (and normals) sampled on both surfaces:
+//!   accuracy (mean distance pred -> GT), completeness (mean GT -> pred), Chamfer-L1 (their
+//!   mean), precision / recall / F1 at a distance threshold tau, and normal consistency.
+//!
+//! Nearest neighbours come from kiddo's `ImmutableKdTree`, queried in parallel with rayon. Sums
+//! are accumulated in f64 over fixed chunks, so results do not depend on the thread count.
+
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use rand::RngExt;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::error::{GeometryError, Result};
+use crate::math::Vec3;
+use crate::rng;
+
+/// Points per chunk for streaming and deterministic summation.
+const CHUNK: usize = 8192;
+
+/// Volumetric agreement of two occupancy labellings of the same points.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct VolumeMetrics {
+    /// |pred AND gt| / |pred OR gt| (1 when both are empty).
+    pub iou: f64,
+    /// |pred AND gt| / |pred| (1 when pred is empty and gt is too, 0 when only pred is).
+    pub precision: f64,
+    /// |pred AND gt| / |gt| (1 when gt is empty and pred is too, 0 when only gt is).
+    pub recall: f64,
+    /// Harmonic mean of precision and recall (0 when both are 0).
+    pub f1: f64,
+}
+
+/// Counts of a labelling comparison.
+#[derive(Clone, Copy, Debug, Default)]
+struct Counts {
+    both: u64,
+    pred: u64,
+    gt: u64,
+}
+
+impl Counts {
+    fn add(&mut self, p: bool, g: bool) {
+        self.both += (p && g) as u64;
+        self.pred += p as u64;
+        self.gt += g as u64;
+    }
+
+    fn metrics(self) -> VolumeMetrics {
+        let union = self.pred + self.gt - self.both;
+        let ratio = |num: u64, den: u64| {
+            if den == 0 { if union == 0 { 1.0 } else { 0.0 } } else { num as f64 / den as f64 }
+        };
+        let iou = ratio(self.both, union);
+        let precision = ratio(self.both, self.pred);
+        let recall = ratio(self.both, self.gt);
+        VolumeMetrics { iou, precision, recall, f1: f1(precision, recall) }
+    }
+}
+
+fn f1(p: f64, r: f64) -> f64 {
+    if p + r > 0.0 { 2.0 * p * r / (p + r) } else { 0.0 }
+}
+
+impl VolumeMetrics {
+    /// Metrics of two labellings of the same points (`true` = inside).
+    ///
+    /// # Errors
+    /// [`GeometryError::InvalidInput`] when the lengths differ or are zero.
+    pub fn from_labels(pred: &[bool], gt: &[bool]) -> Result<Self> {
+        if pred.len() != gt.len() || pred.is_empty() {
+            return Err(GeometryError::invalid(
+                "occupancy labels",
+                format!(
+                    "{} predicted and {} ground-truth labels: need equal, non-zero counts",
+                    pred.len(),
+                    gt.len()
+                ),
+            ));
+        }
+        let mut c = Counts::default();
+        for (&p, &g) in pred.iter().zip(gt) {
+            c.add(p, g);
+        }
+        Ok(c.metrics())
+    }
+}
+
+/// `n` points uniform in the padded cube `[-(1 + padding) / 2, (1 + padding) / 2]^3` of the
+/// normalised frame (padding 0.1 gives ONet's `[-0.55, 0.55]^3`). Deterministic for `seed`,
+/// independent of the thread count.
+pub fn volume_points(n: usize, padding: f32, seed: u64) -> Vec<Vec3> {
+    let mut out = vec![Vec3::ZERO; n];
+    out.par_chunks_mut(CHUNK).enumerate().for_each(|(k, chunk)| fill_uniform(chunk, padding, seed, k as u64));
+    out
+}
+
+fn fill_uniform(chunk: &mut [Vec3], padding: f32, seed: u64, stream: u64) {
+    let h = 0.5 * (1.0 + padding);
+    let mut r = rng::stream(seed, stream);
+    for p in chunk {
+        *p = Vec3::new(r.random_range(-h..h), r.random_range(-h..h), r.random_range(-h..h));
+    }
+}
+
+/// Volumetric metrics of two shapes given as inside tests: `n` uniform points in the padded cube
+/// (see [`volume_points`], same points for the same `seed`), labelled by `pred_inside` and
+/// `gt_inside` (points in the GT's normalised frame; each returns one label per point). Points
+/// are generated and labelled in chunks, so memory stays bounded for any `n`.
+///
+/// # Errors
+/// [`GeometryError::InvalidInput`] for `n == 0`, a negative or non-finite padding, or a labeller
+/// that returns the wrong number of labels.
+pub fn volume_metrics<P, G>(
+    pred_inside: P,
+    gt_inside: G,
+    n: usize,
+    padding: f32,
+    seed: u64,
+) -> Result<VolumeMetrics>
+where
+    P: Fn(&[Vec3]) -> Vec<bool>,
+    G: Fn(&[Vec3]) -> Vec<bool>,
+{
+    if n == 0 || !(padding.is_finite() && padding >= 0.0) {
+        return Err(GeometryError::invalid("volume metrics", format!("{n} points, padding {padding}")));
+    }
+    // Label in blocks of many chunks (labellers are parallel inside); the points of a block are
+    // the same as `volume_points` would give.
+    const BLOCK: usize = 16 * CHUNK;
+    let mut counts = Counts::default();
+    let mut pts = vec![Vec3::ZERO; BLOCK.min(n)];
+    for start in (0..n).step_by(BLOCK) {
+        let len = BLOCK.min(n - start);
+        let block = &mut pts[..len];
+        let first_chunk = start / CHUNK;
+        block
+            .par_chunks_mut(CHUNK)
+            .enumerate()
+            .for_each(|(k, c)| fill_uniform(c, padding, seed, (first_chunk + k) as u64));
+        let (p, g) = (pred_inside(block), gt_inside(block));
+        if p.len() != len || g.len() != len {
+            return Err(GeometryError::invalid(
+                "volume metrics",
+                format!("labellers returned {} and {} labels for {len} points", p.len(), g.len()),
+            ));
+        }
+        for (&a, &b) in p.iter().zip(&g) {
+            counts.add(a, b);
+        }
+    }
+    Ok(counts.metrics())
+}
+
+/// Surface agreement of two sampled surfaces (distances in the units of the points, normally the
+/// GT's normalised frame).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct SurfaceMetrics {
+    /// Mean distance from each predicted point to the nearest GT point.
+    pub accuracy: f64,
+    /// Mean distance from each GT point to the nearest predicted point.
+    pub completeness: f64,
+    /// Chamfer-L1: `(accuracy + completeness) / 2`.
+    pub chamfer_l1: f64,
+    /// Fraction of predicted points within `tau` of the GT points.
+    pub precision: f64,
+    /// Fraction of GT points within `tau` of the predicted points.
+    pub recall: f64,
+    /// Harmonic mean of precision and recall (the F-score at `tau`).
+    pub f1: f64,
+    /// Mean `|n_a . n_b|` of nearest neighbours' unit normals, averaged over both directions;
+    /// `None` when normals were not given.
+    pub normal_consistency: Option<f64>,
+}
+
+/// One direction of the nearest-neighbour comparison.
+struct OneWay {
+    mean_dist: f64,
+    within_tau: f64,
+    normal_dot: Option<f64>,
+}
+
+/// Surface metrics of predicted points against GT points (same frame, same units), with optional
+/// normals (any length; normalised here). `tau` is the F-score threshold (ONet/ConvONet: 0.01 of
+/// the normalised size); a distance equal to `tau` counts as within.
+///
+/// # Errors
+/// [`GeometryError::InvalidInput`] for an empty point set, non-finite coordinates, normals
+/// whose count differs from the points', or a `tau` that is not finite and positive.
+pub fn surface_metrics(
+    pred: &[Vec3],
+    pred_normals: Option<&[Vec3]>,
+    gt: &[Vec3],
+    gt_normals: Option<&[Vec3]>,
+    tau: f32,
+) -> Result<SurfaceMetrics> {
+    check_points("predicted points", pred, pred_normals)?;
+    check_points("ground-truth points", gt, gt_normals)?;
+    if !(tau.is_finite() && tau > 0.0) {
+        return Err(GeometryError::invalid("tau", format!("{tau}: must be finite and positive")));
+    }
+    let normals = match (pred_normals, gt_normals) {
+        (Some(a), Some(b)) => Some((a, b)),
+        _ => None,
+    };
+    let (tree_pred, tree_gt) = rayon::join(|| build_tree(pred), || build_tree(gt));
+    let (acc, comp) = rayon::join(
+        || one_way(pred, normals.map(|n| n.0), &tree_gt?, normals.map(|n| n.1), tau),
+        || one_way(gt, normals.map(|n| n.1), &tree_pred?, normals.map(|n| n.0), tau),
+    );
+    let (acc, comp) = (acc?, comp?);
+    Ok(SurfaceMetrics {
+        accuracy: acc.mean_dist,
+        completeness: comp.mean_dist,
+        chamfer_l1: 0.5 * (acc.mean_dist + comp.mean_dist),
+        precision: acc.within_tau,
+        recall: comp.within_tau,
+        f1: f1(acc.within_tau, comp.within_tau),
+        normal_consistency: acc.normal_dot.zip(comp.normal_dot).map(|(a, b)| 0.5 * (a + b)),
+    })
+}
+
+fn check_points(what: &str, p: &[Vec3], n: Option<&[Vec3]>) -> Result<()> {
+    if p.is_empty() {
+        return Err(GeometryError::invalid(what, "no points"));
+    }
+    if let Some(i) = p.iter().position(|v| !v.is_finite()) {
+        return Err(GeometryError::invalid(what, format!("point {i} is not finite ({})", p[i])));
+    }
+    if let Some(n) = n {
+        if n.len() != p.len() {
+            return Err(GeometryError::invalid(what, format!("{} points but {} normals", p.len(), n.len())));
+        }
+        if let Some(i) = n.iter().position(|v| !v.is_finite()) {
+            return Err(GeometryError::invalid(what, format!("normal {i} is not finite ({})", n[i])));
+        }
+    }
+    Ok(())
+}
+
+type Tree = ImmutableKdTree<f32, 3>;
+
+fn build_tree(points: &[Vec3]) -> Result<Tree> {
+    let pts: Vec<[f32; 3]> = points.iter().map(|p| p.to_array()).collect();
+    Tree::new_from_slice(&pts)
+        .map_err(|e| GeometryError::invalid("kd-tree", format!("construction failed: {e:?}")))
+}
+
+/// Nearest neighbours of `from` in `tree` (built on `to`'s points): mean distance, fraction
+/// within `tau`, and mean |dot| of the normals of the neighbour pairs.
+fn one_way(
+    from: &[Vec3],
+    from_normals: Option<&[Vec3]>,
+    tree: &Tree,
+    to_normals: Option<&[Vec3]>,
+    tau: f32,
+) -> Result<OneWay> {
+    let tau2 = tau * tau;
+    let normals = from_normals.zip(to_normals);
+    // Per chunk: (sum of distances, count within tau, sum of |dot|).
+    let sums: Vec<(f64, u64, f64)> = from
+        .par_chunks(CHUNK)
+        .enumerate()
+        .map(|(k, chunk)| {
+            let (mut d, mut w, mut nd) = (0.0f64, 0u64, 0.0f64);
+            for (i, p) in chunk.iter().enumerate() {
+                let nn = tree.query(&p.to_array()).nearest_one::<SquaredEuclidean<f32>>().execute();
+                d += (nn.distance as f64).sqrt();
+                w += (nn.distance <= tau2) as u64;
+                if let Some((a, b)) = normals {
+                    let (na, nb) =
+                        (a[k * CHUNK + i].normalize_or_zero(), b[nn.item as usize].normalize_or_zero());
+                    nd += na.dot(nb).abs() as f64;
+                }
+            }
+            (d, w, nd)
+        })
+        .collect();
+    let n = from.len() as f64;
+    let (d, w, nd) = sums.iter().fold((0.0, 0u64, 0.0), |a, s| (a.0 + s.0, a.1 + s.1, a.2 + s.2));
+    Ok(OneWay { mean_dist: d / n, within_tau: w as f64 / n, normal_dot: normals.map(|_| nd / n) })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A square grid of points on the plane z = `z`, side 1 with `k x k` points.
+    fn plane(k: usize, z: f32, x_max: f32) -> Vec<Vec3> {
+        let mut v = Vec::new();
+        for i in 0..k {
+            for j in 0..k {
+                let x = i as f32 / (k - 1) as f32;
+                if x <= x_max + 1e-6 {
+                    v.push(Vec3::new(x, j as f32 / (k - 1) as f32, z));
+                }
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn surface_against_itself_is_perfect() {
+        let p = plane(50, 0.0, 1.0);
+        let n = vec![Vec3::Z; p.len()];
+        let m = surface_metrics(&p, Some(&n), &p, Some(&n), 0.01).unwrap();
+        assert_eq!((m.accuracy, m.completeness, m.chamfer_l1), (0.0, 0.0, 0.0));
+        assert_eq!((m.precision, m.recall, m.f1), (1.0, 1.0, 1.0));
+        assert!((m.normal_consistency.unwrap() - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn shifted_plane_gives_the_shift_as_chamfer() {
+        let gt = plane(40, 0.0, 1.0);
+        for (d, inside) in [(0.002f32, true), (0.05, false)] {
+            let pred = plane(40, d, 1.0);
+            // Tilted pred normals: |dot| = cos(angle).
+            let ang = 0.3f32;
+            let pn = vec![Vec3::new(ang.sin(), 0.0, -ang.cos()); pred.len()];
+            let gn = vec![Vec3::Z * 2.0; gt.len()];
+            let m = surface_metrics(&pred, Some(&pn), &gt, Some(&gn), 0.01).unwrap();
+            for v in [m.accuracy, m.completeness, m.chamfer_l1] {
+                assert!((v - d as f64).abs() < 1e-6, "d {d}: {m:?}");
+            }
+            let expect = if inside { 1.0 } else { 0.0 };
+            assert_eq!((m.precision, m.recall, m.f1), (expect, expect, expect));
+            assert!((m.normal_consistency.unwrap() - ang.cos() as f64).abs() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn partial_prediction_is_precise_but_incomplete() {
+        let gt = plane(41, 0.0, 1.0);
+        // Left 11 of 41 columns.
+        let pred = plane(41, 0.0, 0.25);
+        let m = surface_metrics(&pred, None, &gt, None, 0.01).unwrap();
+        assert_eq!(m.precision, 1.0);
+        assert_eq!(m.accuracy, 0.0);
+        assert!((m.recall - 11.0 / 41.0).abs() < 1e-12, "{m:?}");
+        // Completeness: column i (x = i/40) is (i - 10)/40 from the prediction for i > 10.
+        let expect: f64 = (11..41).map(|i| (i - 10) as f64 / 40.0).sum::<f64>() / 41.0;
+        assert!((m.completeness - expect).abs() < 1e-6, "{} vs {expect}", m.completeness);
+        assert!(m.normal_consistency.is_none());
+        // Swapping roles swaps precision and recall.
+        let s = surface_metrics(&gt, None, &pred, None, 0.01).unwrap();
+        assert_eq!((s.precision, s.recall), (m.recall, m.precision));
+        assert_eq!((s.accuracy, s.completeness), (m.completeness, m.accuracy));
+    }
+
+    #[test]
+    fn volume_metrics_of_analytic_boxes() {
+        // GT: x < 0; pred: x < 0.1375 (a quarter of the cube's 1.1 width more), same points.
+        let gt = |ps: &[Vec3]| ps.iter().map(|p| p.x < 0.0).collect::<Vec<_>>();
+        let pred = |ps: &[Vec3]| ps.iter().map(|p| p.x < 0.1375).collect::<Vec<_>>();
+        let same = volume_metrics(gt, gt, 200_000, 0.1, 5).unwrap();
+        assert_eq!((same.iou, same.precision, same.recall, same.f1), (1.0, 1.0, 1.0, 1.0));
+        let m = volume_metrics(pred, gt, 200_000, 0.1, 5).unwrap();
+        // Expected: |gt| = 0.5, |pred| = 0.625 of the cube; IoU 0.8, precision 0.8, recall 1.
+        assert_eq!(m.recall, 1.0);
+        assert!((m.iou - 0.8).abs() < 0.005 && (m.precision - 0.8).abs() < 0.005, "{m:?}");
+        // The streamed labelling uses exactly the points of `volume_points`.
+        let pts = volume_points(200_000, 0.1, 5);
+        let direct = VolumeMetrics::from_labels(&pred(&pts), &gt(&pts)).unwrap();
+        assert_eq!(direct, m);
+        assert!(pts.iter().all(|p| p.abs().max_element() <= 0.55));
+        assert_eq!(volume_points(1000, 0.1, 6), volume_points(1000, 0.1, 6));
+        assert_ne!(volume_points(1000, 0.1, 6), volume_points(1000, 0.1, 7));
+    }
+
+    #[test]
+    fn label_edge_cases_and_errors() {
+        let m = VolumeMetrics::from_labels(&[false, false], &[false, false]).unwrap();
+        assert_eq!((m.iou, m.f1), (1.0, 1.0));
+        let m = VolumeMetrics::from_labels(&[true, false], &[false, false]).unwrap();
+        assert_eq!((m.iou, m.precision, m.recall, m.f1), (0.0, 0.0, 0.0, 0.0));
+        let m = VolumeMetrics::from_labels(&[true, true, false, false], &[true, false, true, false]).unwrap();
+        assert_eq!((m.iou, m.precision, m.recall), (1.0 / 3.0, 0.5, 0.5));
+        assert!(VolumeMetrics::from_labels(&[true], &[]).is_err());
+        let p = [Vec3::ZERO];
+        assert!(surface_metrics(&[], None, &p, None, 0.01).is_err());
+        assert!(surface_metrics(&[Vec3::NAN], None, &p, None, 0.01).is_err());
+        assert!(surface_metrics(&p, Some(&[]), &p, None, 0.01).is_err());
+        assert!(surface_metrics(&p, None, &p, None, 0.0).is_err());
+        let bad = |ps: &[Vec3]| vec![true; ps.len() + 1];
+        let ok = |ps: &[Vec3]| vec![true; ps.len()];
+        assert!(volume_metrics(bad, ok, 10, 0.1, 0).is_err());
+    }
+}
