@@ -207,10 +207,15 @@ pub fn surface_metrics(
         (Some(a), Some(b)) => Some((a, b)),
         _ => None,
     };
-    let (tree_pred, tree_gt) = rayon::join(|| build_tree(pred), || build_tree(gt));
+    // Both sets in Morton order: consecutive queries then visit the same tree leaves, which
+    // halves the query time (the sums do not depend on the order of the points).
+    let ((pred, pred_n), (gt, gt_n)) =
+        rayon::join(|| morton_sorted(pred, normals.map(|n| n.0)), || morton_sorted(gt, normals.map(|n| n.1)));
+    let (pred_n, gt_n) = (pred_n.as_deref(), gt_n.as_deref());
+    let (tree_pred, tree_gt) = rayon::join(|| build_tree(&pred), || build_tree(&gt));
     let (acc, comp) = rayon::join(
-        || one_way(pred, normals.map(|n| n.0), &tree_gt?, normals.map(|n| n.1), tau),
-        || one_way(gt, normals.map(|n| n.1), &tree_pred?, normals.map(|n| n.0), tau),
+        || one_way(&pred, pred_n, &tree_gt?, gt_n, tau),
+        || one_way(&gt, gt_n, &tree_pred?, pred_n, tau),
     );
     let (acc, comp) = (acc?, comp?);
     Ok(SurfaceMetrics {
@@ -240,6 +245,32 @@ fn check_points(what: &str, p: &[Vec3], n: Option<&[Vec3]>) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// The points (and normals) sorted along a Morton (Z-order) curve over their bounding box.
+fn morton_sorted(p: &[Vec3], n: Option<&[Vec3]>) -> (Vec<Vec3>, Option<Vec<Vec3>>) {
+    let (lo, hi) = p.iter().fold((p[0], p[0]), |(a, b), &v| (a.min(v), b.max(v)));
+    let scale = 1023.0 / (hi - lo).max_element().max(f32::MIN_POSITIVE);
+    // Spreads the low 10 bits of x to every third bit.
+    let spread = |x: u32| {
+        let mut x = x & 0x3ff;
+        x = (x | (x << 16)) & 0x0300_00ff;
+        x = (x | (x << 8)) & 0x0300_f00f;
+        x = (x | (x << 4)) & 0x030c_30c3;
+        (x | (x << 2)) & 0x0924_9249
+    };
+    let mut keys: Vec<(u32, u32)> = p
+        .par_iter()
+        .enumerate()
+        .map(|(i, &v)| {
+            let q = ((v - lo) * scale).as_uvec3();
+            (spread(q.x) << 2 | spread(q.y) << 1 | spread(q.z), i as u32)
+        })
+        .collect();
+    keys.par_sort_unstable();
+    let pts = keys.iter().map(|&(_, i)| p[i as usize]).collect();
+    let nrm = n.map(|n| keys.iter().map(|&(_, i)| n[i as usize]).collect());
+    (pts, nrm)
 }
 
 type Tree = ImmutableKdTree<f32, 3>;
