@@ -1,0 +1,17 @@
+//! Grasp quality and the analytical grasp planner of shapegrasp.
+//!
+//! - [`hull`]: convex hulls in `D` dimensions (quickhull), for the 6-D grasp wrench space.
+//! - [`quality`]: contact wrenches with linearised Coulomb friction cones and the Ferrari-Canny
+//!   epsilon metric and hull volume, as GraspIt computes them.
+//! - [`object`]: mass properties of a closed mesh (centre of mass, radius) that the wrenches use.
+//!
+//! Units are metres and newtons (forces are unit-normal-force primitives); frames are the
+//! object's mesh frame unless a function says otherwise.
+#![warn(missing_docs)]
+
+pub mod error;
+pub mod hull;
+pub mod object;
+pub mod quality;
+
+pub use error::{PlannerError, Result};
