@@ -7,6 +7,7 @@
 //! - [`mesh`]: the indexed triangle [`Mesh`], its measures and the normalisation used project-wide.
 //! - [`primitives`]: analytic meshes (box, sphere) for tests and scenes.
 //! - [`bvh`]: ray casts, closest points and distances through parry3d's BVH.
+//! - [`occupancy`]: inside/outside labels by the fast generalized winding number.
 //! - [`io`]: atomic file writing shared by every crate that writes outputs.
 //!
 //! Units are metres unless a function says "normalised frame" (bounding box centred at the origin,
@@ -18,9 +19,11 @@ pub mod error;
 pub mod io;
 pub mod math;
 pub mod mesh;
+pub mod occupancy;
 pub mod primitives;
 pub mod rng;
 
 pub use bvh::Bvh;
 pub use error::{GeometryError, Result};
 pub use mesh::{Aabb, Mesh, Normalization};
+pub use occupancy::Occupancy;
