@@ -10,7 +10,7 @@
 //!   tolerance the set is flat and [`HullShape::Flat`] reports its affine rank;
 //! - every facet keeps the points outside it in an intrusive list; the farthest one is added by
 //!   deleting the facets it sees (breadth-first through neighbours) and coning the horizon ridges
-//!   to it; ridges are matched by sorting their vertex keys;
+//!   to it; ridges are matched by sorting order-independent hashes of their vertices (checked);
 //! - facet normals are computed by Gram-Schmidt against an interior point, so they always point
 //!   outward; points within the tolerance of a facet are coplanar and never added;
 //! - when rounding breaks the topology (a ridge not shared by exactly two facets, a sliver facet)
@@ -156,8 +156,10 @@ pub struct HullBuilder<const D: usize> {
     visible: Vec<u32>,
     horizon: Vec<Horizon>,
     new_facets: Vec<u32>,
-    ridges: Vec<([u32; D], u32, u32)>,
+    /// (order-independent hash of the ridge's vertices, new facet, slot opposite the ridge).
+    ridges: Vec<(u64, u32, u32)>,
     stamp: u32,
+    attempts: u32,
 }
 
 impl<const D: usize> HullBuilder<D> {
@@ -173,7 +175,13 @@ impl<const D: usize> HullBuilder<D> {
             new_facets: Vec::new(),
             ridges: Vec::new(),
             stamp: 0,
+            attempts: 0,
         }
+    }
+
+    /// How many tries the last [`HullBuilder::build`] took (1 unless the input had to be joggled).
+    pub fn last_attempts(&self) -> u32 {
+        self.attempts
     }
 
     /// The convex hull of `points`.
@@ -201,6 +209,7 @@ impl<const D: usize> HullBuilder<D> {
                     q
                 }));
             }
+            self.attempts = attempt + 1;
             match self.run(scale) {
                 Ok(shape) => return Ok(shape),
                 Err(()) => {
@@ -370,12 +379,10 @@ impl<const D: usize> HullBuilder<D> {
                 visible_stamp: 0,
             });
             self.new_facets.push(id);
-            for m in 0..D {
+            let total = vertices.iter().fold(0u64, |s, &v| s.wrapping_add(mix(v)));
+            for (m, &v) in vertices.iter().enumerate() {
                 if m != h.slot {
-                    let mut key = vertices;
-                    key[m] = NONE;
-                    key.sort_unstable();
-                    self.ridges.push((key, id, m as u32));
+                    self.ridges.push((total.wrapping_sub(mix(v)), id, m as u32));
                 }
             }
         }
@@ -386,7 +393,7 @@ impl<const D: usize> HullBuilder<D> {
         }
         for pair in self.ridges.chunks_exact(2) {
             let (a, b) = (pair[0], pair[1]);
-            if a.0 != b.0 {
+            if a.0 != b.0 || !same_ridge(&self.facets[a.1 as usize], a.2, &self.facets[b.1 as usize], b.2) {
                 return Err(());
             }
             self.facets[a.1 as usize].neighbors[a.2 as usize] = b.1;
@@ -432,6 +439,24 @@ impl<const D: usize> HullBuilder<D> {
 /// The convex hull of `points` (a convenience over [`HullBuilder::build`]).
 pub fn convex_hull<const D: usize>(points: &[[f64; D]]) -> Result<HullShape<D>, HullError> {
     HullBuilder::new().build(points)
+}
+
+/// A 64-bit mix of a vertex index (splitmix64's finaliser), summed into ridge hashes.
+#[inline]
+fn mix(v: u32) -> u64 {
+    let mut z = (v as u64).wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Whether facet `a` without its vertex in slot `sa` and `b` without slot `sb` have the same
+/// vertices (facet vertices are distinct, so one inclusion suffices).
+fn same_ridge<const D: usize>(a: &WorkFacet<D>, sa: u32, b: &WorkFacet<D>, sb: u32) -> bool {
+    (0..D).filter(|&i| i != sa as usize).all(|i| {
+        let v = a.vertices[i];
+        (0..D).any(|j| j != sb as usize && b.vertices[j] == v)
+    })
 }
 
 /// Greedy initial simplex: `D + 1` point indices, or `Err(rank)` when the set is flat.
