@@ -1,0 +1,378 @@
+//! Finger closing from a palm pose (GraspIt's "autograsp"), and contact extraction.
+//!
+//! 1. Back-off: if any link collides with the object at the start configuration, the hand moves
+//!    back against its approach axis (steps, then bisection) until no link penetrates.
+//! 2. Closing: each finger's actuated joints move at their closing velocities (coupled joints
+//!    follow). When a link touches the object or the table (gap <= the touch tolerance), the
+//!    joints that move it stop; joints further out keep going until their own links touch; joints
+//!    stop at their limits. Steps are *conservative advancement*: a step never moves any point of
+//!    a link farther than the link's current gap, so links do not tunnel into the object and
+//!    approach it to within the tolerance.
+//! 3. Contacts: every link within the tolerance gives a contact at its closest object point, plus
+//!    extra contacts at its sidecar contact points that lie within `contact_point_tolerance` of
+//!    the surface.
+//!
+//! Self-collision between fingers is not checked (as the planner does not need it).
+
+use shapegrasp_geometry::math::{Pose, Vec3};
+
+use crate::collision::{Penetration, Scene};
+use crate::error::Result;
+use crate::model::{Drive, Hand, JointKind};
+
+/// Parameters of [`Hand::close`]. Distances in metres.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CloseParams {
+    /// A link touches when its gap to the object or table is at most this (default 1 mm).
+    pub touch_tolerance: f32,
+    /// Longest back-off along the approach axis before giving up (default 0.3 m).
+    pub max_backoff: f32,
+    /// Back-off step before bisection (default 5 mm).
+    pub backoff_step: f32,
+    /// A sidecar contact point counts as touching when it is at most this far from the surface
+    /// (default 3 mm).
+    pub contact_point_tolerance: f32,
+    /// A contact is central when a central contact point of its link lies within this of the
+    /// link's closest point (default 10 mm).
+    pub central_radius: f32,
+    /// Gaps beyond this are not computed exactly (a speed cut-off; default 3 cm).
+    pub far: f32,
+    /// Most conservative-advancement steps per finger (default 400).
+    pub max_steps: usize,
+}
+
+impl Default for CloseParams {
+    fn default() -> Self {
+        Self {
+            touch_tolerance: 1e-3,
+            max_backoff: 0.3,
+            backoff_step: 5e-3,
+            contact_point_tolerance: 3e-3,
+            central_radius: 0.01,
+            far: 0.03,
+            max_steps: 400,
+        }
+    }
+}
+
+/// A contact between a hand link and the object (world frame).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Contact {
+    /// Contact point on the object surface (world, metres).
+    pub point: Vec3,
+    /// Outward object surface normal at `point` (world, unit).
+    pub normal: Vec3,
+    /// Index of the touching link ([`Hand::links`]).
+    pub link: usize,
+    /// The link's finger (`None` for a palm link).
+    pub finger: Option<usize>,
+    /// Whether the contact is at one of the link's central contact points.
+    pub central: bool,
+    /// Signed gap at the contact (metres; negative = penetration).
+    pub gap: f32,
+}
+
+/// The result of closing the hand.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ClosedGrasp {
+    /// Final palm pose in the world (the input moved back by `backoff` along the approach axis).
+    pub palm_pose: Pose,
+    /// How far the hand was moved back (metres).
+    pub backoff: f32,
+    /// Final configuration (one value per dof).
+    pub q: Vec<f32>,
+    /// Contacts with the object.
+    pub contacts: Vec<Contact>,
+    /// Per finger: whether any of its links touches the object.
+    pub finger_contact: Vec<bool>,
+    /// Worst penetration at the final configuration.
+    pub penetration: Penetration,
+}
+
+impl ClosedGrasp {
+    /// Whether finger `f` touches the object at a central contact point.
+    pub fn finger_touches_central(&self, f: usize) -> bool {
+        self.contacts.iter().any(|c| c.finger == Some(f) && c.central)
+    }
+}
+
+impl Hand {
+    /// The approach direction in the world for a palm pose.
+    pub fn approach_world(&self, palm_pose: &Pose) -> Vec3 {
+        palm_pose.rotation * self.approach
+    }
+
+    /// Moves the palm back against the approach axis until no link penetrates the object at
+    /// configuration `q` (the table is not considered). Returns the free palm pose and the
+    /// distance moved, or `None` when nothing within `params.max_backoff` is free.
+    pub fn back_off(
+        &self,
+        scene: &Scene,
+        palm_pose: &Pose,
+        q: &[f32],
+        params: &CloseParams,
+    ) -> Result<Option<(Pose, f32)>> {
+        self.check_config(q)?;
+        let mut poses = vec![Pose::IDENTITY; self.links.len()];
+        let back = -self.approach_world(palm_pose);
+        let at = |s: f32| Pose::from_parts(palm_pose.translation + back * s, palm_pose.rotation);
+        let free = |s: f32, poses: &mut [Pose]| {
+            self.forward_into(q, &at(s), poses);
+            self.min_object_gap(poses, scene) >= 0.0
+        };
+        if free(0.0, &mut poses) {
+            return Ok(Some((*palm_pose, 0.0)));
+        }
+        let step = params.backoff_step.max(1e-4);
+        let mut lo = 0.0f32;
+        let mut hi = None;
+        let mut s = step;
+        while s <= params.max_backoff + 1e-9 {
+            if free(s, &mut poses) {
+                hi = Some(s);
+                break;
+            }
+            lo = s;
+            s += step;
+        }
+        let Some(mut hi) = hi else { return Ok(None) };
+        while hi - lo > 0.25 * params.touch_tolerance {
+            let mid = 0.5 * (lo + hi);
+            if free(mid, &mut poses) {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        Ok(Some((at(hi), hi)))
+    }
+
+    /// Smallest signed gap of any link to the object (not the table); `f32::INFINITY` when all
+    /// are farther than 0 (only penetrations are measured exactly).
+    fn min_object_gap(&self, poses: &[Pose], scene: &Scene) -> f32 {
+        let mut g = f32::INFINITY;
+        for (l, pose) in poses.iter().enumerate() {
+            if let Some(p) = self.link_proximity(l, pose, scene, 0.0) {
+                g = g.min(p.gap);
+                if g < 0.0 {
+                    return g;
+                }
+            }
+        }
+        g
+    }
+
+    /// Closes the hand from the pre-grasp posture at `palm_pose` (see [`Hand::close`]).
+    pub fn close_pregrasp(
+        &self,
+        scene: &Scene,
+        palm_pose: &Pose,
+        params: &CloseParams,
+    ) -> Result<Option<ClosedGrasp>> {
+        self.close(scene, palm_pose, &self.pregrasp, params)
+    }
+
+    /// Backs off if needed, then closes every finger from configuration `q_start` (see the
+    /// module docs). `None` when the hand cannot be freed within `params.max_backoff`.
+    pub fn close(
+        &self,
+        scene: &Scene,
+        palm_pose: &Pose,
+        q_start: &[f32],
+        params: &CloseParams,
+    ) -> Result<Option<ClosedGrasp>> {
+        self.check_config(q_start)?;
+        let mut q = q_start.to_vec();
+        self.clamp(&mut q);
+        let Some((palm, backoff)) = self.back_off(scene, palm_pose, &q, params)? else { return Ok(None) };
+        let mut poses = vec![Pose::IDENTITY; self.links.len()];
+        let mut active = vec![false; self.dof()];
+        let mut vel = vec![0.0f32; self.dof()];
+        for fi in 0..self.fingers.len() {
+            self.close_finger(fi, scene, &palm, &mut q, params, &mut poses, &mut active, &mut vel);
+        }
+        self.forward_into(&q, &palm, &mut poses);
+        let contacts = self.contacts(&poses, scene, params);
+        let mut finger_contact = vec![false; self.fingers.len()];
+        for c in &contacts {
+            if let Some(f) = c.finger {
+                finger_contact[f] = true;
+            }
+        }
+        let penetration = self.penetration(&poses, scene);
+        Ok(Some(ClosedGrasp { palm_pose: palm, backoff, q, contacts, finger_contact, penetration }))
+    }
+
+    /// Closes finger `fi` in place (conservative advancement). Scratch buffers are passed in so
+    /// that the loop does not allocate.
+    #[allow(clippy::too_many_arguments)]
+    fn close_finger(
+        &self,
+        fi: usize,
+        scene: &Scene,
+        palm: &Pose,
+        q: &mut [f32],
+        params: &CloseParams,
+        poses: &mut [Pose],
+        active: &mut [bool],
+        vel: &mut [f32],
+    ) {
+        let finger = &self.fingers[fi];
+        active.iter_mut().for_each(|a| *a = false);
+        vel.iter_mut().for_each(|v| *v = 0.0);
+        for &(d, v) in &finger.closing {
+            if v != 0.0 {
+                vel[d] = v;
+                let dof = &self.dofs[d];
+                active[d] = if v > 0.0 { q[d] < dof.upper } else { q[d] > dof.lower };
+            }
+        }
+        let tol = params.touch_tolerance;
+        for _ in 0..params.max_steps {
+            if !active.iter().any(|&a| a) {
+                return;
+            }
+            self.forward_into(q, palm, poses);
+            let mut dt = f32::INFINITY;
+            let mut moving_any = false;
+            for &l in &finger.links {
+                let link = &self.links[l];
+                // Speed bound of the link's points per unit closing time.
+                let mut speed = 0.0f32;
+                let mut moving = false;
+                for &j in &link.chain {
+                    let (d, mul) = match self.joints[j].drive {
+                        Drive::Actuated(d) => (d, 1.0),
+                        Drive::Mimic { dof, multiplier, .. } => (dof, multiplier),
+                        Drive::Fixed => continue,
+                    };
+                    if !active[d] {
+                        continue;
+                    }
+                    moving = true;
+                    let w = (vel[d] * mul).abs();
+                    let joint = &self.joints[j];
+                    let lever = match joint.kind {
+                        JointKind::Revolute => {
+                            // Joint origin (on the axis) in the link's frame.
+                            let origin_world = (poses[joint.parent] * joint.origin).translation;
+                            let p = poses[l].inverse_transform_point(origin_world);
+                            link.shapes.iter().map(|s| s.max_distance_from(p)).fold(0.0, f32::max)
+                        }
+                        _ => 1.0,
+                    };
+                    speed += w * lever;
+                }
+                if !moving || link.shapes.is_empty() {
+                    continue;
+                }
+                let mut gap = self.link_table_gap(l, &poses[l], scene).min(params.far);
+                if let Some(p) = self.link_proximity(l, &poses[l], scene, gap) {
+                    gap = gap.min(p.gap);
+                }
+                if gap <= tol {
+                    // Contact: stop every joint that moves this link.
+                    for &j in &link.chain {
+                        if let Drive::Actuated(d) | Drive::Mimic { dof: d, .. } = self.joints[j].drive {
+                            active[d] = false;
+                        }
+                    }
+                    continue;
+                }
+                moving_any = true;
+                if speed > 0.0 {
+                    dt = dt.min((gap - 0.5 * tol) / speed);
+                }
+            }
+            if !moving_any {
+                return;
+            }
+            // Joint limits.
+            for d in 0..self.dof() {
+                if active[d] {
+                    let dof = &self.dofs[d];
+                    let t =
+                        if vel[d] > 0.0 { (dof.upper - q[d]) / vel[d] } else { (dof.lower - q[d]) / vel[d] };
+                    dt = dt.min(t.max(0.0));
+                }
+            }
+            if !dt.is_finite() {
+                return;
+            }
+            for d in 0..self.dof() {
+                if active[d] {
+                    let dof = &self.dofs[d];
+                    q[d] = (q[d] + vel[d] * dt).clamp(dof.lower, dof.upper);
+                    if (vel[d] > 0.0 && q[d] >= dof.upper) || (vel[d] < 0.0 && q[d] <= dof.lower) {
+                        active[d] = false;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Contacts of the hand (at world link poses `poses`) with the object: see the module docs.
+    pub fn contacts(&self, poses: &[Pose], scene: &Scene, params: &CloseParams) -> Vec<Contact> {
+        let tol = params.touch_tolerance;
+        let mut out = Vec::new();
+        for (l, link) in self.links.iter().enumerate() {
+            let Some(p) = self.link_proximity(l, &poses[l], scene, tol) else { continue };
+            if p.gap > tol {
+                continue;
+            }
+            let first = out.len();
+            let mut central = false;
+            for cp in &link.contact_points {
+                let w = poses[l].transform_point(cp.position);
+                if cp.central && (w - p.on_link).length() <= params.central_radius {
+                    central = true;
+                }
+            }
+            out.push(Contact {
+                point: p.on_object,
+                normal: p.normal,
+                link: l,
+                finger: link.finger,
+                central,
+                gap: p.gap,
+            });
+            for cp in &link.contact_points {
+                let w = poses[l].transform_point(cp.position);
+                let local = scene.object_pose.inverse_transform_point(w);
+                let (s, on, n) = scene.object.signed_distance(local);
+                if s > params.contact_point_tolerance {
+                    continue;
+                }
+                let point = scene.object_pose.transform_point(on);
+                if cp.central {
+                    out[first].central = true;
+                }
+                // Extra contacts only where they add a distinct point (5 mm apart).
+                if out[first..].iter().all(|c| (c.point - point).length() > 5e-3) {
+                    out.push(Contact {
+                        point,
+                        normal: scene.object_pose.rotation * n,
+                        link: l,
+                        finger: link.finger,
+                        central: cp.central,
+                        gap: s,
+                    });
+                }
+            }
+        }
+        out
+    }
+}
+
+impl Hand {
+    /// A palm pose whose approach axis points along `dir` (world, need not be unit) and whose
+    /// grasp centre lies `standoff` metres before `target` (i.e. at `target - standoff * dir`),
+    /// rotated by `roll` radians about `dir`.
+    pub fn pose_facing(&self, target: Vec3, dir: Vec3, roll: f32, standoff: f32) -> Pose {
+        let dir = dir.normalize_or(Vec3::NEG_Z);
+        let rot = shapegrasp_geometry::math::Quat::from_axis_angle(dir, roll)
+            * shapegrasp_geometry::math::Quat::from_rotation_arc(self.approach, dir);
+        let center = target - standoff * dir;
+        Pose::from_parts(center - rot * self.grasp_center, rot)
+    }
+}

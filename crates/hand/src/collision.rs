@@ -1,0 +1,368 @@
+//! Collision of hand links against an object mesh and the table plane.
+//!
+//! Everything is in world coordinates (metres) unless said otherwise. A *gap* is a signed
+//! distance: positive = separated by that much, negative = penetrating that deep (an estimate:
+//! the deepest sampled point of the link's core inside the object, plus the proxy radius).
+//!
+//! Spheres and capsules are queried as point / segment distance minus radius: parry3d 0.31's
+//! capsule-vs-trimesh distance is wrong at metre scale with centimetre shapes (see
+//! `shared/notes/rust-stack.md`; regression test `parry_capsule_trimesh_metre_scale_bug`).
+
+use parry3d::query::{self, ClosestPoints, PointQuery};
+use parry3d::shape::{Cuboid, FeatureId, Segment, TriMesh, TriMeshFlags};
+use shapegrasp_geometry::math::{Pose, Vec3};
+use shapegrasp_geometry::mesh::Mesh;
+
+use crate::error::{HandError, Result};
+use crate::model::{Hand, Shape};
+
+/// An object to grasp: its mesh (object frame, metres, outward-oriented faces) with a BVH and
+/// pseudo-normals for inside tests.
+pub struct Object {
+    trimesh: TriMesh,
+    /// The same mesh in millimetres: parry3d's cuboid-vs-trimesh distance reads 0 for a true
+    /// 2 mm gap at metre scale (like its capsule query), and is right at millimetre scale.
+    trimesh_mm: TriMesh,
+    oriented: bool,
+    /// Centroid of the mesh vertices (object frame).
+    pub center: Vec3,
+    /// Largest distance from `center` to a vertex (object frame, metres).
+    pub radius: f32,
+}
+
+impl Object {
+    /// Builds the collision object. Fails for an empty mesh or non-finite vertices.
+    ///
+    /// Inside tests use parry's pseudo-normals when the mesh is manifold enough for them;
+    /// otherwise they fall back to the sign of the closest face's normal.
+    pub fn new(mesh: &Mesh) -> Result<Self> {
+        if mesh.faces.is_empty() || mesh.vertices.is_empty() {
+            return Err(HandError::invalid("object mesh", "has no faces"));
+        }
+        if let Some(i) = mesh.vertices.iter().position(|v| !v.is_finite()) {
+            return Err(HandError::invalid("object mesh", format!("vertex {i} is not finite")));
+        }
+        let (trimesh, oriented) =
+            match TriMesh::with_flags(mesh.vertices.clone(), mesh.faces.clone(), TriMeshFlags::ORIENTED) {
+                Ok(t) if t.pseudo_normals().is_some() => (t, true),
+                _ => (
+                    TriMesh::with_flags(mesh.vertices.clone(), mesh.faces.clone(), TriMeshFlags::empty())
+                        .map_err(|e| HandError::invalid("object mesh", format!("cannot build BVH: {e}")))?,
+                    false,
+                ),
+            };
+        let mm: Vec<Vec3> = mesh.vertices.iter().map(|v| *v * 1000.0).collect();
+        let trimesh_mm = TriMesh::with_flags(mm, mesh.faces.clone(), TriMeshFlags::empty())
+            .map_err(|e| HandError::invalid("object mesh", format!("cannot build BVH: {e}")))?;
+        let center = mesh.vertices.iter().copied().sum::<Vec3>() / mesh.vertices.len() as f32;
+        let radius = mesh.vertices.iter().map(|v| (*v - center).length()).fold(0.0, f32::max);
+        Ok(Self { trimesh, trimesh_mm, oriented, center, radius })
+    }
+
+    /// The parry3d mesh (object frame).
+    pub fn trimesh(&self) -> &TriMesh {
+        &self.trimesh
+    }
+
+    /// Signed distance of `p` (object frame): negative inside. Returns the closest surface point
+    /// and the outward face normal there.
+    pub fn signed_distance(&self, p: Vec3) -> (f32, Vec3, Vec3) {
+        let (proj, feature) = self.trimesh.project_local_point_and_get_feature(p);
+        let n = self.feature_normal(feature, proj.point, p);
+        let d = (p - proj.point).length();
+        let inside = if self.oriented { proj.is_inside } else { (p - proj.point).dot(n) < 0.0 };
+        (if inside { -d } else { d }, proj.point, n)
+    }
+
+    /// Whether `p` (object frame) is inside the object.
+    pub fn contains(&self, p: Vec3) -> bool {
+        self.signed_distance(p).0 < 0.0
+    }
+
+    fn feature_normal(&self, feature: FeatureId, on_surface: Vec3, query: Vec3) -> Vec3 {
+        let nf = self.trimesh.indices().len() as u32;
+        let face = match feature {
+            FeatureId::Face(f) => Some(f % nf),
+            _ => None,
+        };
+        if let Some(f) = face {
+            let t = self.trimesh.triangle(f);
+            let n = (t.b - t.a).cross(t.c - t.a);
+            if n.length_squared() > 0.0 {
+                return n.normalize();
+            }
+        }
+        // Edge or vertex: the direction from the surface to the query point (outward when the
+        // point is outside), else the nearest face's normal through a tiny projection.
+        let d = query - on_surface;
+        if d.length_squared() > 1e-16 {
+            let (_, inside_flag) =
+                (0, self.oriented && self.trimesh.project_local_point(query, false).is_inside);
+            let dn = d.normalize();
+            return if inside_flag { -dn } else { dn };
+        }
+        Vec3::Z
+    }
+}
+
+/// What the hand collides with: an object (with its world pose) and optionally a table plane.
+#[derive(Clone, Copy)]
+pub struct Scene<'a> {
+    /// The object.
+    pub object: &'a Object,
+    /// The object frame's pose in the world.
+    pub object_pose: Pose,
+    /// Height of the table plane `z = table_z` (world, z up), if there is one.
+    pub table_z: Option<f32>,
+}
+
+impl<'a> Scene<'a> {
+    /// An object at the world origin, no table.
+    pub fn new(object: &'a Object) -> Self {
+        Self { object, object_pose: Pose::IDENTITY, table_z: None }
+    }
+
+    /// The same scene with the object at `pose`.
+    pub fn with_object_pose(mut self, pose: Pose) -> Self {
+        self.object_pose = pose;
+        self
+    }
+
+    /// The same scene with a table at height `z`.
+    pub fn with_table(mut self, z: f32) -> Self {
+        self.table_z = Some(z);
+        self
+    }
+}
+
+/// The closest approach of a link (or one proxy) to the object.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Proximity {
+    /// Signed gap in metres (negative = penetration depth estimate).
+    pub gap: f32,
+    /// Closest point on the link's surface (world).
+    pub on_link: Vec3,
+    /// Closest point on the object's surface (world).
+    pub on_object: Vec3,
+    /// Outward object surface normal at `on_object` (world, unit).
+    pub normal: Vec3,
+}
+
+/// Signed gap between one proxy placed at `link_pose` (world) and the object, or `None` when
+/// the proxy is farther than `max_dist` from the object surface (a fast reject).
+pub fn shape_object_proximity(
+    shape: &Shape,
+    link_pose: &Pose,
+    scene: &Scene,
+    max_dist: f32,
+) -> Option<Proximity> {
+    // Work in the object frame.
+    let to_obj = scene.object_pose.inverse() * *link_pose;
+    let obj = scene.object;
+    let out = |gap: f32, on_link: Vec3, on_object: Vec3, normal: Vec3| Proximity {
+        gap,
+        on_link: scene.object_pose.transform_point(on_link),
+        on_object: scene.object_pose.transform_point(on_object),
+        normal: scene.object_pose.rotation * normal,
+    };
+    match *shape {
+        Shape::Sphere { center, radius } => {
+            let c = to_obj.transform_point(center);
+            let (s, p, n) = obj.signed_distance(c);
+            if s - radius > max_dist {
+                return None;
+            }
+            let dir = if s.abs() > 1e-7 { (c - p) / s } else { n };
+            Some(out(s - radius, c - dir * radius, p, n))
+        }
+        Shape::Capsule { a, b, radius } => {
+            let (a, b) = (to_obj.transform_point(a), to_obj.transform_point(b));
+            let seg = Segment::new(a, b);
+            let res = query::closest_points(
+                &Pose::IDENTITY,
+                &seg,
+                &Pose::IDENTITY,
+                &obj.trimesh,
+                max_dist + radius,
+            )
+            .unwrap_or(ClosestPoints::Disjoint);
+            match res {
+                ClosestPoints::Disjoint => None,
+                ClosestPoints::WithinMargin(ps, po) => {
+                    // The segment does not cross the surface: it is wholly outside or inside.
+                    let (s, p, n) = obj.signed_distance(ps);
+                    if s >= 0.0 {
+                        let d = (ps - po).length();
+                        let dir = if d > 1e-7 { (ps - po) / d } else { n };
+                        Some(out(d - radius, ps - dir * radius, po, dir_or(n, dir)))
+                    } else {
+                        let depth = deepest_on_segment(obj, a, b).max(-s);
+                        Some(out(-depth - radius, ps, p, n))
+                    }
+                }
+                ClosestPoints::Intersecting => {
+                    let depth = deepest_on_segment(obj, a, b);
+                    let mid = 0.5 * (a + b);
+                    let (_, p, n) = obj.signed_distance(mid);
+                    Some(out(-depth - radius, mid, p, n))
+                }
+            }
+        }
+        Shape::Box { pose, half_extents } => {
+            let bp = to_obj * pose;
+            let cub = Cuboid::new(half_extents * 1000.0);
+            let bp_mm = Pose::from_parts(bp.translation * 1000.0, bp.rotation);
+            let res =
+                query::closest_points(&bp_mm, &cub, &Pose::IDENTITY, &obj.trimesh_mm, max_dist * 1000.0)
+                    .unwrap_or(ClosestPoints::Disjoint);
+            let res = match res {
+                ClosestPoints::WithinMargin(a, b) => ClosestPoints::WithinMargin(a * 1e-3, b * 1e-3),
+                r => r,
+            };
+            match res {
+                ClosestPoints::Disjoint => None,
+                ClosestPoints::WithinMargin(pb, po) => {
+                    let (s, _, n) = obj.signed_distance(bp.translation);
+                    let d = (pb - po).length();
+                    if s >= 0.0 || s.abs() < d {
+                        let dir = if d > 1e-7 { (pb - po) / d } else { n };
+                        Some(out(d, pb, po, dir))
+                    } else {
+                        // The whole box is inside the object.
+                        let depth = deepest_in_box(obj, &bp, half_extents);
+                        Some(out(-depth, pb, po, n))
+                    }
+                }
+                ClosestPoints::Intersecting => {
+                    let depth = deepest_in_box(obj, &bp, half_extents);
+                    let (_, p, n) = obj.signed_distance(bp.translation);
+                    Some(out(-depth.max(1e-6), bp.translation, p, n))
+                }
+            }
+        }
+    }
+}
+
+fn dir_or(n: Vec3, dir: Vec3) -> Vec3 {
+    if dir.is_finite() && dir.length_squared() > 0.5 { dir } else { n }
+}
+
+/// Depth of the deepest of 9 samples along the segment inside the object (0 when none is).
+fn deepest_on_segment(obj: &Object, a: Vec3, b: Vec3) -> f32 {
+    (0..=8).map(|i| -obj.signed_distance(a.lerp(b, i as f32 / 8.0)).0).fold(0.0, f32::max)
+}
+
+/// Depth estimate of a box in the object: the deepest of its centre, corners and face centres.
+fn deepest_in_box(obj: &Object, pose: &Pose, h: Vec3) -> f32 {
+    let mut best = 0.0f32;
+    for i in 0..27 {
+        let s = Vec3::new((i % 3) as f32 - 1.0, ((i / 3) % 3) as f32 - 1.0, (i / 9) as f32 - 1.0);
+        best = best.max(-obj.signed_distance(pose.transform_point(s * h)).0);
+    }
+    best
+}
+
+/// Signed gap of one proxy above the table plane `z = table_z` (world); negative = below.
+pub fn shape_table_gap(shape: &Shape, link_pose: &Pose, table_z: f32) -> f32 {
+    match *shape {
+        Shape::Sphere { center, radius } => link_pose.transform_point(center).z - radius - table_z,
+        Shape::Capsule { a, b, radius } => {
+            link_pose.transform_point(a).z.min(link_pose.transform_point(b).z) - radius - table_z
+        }
+        Shape::Box { pose, half_extents } => {
+            let p = *link_pose * pose;
+            let ex = p.rotation * Vec3::X;
+            let ey = p.rotation * Vec3::Y;
+            let ez = p.rotation * Vec3::Z;
+            let reach =
+                ex.z.abs() * half_extents.x + ey.z.abs() * half_extents.y + ez.z.abs() * half_extents.z;
+            p.translation.z - reach - table_z
+        }
+    }
+}
+
+/// The worst penetration of a hand configuration.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Penetration {
+    /// Deepest penetration into the object over all links (metres, >= 0).
+    pub object: f32,
+    /// Deepest penetration below the table over all links (metres, >= 0).
+    pub table: f32,
+    /// The link with the deepest object penetration, if any penetrates.
+    pub object_link: Option<usize>,
+}
+
+impl Hand {
+    /// Closest approach of link `link` (at world pose `link_pose`) to the object over all its
+    /// proxies, or `None` when all are farther than `max_dist` (or it has none).
+    pub fn link_proximity(
+        &self,
+        link: usize,
+        link_pose: &Pose,
+        scene: &Scene,
+        max_dist: f32,
+    ) -> Option<Proximity> {
+        let mut best: Option<Proximity> = None;
+        for s in &self.links[link].shapes {
+            let lim = best.map_or(max_dist, |b| b.gap.min(max_dist));
+            if let Some(p) = shape_object_proximity(s, link_pose, scene, lim)
+                && best.is_none_or(|b| p.gap < b.gap)
+            {
+                best = Some(p);
+            }
+        }
+        best
+    }
+
+    /// Signed gap of link `link` above the table (`f32::INFINITY` without table or proxies).
+    pub fn link_table_gap(&self, link: usize, link_pose: &Pose, scene: &Scene) -> f32 {
+        match scene.table_z {
+            Some(z) => self.links[link]
+                .shapes
+                .iter()
+                .map(|s| shape_table_gap(s, link_pose, z))
+                .fold(f32::INFINITY, f32::min),
+            None => f32::INFINITY,
+        }
+    }
+
+    /// Smallest signed gap between any of `links` and the object or table (`f32::INFINITY` when
+    /// nothing is within `max_dist`). `poses` are the world link poses from forward kinematics.
+    pub fn min_gap(
+        &self,
+        links: impl IntoIterator<Item = usize>,
+        poses: &[Pose],
+        scene: &Scene,
+        max_dist: f32,
+    ) -> f32 {
+        let mut g = f32::INFINITY;
+        for l in links {
+            g = g.min(self.link_table_gap(l, &poses[l], scene));
+            if let Some(p) = self.link_proximity(l, &poses[l], scene, max_dist.min(g)) {
+                g = g.min(p.gap);
+            }
+        }
+        g
+    }
+
+    /// Whether any link penetrates the object or the table deeper than `tolerance` (metres).
+    pub fn collides(&self, poses: &[Pose], scene: &Scene, tolerance: f32) -> bool {
+        self.min_gap(0..self.links.len(), poses, scene, 0.0) < -tolerance
+    }
+
+    /// The worst object and table penetration of the hand at world link poses `poses`.
+    pub fn penetration(&self, poses: &[Pose], scene: &Scene) -> Penetration {
+        let mut pen = Penetration::default();
+        for (l, pose) in poses.iter().enumerate() {
+            pen.table = pen.table.max(-self.link_table_gap(l, pose, scene));
+            if let Some(p) = self.link_proximity(l, pose, scene, 0.0)
+                && -p.gap > pen.object
+            {
+                pen.object = -p.gap;
+                pen.object_link = Some(l);
+            }
+        }
+        pen.table = pen.table.max(0.0);
+        pen
+    }
+}
