@@ -7,10 +7,14 @@
 //! - [`mesh`]: the indexed triangle [`Mesh`], its measures and the normalisation used project-wide.
 //! - [`primitives`]: analytic meshes (box, sphere) for tests and scenes.
 //! - [`bvh`]: ray casts, closest points and distances through parry3d's BVH.
-//! - [`io`]: atomic file writing shared by every crate that writes outputs.
+//! - [`occupancy`]: inside/outside labels by the fast generalized winding number.
 //! - [`mc`]: marching cubes (dense grid -> watertight, outward-oriented mesh).
 //! - [`mise`]: multi-resolution iso-surface extraction of implicit functions (ONet MISE).
 //! - [`metrics`]: shape metrics (volumetric IoU/F1, Chamfer-L1, F-score, normal consistency).
+//! - [`io`]: mesh loading/saving (PLY, OBJ, STL, OFF), `.npy`/`.npz` arrays, and the atomic
+//!   file writing shared by every crate that writes outputs.
+//! - [`topology`]: watertightness, boundary edges, connected components.
+//! - [`sample`]: seeded area-weighted surface sampling.
 //!
 //! Units are metres unless a function says "normalised frame" (bounding box centred at the origin,
 //! longest side 1; see [`mesh::Normalization`]).
@@ -24,9 +28,13 @@ pub mod mc;
 pub mod mesh;
 pub mod metrics;
 pub mod mise;
+pub mod occupancy;
 pub mod primitives;
 pub mod rng;
+pub mod sample;
+pub mod topology;
 
 pub use bvh::Bvh;
 pub use error::{GeometryError, Result};
 pub use mesh::{Aabb, Mesh, Normalization};
+pub use occupancy::Occupancy;
