@@ -1,6 +1,6 @@
 //! Occupancy speed: 100k uniform points (box padded by 10 %) against a 16k-triangle YCB mesh.
 //!
-//! Mesh: the first of assets/ycb/*.ply, else ../shared/assets/ycb_16k_ply/035_power_drill.ply
+//! Mesh: the first of assets/ycb/*.ply, else ../shared/assets/ycb_16k_ply/002_master_chef_can.ply
 //! (or $SHAPEGRASP_SHARED), else an icosphere of 20,480 triangles. Run with
 //! `cargo bench -p shapegrasp-geometry --bench occupancy -- --warm-up-time 1 --measurement-time 3`.
 
@@ -21,7 +21,7 @@ fn bench_mesh() -> (String, Mesh) {
         .unwrap_or_default();
     candidates.sort();
     if let Some(s) = common::shared_dir() {
-        candidates.push(s.join("assets/ycb_16k_ply/035_power_drill.ply"));
+        candidates.push(s.join("assets/ycb_16k_ply/002_master_chef_can.ply"));
     }
     for p in candidates {
         if let Ok(m) = common::read_ply(&p) {

@@ -8,6 +8,7 @@
 //! - [`primitives`]: analytic meshes (box, sphere) for tests and scenes.
 //! - [`bvh`]: ray casts, closest points and distances through parry3d's BVH.
 //! - [`occupancy`]: inside/outside labels by the fast generalized winding number.
+//! - [`queries`]: labelled query points for training and evaluation (Algorithm 1).
 //! - [`io`]: atomic file writing shared by every crate that writes outputs.
 //!
 //! Units are metres unless a function says "normalised frame" (bounding box centred at the origin,
@@ -21,6 +22,7 @@ pub mod math;
 pub mod mesh;
 pub mod occupancy;
 pub mod primitives;
+pub mod queries;
 pub mod rng;
 
 pub use bvh::Bvh;
