@@ -15,6 +15,7 @@
 //!   file writing shared by every crate that writes outputs.
 //! - [`topology`]: watertightness, boundary edges, connected components.
 //! - [`sample`]: seeded area-weighted surface sampling.
+//! - [`queries`]: labelled query points for training and evaluation (Algorithm 1).
 //!
 //! Units are metres unless a function says "normalised frame" (bounding box centred at the origin,
 //! longest side 1; see [`mesh::Normalization`]).
@@ -30,6 +31,7 @@ pub mod metrics;
 pub mod mise;
 pub mod occupancy;
 pub mod primitives;
+pub mod queries;
 pub mod rng;
 pub mod sample;
 pub mod topology;
