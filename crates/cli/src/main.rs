@@ -40,6 +40,12 @@ enum Command {
     /// Mesh tools: info, surface sampling, occupancy labels, query sets, iso-surfaces.
     #[command(subcommand)]
     Mesh(cmd::mesh::MeshCmd),
+    /// Render a depth image (and normals) of meshes on an optional table: clean, basic or Kinect.
+    Render(cmd::sensor::RenderArgs),
+    /// Render N random views on the upper hemisphere around an object: cameras + depth PNGs.
+    Views(cmd::sensor::ViewsArgs),
+    /// Depth image -> point cloud (world or camera frame), optionally with the table removed.
+    Cloud(cmd::sensor::CloudArgs),
 }
 
 fn main() -> ExitCode {
@@ -51,6 +57,9 @@ fn main() -> ExitCode {
     }
     let result = match cli.command {
         Command::Mesh(c) => cmd::mesh::run(c),
+        Command::Render(a) => cmd::sensor::run_render(a),
+        Command::Views(a) => cmd::sensor::run_views(a),
+        Command::Cloud(a) => cmd::sensor::run_cloud(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

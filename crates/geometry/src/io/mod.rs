@@ -7,6 +7,8 @@
 use std::io::Write;
 use std::path::Path;
 
+pub mod point_cloud;
+
 use crate::error::{GeometryError, Result};
 
 /// Writes a file atomically: `fill` writes into a buffered temporary file beside `path`, which

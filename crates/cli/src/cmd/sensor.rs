@@ -1,0 +1,274 @@
+//! `shapegrasp render | views | cloud`: depth rendering, random views, depth -> point cloud.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, ValueEnum};
+use shapegrasp_geometry::Mesh;
+use shapegrasp_geometry::io::load_mesh;
+use shapegrasp_geometry::math::Mat4;
+use shapegrasp_sensor::camera::{check_rigid, parse_mat4};
+use shapegrasp_sensor::cloud::{SegmentConfig, backproject, save_points, segment_object};
+use shapegrasp_sensor::depth::{save_depth_preview, save_normals_png};
+use shapegrasp_sensor::kinect::{KinectConfig, SensorMode, simulate};
+use shapegrasp_sensor::render::{RenderOptions, Scene, render};
+use shapegrasp_sensor::views::{ViewSampling, hemisphere_views, resting_pose};
+use shapegrasp_sensor::{Camera, DepthImage};
+
+/// Sensor model of the rendered depth.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum Sensor {
+    /// Exact ray-cast depth.
+    Clean,
+    /// Clean depth plus Gaussian noise; edge pixels noisier and half removed.
+    Basic,
+    /// Kinect v1 structured-light simulation (projector shadows, 9x9 window, 1/8 px disparity).
+    Kinect,
+}
+
+impl From<Sensor> for SensorMode {
+    fn from(s: Sensor) -> Self {
+        match s {
+            Sensor::Clean => SensorMode::Clean,
+            Sensor::Basic => SensorMode::Basic,
+            Sensor::Kinect => SensorMode::Kinect,
+        }
+    }
+}
+
+/// Scene flags shared by `render` and `views`.
+#[derive(Args, Debug)]
+pub struct SceneArgs {
+    /// Object mesh (PLY, OBJ, STL or OFF), metres; repeat for several objects.
+    #[arg(long, required = true)]
+    mesh: Vec<PathBuf>,
+    /// Pose of each mesh in the world: a JSON 4x4 row-major matrix (or {"world_from_object": ...});
+    /// repeat in the order of --mesh. Without it a mesh is used as is, or, with --table, placed
+    /// resting on the table, centred on the world z axis.
+    #[arg(long)]
+    pose: Vec<PathBuf>,
+    /// Add the table plane world z = --table-z.
+    #[arg(long)]
+    table: bool,
+    /// Height of the table plane (world z, metres).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    table_z: f32,
+    /// Sensor model.
+    #[arg(long, value_enum, default_value_t = Sensor::Clean)]
+    sensor: Sensor,
+    /// Seed of the sensor noise (and of the views).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+}
+
+/// Arguments of `render`.
+#[derive(Args, Debug)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+    /// Camera file (JSON: width, height, fx, fy, cx, cy or K, depth_scale, world_from_camera).
+    #[arg(long)]
+    camera: PathBuf,
+    /// Depth image to write: 16-bit PNG (units of the camera's depth_scale) or float32 .npy (m).
+    #[arg(long)]
+    out: PathBuf,
+    /// Also write camera-frame normals as an RGB PNG ((n + 1) / 2).
+    #[arg(long)]
+    normals_out: Option<PathBuf>,
+    /// Also write a colour-mapped picture of the depth (near blue, far yellow, no reading black).
+    #[arg(long)]
+    preview_out: Option<PathBuf>,
+}
+
+/// Arguments of `views`.
+#[derive(Args, Debug)]
+pub struct ViewsArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+    /// Number of views.
+    #[arg(long)]
+    n: usize,
+    /// Output folder: NNNN.json (camera) and NNNN.png (depth) per view.
+    #[arg(long)]
+    out: PathBuf,
+    /// Camera intrinsics template (its pose is replaced); default: Kinect v1 (640x480, f = 525 px).
+    #[arg(long)]
+    camera: Option<PathBuf>,
+    /// Lowest camera elevation above the horizontal, degrees.
+    #[arg(long, default_value_t = 15.0)]
+    elevation_min: f32,
+    /// Highest camera elevation, degrees.
+    #[arg(long, default_value_t = 75.0)]
+    elevation_max: f32,
+    /// Nearest camera distance to the object centre, metres.
+    #[arg(long, default_value_t = 0.5)]
+    distance_min: f32,
+    /// Farthest camera distance, metres.
+    #[arg(long, default_value_t = 1.2)]
+    distance_max: f32,
+}
+
+/// Output frame of `cloud`.
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum Frame {
+    /// World frame (through the camera's world_from_camera).
+    World,
+    /// Camera frame (OpenCV: x right, y down, z forward).
+    Camera,
+}
+
+/// Arguments of `cloud`.
+#[derive(Args, Debug)]
+pub struct CloudArgs {
+    /// Depth image: 16-bit PNG (times the camera's depth_scale) or float32 .npy in metres.
+    #[arg(long)]
+    depth: PathBuf,
+    /// Camera file of the depth image.
+    #[arg(long)]
+    camera: PathBuf,
+    /// Remove the table (RANSAC plane), keep the object cluster, drop outliers, recover the bottom.
+    #[arg(long)]
+    segment_table: bool,
+    /// Frame of the output points.
+    #[arg(long, value_enum, default_value_t = Frame::World)]
+    frame: Frame,
+    /// Output: .ply (binary) or .npy (float32, shape (N, 3)).
+    #[arg(long)]
+    out: PathBuf,
+    /// Seed of the RANSAC plane fit.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Table plane inlier tolerance, metres.
+    #[arg(long, default_value_t = 0.008)]
+    plane_tolerance: f32,
+    /// Region of interest for the object cluster, pixels "u0,v0,u1,v1" (default: central half).
+    #[arg(long, value_delimiter = ',', num_args = 4)]
+    roi: Option<Vec<u32>>,
+    /// Only accept a table plane within this angle (degrees) of horizontal (world z up).
+    #[arg(long)]
+    max_table_tilt: Option<f32>,
+}
+
+fn load_pose(path: &Path) -> Result<Mat4> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
+    let value: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| anyhow::anyhow!("{}: not valid JSON: {e}", path.display()))?;
+    let value = value.get("world_from_object").cloned().unwrap_or(value);
+    let m = parse_mat4(&value).map_err(|e| anyhow::anyhow!("{}: pose: {e}", path.display()))?;
+    check_rigid(&m).map_err(|e| anyhow::anyhow!("{}: pose: {e}", path.display()))?;
+    Ok(m)
+}
+
+/// Loads the meshes and places them; returns the scene and the centre of the objects' box.
+fn build_scene(a: &SceneArgs) -> Result<(Scene, shapegrasp_geometry::math::Vec3)> {
+    if !a.pose.is_empty() && a.pose.len() != a.mesh.len() {
+        bail!("--pose given {} times for {} meshes: give one per --mesh or none", a.pose.len(), a.mesh.len());
+    }
+    let mut scene = if a.table { Scene::new().with_table(a.table_z) } else { Scene::new() };
+    let mut bounds: Option<shapegrasp_geometry::Aabb> = None;
+    for (i, path) in a.mesh.iter().enumerate() {
+        let mesh: Mesh = load_mesh(path)?;
+        let pose = match a.pose.get(i) {
+            Some(p) => load_pose(p)?,
+            None if a.table => resting_pose(&mesh, a.table_z)?,
+            None => Mat4::IDENTITY,
+        };
+        let id = scene.add_mesh(&mesh, &pose).with_context(|| format!("{}", path.display()))?;
+        let b = scene.object_aabb(id);
+        bounds = Some(match bounds {
+            Some(o) => shapegrasp_geometry::Aabb { min: o.min.min(b.min), max: o.max.max(b.max) },
+            None => b,
+        });
+    }
+    Ok((scene, bounds.expect("at least one mesh").center()))
+}
+
+fn sense(
+    scene: &Scene,
+    camera: &Camera,
+    a: &SceneArgs,
+    seed: u64,
+) -> Result<(DepthImage, Vec<shapegrasp_geometry::math::Vec3>)> {
+    let r = render(scene, camera, &RenderOptions::default());
+    let depth = simulate(a.sensor.into(), &r, scene, camera, &KinectConfig::default(), seed)?;
+    Ok((depth, r.normals))
+}
+
+/// Runs `render`.
+pub fn run_render(a: RenderArgs) -> Result<()> {
+    let camera = Camera::load(&a.camera)?;
+    let (scene, _) = build_scene(&a.scene)?;
+    let (depth, normals) = sense(&scene, &camera, &a.scene, a.scene.seed)?;
+    if depth.valid_count() == 0 {
+        tracing::warn!("the camera sees nothing: the depth image has no reading");
+    }
+    depth.save(&a.out, camera.depth_scale)?;
+    if let Some(p) = &a.normals_out {
+        save_normals_png(p, camera.width, camera.height, &normals)?;
+    }
+    if let Some(p) = &a.preview_out {
+        save_depth_preview(p, &depth, None)?;
+    }
+    tracing::info!(valid = depth.valid_count(), out = %a.out.display(), "rendered");
+    Ok(())
+}
+
+/// Runs `views`.
+pub fn run_views(a: ViewsArgs) -> Result<()> {
+    let template = match &a.camera {
+        Some(p) => Camera::load(p)?,
+        None => Camera::kinect_v1(Mat4::IDENTITY),
+    };
+    let sampling = ViewSampling {
+        elevation_deg: (a.elevation_min, a.elevation_max),
+        distance: (a.distance_min, a.distance_max),
+    };
+    let (scene, centre) = build_scene(&a.scene)?;
+    let poses = hemisphere_views(centre, a.n, a.scene.seed, &sampling)?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let pb = crate::util::progress(a.n as u64, "views");
+    for (i, pose) in poses.iter().enumerate() {
+        let cam = template.with_pose(*pose);
+        // A per-view noise seed, so views differ but stay reproducible.
+        let seed = a.scene.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(i as u64);
+        let (depth, _) = sense(&scene, &cam, &a.scene, seed)?;
+        cam.save(&a.out.join(format!("{i:04}.json")))?;
+        depth.save(&a.out.join(format!("{i:04}.png")), cam.depth_scale)?;
+        pb.inc(1);
+    }
+    pb.finish_and_clear();
+    tracing::info!(n = a.n, out = %a.out.display(), "views written");
+    Ok(())
+}
+
+/// Runs `cloud`.
+pub fn run_cloud(a: CloudArgs) -> Result<()> {
+    let camera = Camera::load(&a.camera)?;
+    let depth = DepthImage::load(&a.depth, camera.depth_scale)?;
+    let name = a.depth.display().to_string();
+    let mut cloud = backproject(&depth, &camera, &name)?;
+    cloud.transform(&camera.world_from_camera);
+    if a.segment_table {
+        let config = SegmentConfig {
+            plane_tolerance: a.plane_tolerance,
+            roi: a.roi.as_ref().map(|r| [r[0], r[1], r[2], r[3]]),
+            max_tilt_deg: a.max_table_tilt,
+            ..SegmentConfig::default()
+        };
+        let seg = segment_object(&cloud, &camera, camera.position(), &config, a.seed)
+            .with_context(|| name.clone())?;
+        tracing::info!(
+            points = seg.object.len(),
+            recovered = seg.recovered,
+            outliers = seg.outliers,
+            "object segmented"
+        );
+        cloud = seg.object;
+    }
+    if a.frame == Frame::Camera {
+        cloud.transform(&camera.camera_from_world());
+    }
+    save_points(&a.out, &cloud.points)?;
+    tracing::info!(points = cloud.len(), out = %a.out.display(), "cloud written");
+    Ok(())
+}
