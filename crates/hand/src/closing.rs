@@ -87,6 +87,8 @@ pub struct ClosedGrasp {
     pub finger_contact: Vec<bool>,
     /// Worst penetration at the final configuration.
     pub penetration: Penetration,
+    /// Closing steps taken over all fingers (a cost diagnostic).
+    pub steps: usize,
 }
 
 impl ClosedGrasp {
@@ -188,8 +190,9 @@ impl Hand {
         let mut poses = vec![Pose::IDENTITY; self.links.len()];
         let mut active = vec![false; self.dof()];
         let mut vel = vec![0.0f32; self.dof()];
+        let mut steps = 0;
         for fi in 0..self.fingers.len() {
-            self.close_finger(fi, scene, &palm, &mut q, params, &mut poses, &mut active, &mut vel);
+            steps += self.close_finger(fi, scene, &palm, &mut q, params, &mut poses, &mut active, &mut vel);
         }
         self.forward_into(&q, &palm, &mut poses);
         let contacts = self.contacts(&poses, scene, params);
@@ -200,7 +203,7 @@ impl Hand {
             }
         }
         let penetration = self.penetration(&poses, scene);
-        Ok(Some(ClosedGrasp { palm_pose: palm, backoff, q, contacts, finger_contact, penetration }))
+        Ok(Some(ClosedGrasp { palm_pose: palm, backoff, q, contacts, finger_contact, penetration, steps }))
     }
 
     /// Closes finger `fi` in place (conservative advancement). Scratch buffers are passed in so
@@ -216,7 +219,7 @@ impl Hand {
         poses: &mut [Pose],
         active: &mut [bool],
         vel: &mut [f32],
-    ) {
+    ) -> usize {
         let finger = &self.fingers[fi];
         active.iter_mut().for_each(|a| *a = false);
         vel.iter_mut().for_each(|v| *v = 0.0);
@@ -228,9 +231,9 @@ impl Hand {
             }
         }
         let tol = params.touch_tolerance;
-        for _ in 0..params.max_steps {
+        for step in 0..params.max_steps {
             if !active.iter().any(|&a| a) {
-                return;
+                return step;
             }
             self.forward_into(q, palm, poses);
             let mut dt = f32::INFINITY;
@@ -285,7 +288,7 @@ impl Hand {
                 }
             }
             if !moving_any {
-                return;
+                return step;
             }
             // Joint limits.
             for d in 0..self.dof() {
@@ -297,7 +300,7 @@ impl Hand {
                 }
             }
             if !dt.is_finite() {
-                return;
+                return step;
             }
             for d in 0..self.dof() {
                 if active[d] {
@@ -309,6 +312,7 @@ impl Hand {
                 }
             }
         }
+        params.max_steps
     }
 
     /// Contacts of the hand (at world link poses `poses`) with the object: see the module docs.
@@ -339,7 +343,11 @@ impl Hand {
             for cp in &link.contact_points {
                 let w = poses[l].transform_point(cp.position);
                 let local = scene.object_pose.inverse_transform_point(w);
-                let (s, on, n) = scene.object.signed_distance(local);
+                let Some((s, on, n)) =
+                    scene.object.signed_distance_within(local, params.contact_point_tolerance)
+                else {
+                    continue;
+                };
                 if s > params.contact_point_tolerance {
                     continue;
                 }

@@ -8,8 +8,8 @@
 //! capsule-vs-trimesh distance is wrong at metre scale with centimetre shapes (see
 //! `shared/notes/rust-stack.md`; regression test `parry_capsule_trimesh_metre_scale_bug`).
 
-use parry3d::query::{self, ClosestPoints, PointQuery};
-use parry3d::shape::{Cuboid, FeatureId, Segment, TriMesh, TriMeshFlags};
+use parry3d::query::{self, ClosestPoints, PointQueryWithLocation};
+use parry3d::shape::{Cuboid, TriMesh, TriMeshFlags};
 use shapegrasp_geometry::math::{Pose, Vec3};
 use shapegrasp_geometry::mesh::Mesh;
 
@@ -65,43 +65,35 @@ impl Object {
     }
 
     /// Signed distance of `p` (object frame): negative inside. Returns the closest surface point
-    /// and the outward face normal there.
+    /// and the outward surface normal there.
     pub fn signed_distance(&self, p: Vec3) -> (f32, Vec3, Vec3) {
-        let (proj, feature) = self.trimesh.project_local_point_and_get_feature(p);
-        let n = self.feature_normal(feature, proj.point, p);
-        let d = (p - proj.point).length();
-        let inside = if self.oriented { proj.is_inside } else { (p - proj.point).dot(n) < 0.0 };
-        (if inside { -d } else { d }, proj.point, n)
+        self.signed_distance_within(p, f32::MAX).unwrap_or((f32::INFINITY, p, Vec3::Z))
     }
 
-    /// Whether `p` (object frame) is inside the object.
+    /// [`Object::signed_distance`] when the surface is within `max_dist` of `p`, else `None`
+    /// (a bounded BVH search: much faster for nearby points).
+    pub fn signed_distance_within(&self, p: Vec3, max_dist: f32) -> Option<(f32, Vec3, Vec3)> {
+        let (proj, (tri, _loc)) =
+            self.trimesh.project_local_point_and_get_location_with_max_dist(p, false, max_dist)?;
+        let t = self.trimesh.triangle(tri);
+        let face_n = (t.b - t.a).cross(t.c - t.a).normalize_or(Vec3::Z);
+        let v = p - proj.point;
+        let d = v.length();
+        let inside = if self.oriented { proj.is_inside } else { v.dot(face_n) < 0.0 };
+        // The outward normal: along the offset when it is well defined (edges and vertices
+        // included), else the face's.
+        let n = if d > 1e-6 { if inside { -v / d } else { v / d } } else { face_n };
+        Some((if inside { -d } else { d }, proj.point, n))
+    }
+
+    /// Whether `p` (object frame) is inside the object (an unbounded search, but free outside
+    /// the bounding box).
     pub fn contains(&self, p: Vec3) -> bool {
+        let b = self.trimesh.local_aabb();
+        if p.cmplt(b.mins).any() || p.cmpgt(b.maxs).any() {
+            return false;
+        }
         self.signed_distance(p).0 < 0.0
-    }
-
-    fn feature_normal(&self, feature: FeatureId, on_surface: Vec3, query: Vec3) -> Vec3 {
-        let nf = self.trimesh.indices().len() as u32;
-        let face = match feature {
-            FeatureId::Face(f) => Some(f % nf),
-            _ => None,
-        };
-        if let Some(f) = face {
-            let t = self.trimesh.triangle(f);
-            let n = (t.b - t.a).cross(t.c - t.a);
-            if n.length_squared() > 0.0 {
-                return n.normalize();
-            }
-        }
-        // Edge or vertex: the direction from the surface to the query point (outward when the
-        // point is outside), else the nearest face's normal through a tiny projection.
-        let d = query - on_surface;
-        if d.length_squared() > 1e-16 {
-            let (_, inside_flag) =
-                (0, self.oriented && self.trimesh.project_local_point(query, false).is_inside);
-            let dn = d.normalize();
-            return if inside_flag { -dn } else { dn };
-        }
-        Vec3::Z
     }
 }
 
@@ -168,7 +160,12 @@ pub fn shape_object_proximity(
     match *shape {
         Shape::Sphere { center, radius } => {
             let c = to_obj.transform_point(center);
-            let (s, p, n) = obj.signed_distance(c);
+            let (s, p, n) = match obj.signed_distance_within(c, max_dist + radius) {
+                Some(r) => r,
+                // Far from the surface: outside, or deep inside.
+                None if obj.contains(c) => obj.signed_distance(c),
+                None => return None,
+            };
             if s - radius > max_dist {
                 return None;
             }
@@ -177,20 +174,27 @@ pub fn shape_object_proximity(
         }
         Shape::Capsule { a, b, radius } => {
             let (a, b) = (to_obj.transform_point(a), to_obj.transform_point(b));
-            let seg = Segment::new(a, b);
-            let res = query::closest_points(
-                &Pose::IDENTITY,
-                &seg,
-                &Pose::IDENTITY,
-                &obj.trimesh,
-                max_dist + radius,
-            )
-            .unwrap_or(ClosestPoints::Disjoint);
+            let res = match crate::distance::segment_mesh_closest(&obj.trimesh, a, b, max_dist + radius) {
+                None => ClosestPoints::Disjoint,
+                Some((ps, po, _)) if (ps - po).length_squared() < 1e-14 => ClosestPoints::Intersecting,
+                Some((ps, po, _)) => ClosestPoints::WithinMargin(ps, po),
+            };
             match res {
-                ClosestPoints::Disjoint => None,
+                ClosestPoints::Disjoint => {
+                    let mid = 0.5 * (a + b);
+                    if !obj.contains(mid) {
+                        return None;
+                    }
+                    let depth = deepest_on_segment(obj, a, b);
+                    let (_, p, n) = obj.signed_distance(mid);
+                    Some(out(-depth - radius, mid, p, n))
+                }
                 ClosestPoints::WithinMargin(ps, po) => {
                     // The segment does not cross the surface: it is wholly outside or inside.
-                    let (s, p, n) = obj.signed_distance(ps);
+                    let d0 = (ps - po).length();
+                    let (s, p, n) = obj
+                        .signed_distance_within(ps, d0 * 1.01 + 1e-5)
+                        .unwrap_or_else(|| obj.signed_distance(ps));
                     if s >= 0.0 {
                         let d = (ps - po).length();
                         let dir = if d > 1e-7 { (ps - po) / d } else { n };
@@ -212,15 +216,20 @@ pub fn shape_object_proximity(
             let bp = to_obj * pose;
             let cub = Cuboid::new(half_extents * 1000.0);
             let bp_mm = Pose::from_parts(bp.translation * 1000.0, bp.rotation);
-            let res =
-                query::closest_points(&bp_mm, &cub, &Pose::IDENTITY, &obj.trimesh_mm, max_dist * 1000.0)
-                    .unwrap_or(ClosestPoints::Disjoint);
+            let res = tight_closest_points(&bp_mm, &cub, &obj.trimesh_mm, max_dist * 1000.0);
             let res = match res {
                 ClosestPoints::WithinMargin(a, b) => ClosestPoints::WithinMargin(a * 1e-3, b * 1e-3),
                 r => r,
             };
             match res {
-                ClosestPoints::Disjoint => None,
+                ClosestPoints::Disjoint => {
+                    if !obj.contains(bp.translation) {
+                        return None;
+                    }
+                    let depth = deepest_in_box(obj, &bp, half_extents);
+                    let (_, p, n) = obj.signed_distance(bp.translation);
+                    Some(out(-depth, bp.translation, p, n))
+                }
                 ClosestPoints::WithinMargin(pb, po) => {
                     let (s, _, n) = obj.signed_distance(bp.translation);
                     let d = (pb - po).length();
@@ -243,13 +252,41 @@ pub fn shape_object_proximity(
     }
 }
 
+/// Closest points between a shape and a mesh within `max_dist`, in two passes: parry's
+/// `distance` (a best-first BVH search that prunes well), then `closest_points` with a margin
+/// just above that distance. A single `closest_points` call with a centimetre margin visits every
+/// triangle within the margin and measured ~1 ms near a 5k-triangle sphere (used for boxes only;
+/// segments go through [`crate::distance`]).
+fn tight_closest_points(
+    pose: &Pose,
+    shape: &dyn parry3d::shape::Shape,
+    mesh: &TriMesh,
+    max_dist: f32,
+) -> ClosestPoints {
+    let Ok(d) = query::distance(pose, shape, &Pose::IDENTITY, mesh) else { return ClosestPoints::Disjoint };
+    let d = d.distance;
+    if d > max_dist {
+        return ClosestPoints::Disjoint;
+    }
+    if d <= 0.0 {
+        return ClosestPoints::Intersecting;
+    }
+    query::closest_points(pose, shape, &Pose::IDENTITY, mesh, d * 1.0001 + 1e-6)
+        .unwrap_or(ClosestPoints::Disjoint)
+}
+
 fn dir_or(n: Vec3, dir: Vec3) -> Vec3 {
     if dir.is_finite() && dir.length_squared() > 0.5 { dir } else { n }
 }
 
 /// Depth of the deepest of 9 samples along the segment inside the object (0 when none is).
 fn deepest_on_segment(obj: &Object, a: Vec3, b: Vec3) -> f32 {
-    (0..=8).map(|i| -obj.signed_distance(a.lerp(b, i as f32 / 8.0)).0).fold(0.0, f32::max)
+    (0..=8)
+        .map(|i| {
+            let p = a.lerp(b, i as f32 / 8.0);
+            if obj.contains(p) { -obj.signed_distance(p).0 } else { 0.0 }
+        })
+        .fold(0.0, f32::max)
 }
 
 /// Depth estimate of a box in the object: the deepest of its centre, corners and face centres.
@@ -257,7 +294,10 @@ fn deepest_in_box(obj: &Object, pose: &Pose, h: Vec3) -> f32 {
     let mut best = 0.0f32;
     for i in 0..27 {
         let s = Vec3::new((i % 3) as f32 - 1.0, ((i / 3) % 3) as f32 - 1.0, (i / 9) as f32 - 1.0);
-        best = best.max(-obj.signed_distance(pose.transform_point(s * h)).0);
+        let p = pose.transform_point(s * h);
+        if obj.contains(p) {
+            best = best.max(-obj.signed_distance(p).0);
+        }
     }
     best
 }

@@ -33,6 +33,7 @@
 
 pub mod closing;
 pub mod collision;
+pub mod distance;
 pub mod error;
 pub mod kinematics;
 pub mod mesh;

@@ -43,36 +43,40 @@ pub fn render(parts: &[(&Mesh, [u8; 3])], camera: &Camera, width: u32, height: u
     if width == 0 || height == 0 {
         return Err(HandError::invalid("render", "image size must be positive"));
     }
-    let mut all = Mesh::default();
-    let mut color_of_face: Vec<[u8; 3]> = Vec::new();
+    // One BVH per part, so that a hit knows its part (and colour); rays take the nearest hit.
+    let mut bvhs = Vec::with_capacity(parts.len());
     for (m, c) in parts {
-        color_of_face.extend(std::iter::repeat_n(*c, m.faces.len()));
-        all.append(m);
+        if !m.faces.is_empty() {
+            bvhs.push((Bvh::new(m)?, *c));
+        }
     }
-    if all.faces.is_empty() {
+    if bvhs.is_empty() {
         return Err(HandError::invalid("render", "nothing to draw"));
     }
-    let bvh = Bvh::new(&all)?;
     let fwd = (camera.target - camera.eye).normalize();
     let right = fwd.cross(camera.up).normalize();
     let up = right.cross(fwd);
     let half_h = (0.5 * camera.fov_y).tan();
     let half_w = half_h * width as f32 / height as f32;
-    let key = Vec3::new(0.4, -0.3, 0.85).normalize();
+    let key = (-fwd + 0.8 * up - 0.5 * right).normalize();
     let mut img = vec![255u8; (width * height * 3) as usize];
     img.par_chunks_mut((width * 3) as usize).enumerate().for_each(|(y, row)| {
         for x in 0..width as usize {
             let u = (2.0 * (x as f32 + 0.5) / width as f32 - 1.0) * half_w;
             let v = (1.0 - 2.0 * (y as f32 + 0.5) / height as f32) * half_h;
             let dir = (fwd + u * right + v * up).normalize();
-            if let Some(hit) = bvh.cast_ray(camera.eye, dir, 1e3) {
-                let f = hit.face as usize;
-                let mut n = all.face_normal(f.min(all.faces.len() - 1));
-                if n.dot(dir) > 0.0 {
-                    n = -n;
+            let mut best: Option<(f32, Vec3, [u8; 3])> = None;
+            for (bvh, c) in &bvhs {
+                let max_t = best.map_or(1e3, |b| b.0);
+                if let Some(hit) = bvh.cast_ray(camera.eye, dir, max_t)
+                    && best.is_none_or(|b| hit.t < b.0)
+                {
+                    best = Some((hit.t, hit.normal, *c));
                 }
-                let shade = 0.25 + 0.45 * n.dot(-dir).max(0.0) + 0.3 * n.dot(key).max(0.0);
-                let c = color_of_face.get(f).copied().unwrap_or([128, 128, 128]);
+            }
+            if let Some((_, n, c)) = best {
+                let n = if n.dot(dir) > 0.0 { -n } else { n };
+                let shade = 0.2 + 0.45 * n.dot(-dir).max(0.0) + 0.4 * n.dot(key).max(0.0);
                 for k in 0..3 {
                     row[3 * x + k] = (c[k] as f32 * shade).clamp(0.0, 255.0) as u8;
                 }
