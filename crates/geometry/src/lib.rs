@@ -9,7 +9,13 @@
 //! - [`bvh`]: ray casts, closest points and distances through parry3d's BVH.
 //! - [`occupancy`]: inside/outside labels by the fast generalized winding number.
 //! - [`queries`]: labelled query points for training and evaluation (Algorithm 1).
-//! - [`io`]: atomic file writing shared by every crate that writes outputs.
+//! - [`mc`]: marching cubes (dense grid -> watertight, outward-oriented mesh).
+//! - [`mise`]: multi-resolution iso-surface extraction of implicit functions (ONet MISE).
+//! - [`metrics`]: shape metrics (volumetric IoU/F1, Chamfer-L1, F-score, normal consistency).
+//! - [`io`]: mesh loading/saving (PLY, OBJ, STL, OFF), `.npy`/`.npz` arrays, and the atomic
+//!   file writing shared by every crate that writes outputs.
+//! - [`topology`]: watertightness, boundary edges, connected components.
+//! - [`sample`]: seeded area-weighted surface sampling.
 //!
 //! Units are metres unless a function says "normalised frame" (bounding box centred at the origin,
 //! longest side 1; see [`mesh::Normalization`]).
@@ -19,11 +25,16 @@ pub mod bvh;
 pub mod error;
 pub mod io;
 pub mod math;
+pub mod mc;
 pub mod mesh;
+pub mod metrics;
+pub mod mise;
 pub mod occupancy;
 pub mod primitives;
 pub mod queries;
 pub mod rng;
+pub mod sample;
+pub mod topology;
 
 pub use bvh::Bvh;
 pub use error::{GeometryError, Result};

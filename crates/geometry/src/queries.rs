@@ -14,6 +14,8 @@
 //!   the ball of that radius centred at the origin; stored radius by radius;
 //! - `surface`: 100,000 clean area-weighted surface points with their face normals (for metrics).
 //!
+//! Surface points come from [`crate::sample::sample_surface`].
+//!
 //! Every labelled set is labelled by [`Occupancy`] (`true` = inside). Results depend only on the
 //! seed and the configuration, not on the number of threads: each strategy and each chunk of
 //! [`CHUNK`] points draws from its own stream ([`crate::rng::stream`]).
@@ -32,6 +34,7 @@ use crate::math::Vec3;
 use crate::mesh::Mesh;
 use crate::occupancy::Occupancy;
 use crate::rng;
+use crate::sample::sample_surface;
 
 /// Points drawn per independent random stream.
 pub const CHUNK: usize = 4096;
@@ -153,7 +156,6 @@ pub fn sample_queries_with(
     seed: u64,
 ) -> Result<QuerySet> {
     config.validate()?;
-    let sampler = SurfaceSampler::new(mesh)?;
     let half = 0.5 + 0.5 * config.padding;
     let uniform = generate(config.n_uniform, seed, UNIFORM, |rng, _| {
         Vec3::new(
@@ -162,13 +164,11 @@ pub fn sample_queries_with(
             rng.random_range(-half..=half),
         )
     });
-    let mut noisy = Vec::with_capacity(config.n_per_sigma * config.noise_sigmas.len());
-    for (k, &sigma) in config.noise_sigmas.iter().enumerate() {
-        noisy.extend(generate(config.n_per_sigma, seed, NOISY | (k as u64) << 32, |rng, _| {
-            let (p, _) = sampler.sample(rng);
-            p + sigma * gaussian3(rng)
-        }));
-    }
+    let n_noisy = config.n_per_sigma * config.noise_sigmas.len();
+    let on_surface = sample_surface(mesh, n_noisy, sub_seed(seed, NOISY))?.points;
+    let noisy = generate(n_noisy, seed, NOISY, |rng, i| {
+        on_surface[i] + config.noise_sigmas[i / config.n_per_sigma] * gaussian3(rng)
+    });
     let mut balls = Vec::with_capacity(config.n_per_ball * config.ball_radii.len());
     for (k, &radius) in config.ball_radii.iter().enumerate() {
         balls.extend(generate(config.n_per_ball, seed, BALLS | (k as u64) << 32, |rng, _| {
@@ -182,7 +182,7 @@ pub fn sample_queries_with(
             d * (radius * rng.random::<f32>().cbrt())
         }));
     }
-    let surface = generate(config.n_surface, seed, SURFACE, |rng, _| sampler.sample(rng));
+    let surface = sample_surface(mesh, config.n_surface, sub_seed(seed, SURFACE))?;
     let label = |points: Vec<Vec3>| LabelledPoints { occupancies: occ.contains(&points), points };
     Ok(QuerySet {
         uniform: label(uniform),
@@ -190,8 +190,8 @@ pub fn sample_queries_with(
         noise_sigmas: config.noise_sigmas.clone(),
         balls: label(balls),
         ball_radii: config.ball_radii.clone(),
-        surface_points: surface.iter().map(|s| s.0).collect(),
-        surface_normals: surface.iter().map(|s| s.1).collect(),
+        surface_points: surface.points,
+        surface_normals: surface.normals,
     })
 }
 
@@ -216,38 +216,10 @@ fn gaussian3(rng: &mut rng::Rng) -> Vec3 {
     Vec3::new(g(), g(), g())
 }
 
-/// Area-weighted surface sampling (private stand-in until `geometry::sample` lands in main).
-struct SurfaceSampler<'a> {
-    mesh: &'a Mesh,
-    /// Cumulative face areas (f64), last = total.
-    cdf: Vec<f64>,
-}
-
-impl<'a> SurfaceSampler<'a> {
-    fn new(mesh: &'a Mesh) -> Result<Self> {
-        let mut acc = 0.0f64;
-        let cdf: Vec<f64> = (0..mesh.faces.len())
-            .map(|f| {
-                let [a, b, c] = mesh.triangle(f).map(crate::math::to_f64);
-                acc += 0.5 * (b - a).cross(c - a).length();
-                acc
-            })
-            .collect();
-        if acc.is_nan() || acc <= 0.0 {
-            return Err(GeometryError::invalid("query mesh", "surface area is zero: cannot sample it"));
-        }
-        Ok(Self { mesh, cdf })
-    }
-
-    fn sample(&self, rng: &mut rng::Rng) -> (Vec3, Vec3) {
-        let total = *self.cdf.last().expect("non-empty");
-        let u = rng.random::<f64>() * total;
-        let f = self.cdf.partition_point(|&c| c <= u).min(self.cdf.len() - 1);
-        let [a, b, c] = self.mesh.triangle(f);
-        let (r1, r2) = (rng.random::<f32>().sqrt(), rng.random::<f32>());
-        let p = a * (1.0 - r1) + b * (r1 * (1.0 - r2)) + c * (r1 * r2);
-        (p, self.mesh.face_normal(f))
-    }
+/// A seed for sub-task `tag` of `seed` (independent of the chunk streams of [`generate`]).
+fn sub_seed(seed: u64, tag: u64) -> u64 {
+    use rand::Rng;
+    rng::stream(seed, tag | (1 << 63)).next_u64()
 }
 
 #[cfg(test)]
