@@ -8,6 +8,7 @@
 //! - [`primitives`]: analytic meshes (box, sphere) for tests and scenes.
 //! - [`bvh`]: ray casts, closest points and distances through parry3d's BVH.
 //! - [`occupancy`]: inside/outside labels by the fast generalized winding number.
+//! - [`queries`]: labelled query points for training and evaluation (Algorithm 1).
 //! - [`mc`]: marching cubes (dense grid -> watertight, outward-oriented mesh).
 //! - [`mise`]: multi-resolution iso-surface extraction of implicit functions (ONet MISE).
 //! - [`metrics`]: shape metrics (volumetric IoU/F1, Chamfer-L1, F-score, normal consistency).
