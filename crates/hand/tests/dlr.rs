@@ -39,24 +39,75 @@ fn dlr_straight_finger_is_187_mm() {
     assert!((tip - base).normalize().dot(Vec3::Y) > 0.9999);
 }
 
+/// Closing on spheres between thumb and fingers: every finger touches, contacts lie on the
+/// sphere within 1 mm, nothing penetrates more than 1 mm, and the thumb touches at a central
+/// contact point.
 #[test]
 fn dlr_closes_on_sphere() {
     let h = dlr();
-    let sphere = shapegrasp_geometry::primitives::icosphere(0.04, 4);
+    let params = CloseParams::default();
+    for (r, dir) in [(0.04f32, Vec3::NEG_Z), (0.06, Vec3::new(0.3, -0.2, -1.0))] {
+        let sphere = shapegrasp_geometry::primitives::icosphere(r, 4);
+        let obj = Object::new(&sphere).unwrap();
+        let scene = Scene::new(&obj);
+        let palm = h.pose_facing(Vec3::ZERO, dir, 0.3, 0.01);
+        let g = h.close_pregrasp(&scene, &palm, &params).unwrap().unwrap();
+        for c in &g.contacts {
+            println!(
+                "r {r}: {} |p|={:.5} central {} gap {:.5}",
+                h.links[c.link].name,
+                c.point.length(),
+                c.central,
+                c.gap
+            );
+            assert!((c.point.length() - r).abs() < 1e-3, "contact off the surface");
+            assert!(c.gap <= params.contact_point_tolerance && c.gap > -1e-3);
+            assert!(c.normal.dot(c.point.normalize()) > 0.95, "normal not outward");
+        }
+        assert!(g.finger_contact.iter().all(|&t| t), "r {r}: {:?}", g.finger_contact);
+        let thumb = h.fingers.iter().position(|f| f.name == "thumb").unwrap();
+        assert!(g.finger_touches_central(thumb));
+        assert!(g.penetration.object < 1e-3, "{:?}", g.penetration);
+        assert!(h.within_limits(&g.q, 1e-6));
+        // Closing moved the fingers (flexion only): the abductions stay at the pre-grasp.
+        let j0 = h.dof_index("index_j0").unwrap();
+        assert_eq!(g.q[j0], h.pregrasp[j0]);
+        let j1 = h.dof_index("index_j1").unwrap();
+        assert!(g.q[j1] > h.pregrasp[j1]);
+    }
+}
+
+/// A palm placed inside the object backs off along the approach axis until it is free.
+#[test]
+fn dlr_backs_off_when_the_palm_collides() {
+    let h = dlr();
+    let sphere = shapegrasp_geometry::primitives::icosphere(0.05, 4);
     let obj = Object::new(&sphere).unwrap();
     let scene = Scene::new(&obj);
-    let palm = h.pose_facing(Vec3::ZERO, Vec3::NEG_Z, 0.0, 0.045);
+    // Grasp centre 3 cm *inside* the sphere: the palm face penetrates.
+    let palm = h.pose_facing(Vec3::ZERO, Vec3::NEG_Z, 0.0, -0.03);
+    let poses = h.forward(&h.pregrasp, &palm).unwrap();
+    assert!(h.penetration(&poses, &scene).object > 0.02);
     let g = h.close_pregrasp(&scene, &palm, &CloseParams::default()).unwrap().unwrap();
-    println!("backoff {} q {:?}", g.backoff, g.q);
-    for c in &g.contacts {
-        println!(
-            "{} {:?} r={} central {} gap {}",
-            h.links[c.link].name,
-            c.point,
-            c.point.length(),
-            c.central,
-            c.gap
-        );
-    }
-    println!("{:?}", g.penetration);
+    assert!(g.backoff > 0.03, "{}", g.backoff);
+    let back = g.palm_pose.translation - palm.translation;
+    assert!((back.normalize() - Vec3::Z).length() < 1e-4, "moved against the approach axis");
+    assert!(g.penetration.object < 1e-3 && g.penetration.table < 1e-3, "{:?}", g.penetration);
+    assert!(!g.contacts.is_empty());
+    // With a table under the sphere, the straight thumb (along the approach axis, 18.7 cm) goes
+    // (it closed against the sphere, so less deep) through it: reported as table penetration for the planner to reject.
+    let poses = h.forward(&g.q, &g.palm_pose).unwrap();
+    let pen = h.penetration(&poses, &scene.with_table(-0.05));
+    assert!(pen.table > 0.02, "{pen:?}");
+}
+
+#[test]
+fn dlr_hand_mesh_spans_the_hand() {
+    let h = dlr();
+    let (mesh, link_of_face) = h.mesh_at(&vec![0.0; 12], &Pose::IDENTITY).unwrap();
+    assert_eq!(mesh.faces.len(), link_of_face.len());
+    let b = mesh.aabb().unwrap();
+    // Palm block from y = -0.026; straight middle finger tip at 0.1345 + 0.187.
+    assert!((b.min.y + 0.026).abs() < 1e-4, "{:?}", b);
+    assert!((b.max.y - (0.1345 + 0.18695)).abs() < 2e-3, "{:?}", b);
 }

@@ -1,0 +1,186 @@
+//! Hand model loading, forward kinematics, mimic coupling, limits and errors on small URDFs.
+
+use std::path::Path;
+
+use shapegrasp_geometry::math::{Pose, Quat, Vec3};
+use shapegrasp_hand::{Drive, Hand, HandError};
+
+/// A planar two-link arm: j1 about z at the origin, a 0.1 m link, j2 about z, a 0.05 m link to a
+/// fixed tip; j3 (a "distal" joint) mimics j2 with multiplier 2 and offset 0.1; a prismatic
+/// slider on the root.
+const ARM: &str = r#"<?xml version="1.0"?>
+<robot name="arm">
+  <link name="base"><collision><geometry><box size="0.02 0.02 0.02"/></geometry></collision></link>
+  <link name="l1"><collision><origin xyz="0.05 0 0"/><geometry><sphere radius="0.01"/></geometry></collision></link>
+  <link name="l2"/>
+  <link name="l3"><collision><geometry><capsule radius="0.005" length="0.04"/></geometry></collision></link>
+  <link name="tip"/>
+  <link name="slider"/>
+  <joint name="j1" type="revolute">
+    <parent link="base"/><child link="l1"/><origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-1.0" upper="2.0" effort="1" velocity="1"/>
+  </joint>
+  <joint name="j2" type="revolute">
+    <parent link="l1"/><child link="l2"/><origin xyz="0.1 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="0" upper="1.5" effort="1" velocity="1"/>
+  </joint>
+  <joint name="j3" type="revolute">
+    <parent link="l2"/><child link="l3"/><origin xyz="0.05 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="0" upper="3.2" effort="1" velocity="1"/>
+    <mimic joint="j2" multiplier="2" offset="0.1"/>
+  </joint>
+  <joint name="tipj" type="fixed">
+    <parent link="l3"/><child link="tip"/><origin xyz="0.02 0 0" rpy="0 0 1.5707963267948966"/>
+  </joint>
+  <joint name="s" type="prismatic">
+    <parent link="base"/><child link="slider"/><origin xyz="0 0 0.5" rpy="1.5707963267948966 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-0.1" upper="0.1" effort="1" velocity="1"/>
+  </joint>
+</robot>
+"#;
+
+fn arm(sidecar: Option<&str>) -> Result<Hand, HandError> {
+    Hand::from_strings(
+        ARM,
+        Path::new("arm.urdf"),
+        sidecar.map(|s| (s, Path::new("hand.json"))),
+        Path::new("."),
+    )
+}
+
+fn close(a: Vec3, b: Vec3) -> bool {
+    (a - b).length() < 1e-5
+}
+
+#[test]
+fn fk_of_planar_chain_matches_hand_computation() {
+    let h = arm(None).unwrap();
+    assert_eq!(h.dof(), 3); // j1, j2, s; j3 is a mimic
+    let (j1, j2, s) = (0.3f32, 0.4f32, 0.05f32);
+    let q = [j1, j2, s];
+    let poses = h.forward(&q, &Pose::IDENTITY).unwrap();
+    let j3 = 2.0 * j2 + 0.1;
+    let tip = poses[h.link_index("tip").unwrap()];
+    let expect = Vec3::new(
+        0.1 * j1.cos() + 0.05 * (j1 + j2).cos() + 0.02 * (j1 + j2 + j3).cos(),
+        0.1 * j1.sin() + 0.05 * (j1 + j2).sin() + 0.02 * (j1 + j2 + j3).sin(),
+        0.0,
+    );
+    assert!(close(tip.translation, expect), "{:?} vs {expect:?}", tip.translation);
+    // Orientation: rotation about z by the joint sum plus the fixed 90 degrees.
+    let rot = Quat::from_rotation_z(j1 + j2 + j3 + std::f32::consts::FRAC_PI_2);
+    assert!(close(tip.rotation * Vec3::X, rot * Vec3::X) && close(tip.rotation * Vec3::Z, rot * Vec3::Z));
+    // Prismatic: origin at z 0.5 rotated 90 deg about x, so its local z is world -y.
+    let sl = poses[h.link_index("slider").unwrap()];
+    assert!(close(sl.translation, Vec3::new(0.0, -s, 0.5)), "{:?}", sl.translation);
+    // A palm pose moves everything rigidly.
+    let palm = Pose::from_parts(Vec3::new(1.0, 2.0, 3.0), Quat::from_rotation_x(0.7));
+    let moved = h.forward(&q, &palm).unwrap();
+    for (a, b) in moved.iter().zip(&poses) {
+        assert!(close(a.translation, palm.transform_point(b.translation)));
+    }
+}
+
+#[test]
+fn mimic_coupling_and_limits() {
+    let h = arm(None).unwrap();
+    let j3 = h.joints.iter().position(|j| j.name == "j3").unwrap();
+    assert_eq!(h.joints[j3].drive, Drive::Mimic { dof: 1, multiplier: 2.0, offset: 0.1 });
+    let q = [0.0, 0.7, 0.0];
+    assert!((h.joint_value(j3, &q) - 1.5).abs() < 1e-6);
+    let map = h.joint_map(&q);
+    assert_eq!(map.len(), 4);
+    assert!((map["j3"] - 1.5).abs() < 1e-6);
+    let mut q = [5.0, -1.0, 0.5];
+    assert!(!h.within_limits(&q, 0.0));
+    h.clamp(&mut q);
+    assert_eq!(q, [2.0, 0.0, 0.1]);
+    assert!(h.within_limits(&q, 0.0));
+    // Pre-grasp values from the sidecar are clamped into the limits; coupling from the sidecar
+    // overrides the URDF mimic.
+    let h = arm(Some(
+        r#"{"pregrasp": {"j1": 9.0}, "couplings": [{"joint": "j3", "master": "j1", "multiplier": 0.5}]}"#,
+    ))
+    .unwrap();
+    assert_eq!(h.pregrasp[0], 2.0);
+    assert_eq!(h.joints[j3].drive, Drive::Mimic { dof: 0, multiplier: 0.5, offset: 0.0 });
+    // Wrong lengths and NaN are errors, not panics.
+    assert!(h.forward(&[0.0, 0.0], &Pose::IDENTITY).is_err());
+    assert!(h.forward(&[0.0, f32::NAN, 0.0], &Pose::IDENTITY).is_err());
+}
+
+#[test]
+fn batched_fk_equals_single() {
+    let h = arm(None).unwrap();
+    let qs: Vec<f32> = (0..30).map(|i| (i as f32 * 0.37).sin() * 0.1).collect();
+    let palms: Vec<Pose> = (0..10)
+        .map(|i| Pose::from_parts(Vec3::splat(i as f32 * 0.1), Quat::from_rotation_y(i as f32 * 0.2)))
+        .collect();
+    let batch = h.forward_batch(&qs, &palms).unwrap();
+    let nl = h.links.len();
+    for i in 0..10 {
+        let single = h.forward(&qs[3 * i..3 * i + 3], &palms[i]).unwrap();
+        for l in 0..nl {
+            assert!(close(batch[i * nl + l].translation, single[l].translation));
+        }
+    }
+    assert!(h.forward_batch(&qs[..29], &palms).is_err());
+}
+
+#[test]
+fn urdf_and_sidecar_errors_name_file_and_element() {
+    let missing_parent =
+        ARM.replace(r#"<parent link="l1"/><child link="l2"/>"#, r#"<parent link="nope"/><child link="l2"/>"#);
+    let e = Hand::from_strings(&missing_parent, Path::new("bad.urdf"), None, Path::new("."))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("bad.urdf") && e.contains("joint \"j2\"") && e.contains("nope"), "{e}");
+
+    let bad_number =
+        ARM.replace(r#"<origin xyz="0.1 0 0" rpy="0 0 0"/>"#, r#"<origin xyz="0.1 zero 0" rpy="0 0 0"/>"#);
+    let e =
+        Hand::from_strings(&bad_number, Path::new("num.urdf"), None, Path::new(".")).unwrap_err().to_string();
+    assert!(e.contains("num.urdf"), "{e}");
+
+    let nan =
+        ARM.replace(r#"<origin xyz="0.1 0 0" rpy="0 0 0"/>"#, r#"<origin xyz="0.1 NaN 0" rpy="0 0 0"/>"#);
+    let e = Hand::from_strings(&nan, Path::new("nan.urdf"), None, Path::new(".")).unwrap_err().to_string();
+    assert!(e.contains("nan.urdf") && e.contains("j2"), "{e}");
+
+    let bad_mimic = ARM.replace(r#"<mimic joint="j2""#, r#"<mimic joint="j9""#);
+    let e =
+        Hand::from_strings(&bad_mimic, Path::new("m.urdf"), None, Path::new(".")).unwrap_err().to_string();
+    assert!(e.contains("m.urdf") && e.contains("j9"), "{e}");
+
+    let e = arm(Some(r#"{"contact_points": {"nolink": [{"xyz": [0, 0, 0]}]}}"#)).unwrap_err().to_string();
+    assert!(e.contains("hand.json") && e.contains("contact_points.nolink"), "{e}");
+    let e = arm(Some(r#"{"pregrasp": {"j1": 1.0,}}"#)).unwrap_err().to_string();
+    assert!(e.contains("hand.json") && e.contains("line 1"), "{e}");
+    let e = arm(Some(r#"{"fingers": [{"name": "f", "closing": {"j3": 1.0}}]}"#)).unwrap_err().to_string();
+    assert!(e.contains("fingers[0].closing.j3"), "{e}");
+    let e = Hand::load(Path::new("/nonexistent/hand.json")).unwrap_err().to_string();
+    assert!(e.contains("/nonexistent/hand.json"), "{e}");
+}
+
+#[test]
+fn cylinder_becomes_capsule_and_mesh_fit_encloses() {
+    let h = arm(None).unwrap();
+    let l3 = h.link_index("l3").unwrap();
+    match h.links[l3].shapes[0] {
+        shapegrasp_hand::Shape::Capsule { a, b, radius } => {
+            assert!(close(a, Vec3::new(0.0, 0.0, -0.02)) && close(b, Vec3::new(0.0, 0.0, 0.02)));
+            assert_eq!(radius, 0.005);
+        }
+        ref s => panic!("{s:?}"),
+    }
+    let pts: Vec<Vec3> = shapegrasp_geometry::primitives::cylinder(0.01, 0.1, 24).vertices;
+    let Some(shapegrasp_hand::Shape::Capsule { a, b, radius }) = shapegrasp_hand::model::fit_capsule(&pts)
+    else {
+        panic!()
+    };
+    assert!((radius - 0.01).abs() < 1e-5);
+    for p in pts {
+        let t = ((p - a).dot(b - a) / (b - a).length_squared()).clamp(0.0, 1.0);
+        assert!((p - a.lerp(b, t)).length() <= radius + 1e-5);
+    }
+}
