@@ -104,7 +104,7 @@ fn dlr_backs_off_when_the_palm_collides() {
 #[test]
 fn dlr_hand_mesh_spans_the_hand() {
     let h = dlr();
-    let (mesh, link_of_face) = h.mesh_at(&vec![0.0; 12], &Pose::IDENTITY).unwrap();
+    let (mesh, link_of_face) = h.mesh_at(&[0.0; 12], &Pose::IDENTITY).unwrap();
     assert_eq!(mesh.faces.len(), link_of_face.len());
     let b = mesh.aabb().unwrap();
     // Palm block from y = -0.026; straight middle finger tip at 0.1345 + 0.187.
