@@ -1,0 +1,128 @@
+//! Inference: a trained model from a directory, encoding a cloud, decoding occupancies.
+
+use std::path::Path;
+
+use burn::prelude::*;
+use burn::tensor::activation::sigmoid;
+use rand::seq::SliceRandom;
+use shapegrasp_geometry::math::Vec3;
+use shapegrasp_geometry::rng;
+
+use crate::config::VqdifConfig;
+use crate::error::{CompletionError, Result};
+use crate::model::Vqdif;
+use crate::store;
+
+/// File name of the configuration in a model directory.
+pub const CONFIG_FILE: &str = "config.json";
+/// File name of the weights in a model directory.
+pub const WEIGHTS_FILE: &str = "model.bpk";
+
+/// Queries decoded per forward pass.
+const DECODE_CHUNK: usize = 65536;
+
+/// A trained completion network ready for inference (no autodiff).
+#[derive(Debug, Clone)]
+pub struct CompletionModel {
+    config: VqdifConfig,
+    net: Vqdif,
+    device: Device,
+}
+
+/// The latent of one object: the code of every latent cell and the decoded feature grid.
+#[derive(Debug, Clone)]
+pub struct Latent {
+    /// Code index of each latent cell, `L^3` in (x, y, z) order.
+    pub codes: Vec<i64>,
+    /// Decoded feature grid `[1, F, R, R, R]`.
+    features: Tensor<5>,
+}
+
+/// Checks that a point set is non-empty and finite; `what` names it in the error.
+pub fn check_points(points: &[Vec3], what: &str) -> Result<()> {
+    if points.is_empty() {
+        return Err(CompletionError::Input(format!("{what} is empty")));
+    }
+    if let Some(i) = points.iter().position(|p| !p.is_finite()) {
+        return Err(CompletionError::Input(format!("{what}: point {i} is not finite ({:?})", points[i])));
+    }
+    Ok(())
+}
+
+/// At most `max` points of `cloud`, a seeded random subset when it has more.
+pub fn subsample(cloud: &[Vec3], max: usize, seed: u64) -> Vec<Vec3> {
+    if cloud.len() <= max {
+        return cloud.to_vec();
+    }
+    let mut idx: Vec<usize> = (0..cloud.len()).collect();
+    idx.shuffle(&mut rng::seeded(seed));
+    idx.truncate(max);
+    idx.sort_unstable();
+    idx.into_iter().map(|i| cloud[i]).collect()
+}
+
+impl CompletionModel {
+    /// Wraps a network (moved to inference mode on `device`).
+    pub fn new(config: VqdifConfig, net: Vqdif, device: &Device) -> Self {
+        Self { config, net: net.valid().to_device(device), device: device.clone() }
+    }
+
+    /// Loads `dir/config.json` and `dir/model.bpk` onto `device`.
+    pub fn load_on(dir: &Path, device: &Device) -> Result<Self> {
+        let cfg_path = dir.join(CONFIG_FILE);
+        let config: VqdifConfig = store::read_json(&cfg_path, "model configuration")?;
+        config.validate().map_err(|e| CompletionError::corrupt(&cfg_path, e))?;
+        let net = store::load_module(Vqdif::new(&config, 0, device), &dir.join(WEIGHTS_FILE))?;
+        Ok(Self::new(config, net, device))
+    }
+
+    /// Loads a model directory onto the CPU (flex backend).
+    pub fn load(dir: &Path) -> Result<Self> {
+        Self::load_on(dir, &Device::flex())
+    }
+
+    /// Writes `dir/config.json` and `dir/model.bpk` (atomically, creating `dir`).
+    pub fn save(&self, dir: &Path) -> Result<()> {
+        std::fs::create_dir_all(dir).map_err(|e| CompletionError::io(dir, e))?;
+        store::write_json(&dir.join(CONFIG_FILE), &self.config)?;
+        store::save_module(&self.net, &dir.join(WEIGHTS_FILE))
+    }
+
+    /// The architecture.
+    pub fn config(&self) -> &VqdifConfig {
+        &self.config
+    }
+
+    /// The network.
+    pub fn net(&self) -> &Vqdif {
+        &self.net
+    }
+
+    /// Encodes a partial cloud (normalised frame, `[-0.5, 0.5]^3`) to its latent. Clouds larger
+    /// than `max_points` are subsampled with a fixed seed. Errors on an empty or non-finite cloud.
+    pub fn encode(&self, cloud: &[Vec3]) -> Result<Latent> {
+        check_points(cloud, "input cloud")?;
+        let pts = subsample(cloud, self.config.max_points, 0);
+        let batch = vec![0usize; pts.len()];
+        let z = self.net.encode_continuous(&pts, &batch, 1, &self.device);
+        let q = self.net.quantize(z);
+        let codes = q.indices.into_data().try_into_vec_as::<i64>().unwrap_or_default();
+        let features = self.net.decode_features(q.grid);
+        Ok(Latent { codes, features })
+    }
+
+    /// Occupancy probabilities of `points` (normalised frame) given a latent, decoded in chunks.
+    pub fn decode(&self, latent: &Latent, points: &[Vec3]) -> Result<Vec<f32>> {
+        if let Some(i) = points.iter().position(|p| !p.is_finite()) {
+            return Err(CompletionError::Input(format!("query point {i} is not finite ({:?})", points[i])));
+        }
+        let mut out = Vec::with_capacity(points.len());
+        for chunk in points.chunks(DECODE_CHUNK) {
+            let batch = vec![0usize; chunk.len()];
+            let logits = self.net.decode_logits(latent.features.clone(), chunk, &batch);
+            let p = sigmoid(logits).into_data().try_into_vec_as::<f32>();
+            out.extend(p.map_err(|e| CompletionError::Input(format!("decoder output: {e:?}")))?);
+        }
+        Ok(out)
+    }
+}
