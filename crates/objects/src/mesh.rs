@@ -1,0 +1,259 @@
+//! Meshing a signed distance function: a grid sized to the object, marching cubes, decimation.
+//!
+//! 1. The grid covers the shape's bounds plus two voxels; its voxel is about 1 mm
+//!    ([`MeshOptions::voxel`]), with [`MIN_CELLS`]..[`MAX_CELLS`] cells along the longest side,
+//!    and never more than a third of the thinnest feature.
+//! 2. Values are sampled in a narrow band only: the grid is split into blocks of 4^3 samples and a
+//!    block whose centre is further from the surface than 1.1 x (its half-diagonal + 1.5 voxels)
+//!    is filled with the centre's value (its sign is right, and none of its samples is next to a sign
+//!    change, so marching cubes never interpolates with them). This is 5-10 times fewer
+//!    evaluations than the full grid. If an approximate distance over-estimates, a feature can be
+//!    lost, but never the closedness: marching cubes of a field that is outside on the grid border
+//!    is closed and manifold whatever the values.
+//! 3. `geometry::mc::marching_cubes` extracts the zero level (inside positive: the SDF negated).
+//! 4. meshopt's quadric edge collapse decimates to [`MeshOptions::target_triangles`] within a
+//!    relative error bound. The result is checked (closed, consistently oriented); if decimation
+//!    broke that, the undecimated mesh is kept. The mesh is then placed base on z = 0, centred in
+//!    x-y.
+
+use rayon::prelude::*;
+use shapegrasp_geometry::math::Vec3;
+use shapegrasp_geometry::{Aabb, Mesh};
+
+use crate::error::{ObjectsError, Result};
+use crate::sdf::Sdf;
+use crate::topology;
+
+/// Most cells along the longest side of an object's grid (before feature refinement).
+pub const MAX_CELLS: usize = 180;
+/// Fewest cells along the longest side (small objects get finer voxels).
+pub const MIN_CELLS: usize = 64;
+/// Hard cap on samples along any axis (memory and time guard).
+pub const MAX_SAMPLES_PER_AXIS: usize = 320;
+
+/// Block edge (samples) of the narrow-band evaluation.
+const BLOCK: usize = 4;
+
+/// How to mesh a shape.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MeshOptions {
+    /// Preferred voxel edge (m); the grid uses between [`MIN_CELLS`] and [`MAX_CELLS`] cells on
+    /// the longest side, so the actual voxel may differ.
+    pub voxel: f32,
+    /// Target triangle count after decimation (0: no decimation).
+    pub target_triangles: usize,
+    /// Largest decimation error, relative to the mesh's extent.
+    pub max_error: f32,
+}
+
+impl Default for MeshOptions {
+    fn default() -> Self {
+        Self { voxel: 0.001, target_triangles: 4000, max_error: 0.002 }
+    }
+}
+
+/// A sampled grid: values are the negated SDF (inside positive), C order with x slowest.
+#[derive(Clone, Debug)]
+pub struct Grid {
+    /// Samples, `index = (ix * ny + iy) * nz + iz`.
+    pub values: Vec<f32>,
+    /// Samples per axis.
+    pub dims: [usize; 3],
+    /// Positions of the first and last samples (m).
+    pub bounds: Aabb,
+    /// Sample spacing (m).
+    pub voxel: f32,
+    /// SDF evaluations spent (narrow band).
+    pub evaluations: usize,
+}
+
+/// Samples `sdf` on a grid sized to it (see the module docs). `min_feature` (m) is the thinnest
+/// part the grid must resolve.
+pub fn sample_grid(sdf: &Sdf, min_feature: f32, opts: &MeshOptions) -> Result<Grid> {
+    let b = sdf.bounds().ok_or_else(|| ObjectsError::Invalid("shape is unbounded".into()))?;
+    let ext = b.extent();
+    let longest = ext.max_element();
+    if !(longest.is_finite() && longest > 0.0) || !(opts.voxel.is_finite() && opts.voxel > 0.0) {
+        return Err(ObjectsError::Invalid(format!(
+            "cannot mesh: bounds extent {ext:?}, voxel {} m",
+            opts.voxel
+        )));
+    }
+    let cells = (longest / opts.voxel).round().clamp(MIN_CELLS as f32, MAX_CELLS as f32);
+    let mut voxel = longest / cells;
+    if min_feature.is_finite() && min_feature > 0.0 {
+        voxel = voxel.min(min_feature / 3.0);
+    }
+    // Two voxels of margin on each side, then the cap.
+    let need = |v: f32| ext.to_array().map(|e| (e / v).ceil() as usize + 5);
+    let mut dims = need(voxel);
+    let worst = *dims.iter().max().unwrap_or(&0);
+    if worst > MAX_SAMPLES_PER_AXIS {
+        voxel *= worst as f32 / MAX_SAMPLES_PER_AXIS as f32;
+        dims = need(voxel);
+    }
+    // The grid is shifted off round positions by fractions of a voxel: designed planes (a base at
+    // z = 0, box faces) then never pass exactly through samples, which would give marching cubes
+    // vertices at identical positions that meshopt treats as seams (and decimates open).
+    let min = b.min - Vec3::new(1.877, 1.764, 1.651) * voxel;
+    let max = min + Vec3::new((dims[0] - 1) as f32, (dims[1] - 1) as f32, (dims[2] - 1) as f32) * voxel;
+    let [nx, ny, nz] = dims;
+    let mut values = vec![0.0f32; nx * ny * nz];
+    let half_diag = 0.5 * 3f32.sqrt() * (BLOCK - 1) as f32 * voxel;
+    let skip = 1.1 * (half_diag + 1.5 * voxel);
+    let pos = |ix: usize, iy: usize, iz: usize| min + Vec3::new(ix as f32, iy as f32, iz as f32) * voxel;
+    let evaluations: usize = values
+        .par_chunks_mut(BLOCK * ny * nz)
+        .enumerate()
+        .map(|(bx, slab)| {
+            let x0 = bx * BLOCK;
+            let sx = slab.len() / (ny * nz);
+            let mut evals = 0;
+            for y0 in (0..ny).step_by(BLOCK) {
+                let sy = BLOCK.min(ny - y0);
+                for z0 in (0..nz).step_by(BLOCK) {
+                    let sz = BLOCK.min(nz - z0);
+                    let c = min
+                        + Vec3::new(
+                            x0 as f32 + 0.5 * (sx - 1) as f32,
+                            y0 as f32 + 0.5 * (sy - 1) as f32,
+                            z0 as f32 + 0.5 * (sz - 1) as f32,
+                        ) * voxel;
+                    let dc = sdf.eval(c);
+                    evals += 1;
+                    let far = dc.abs() > skip;
+                    for lx in 0..sx {
+                        for ly in 0..sy {
+                            let row = (lx * ny + y0 + ly) * nz + z0;
+                            for lz in 0..sz {
+                                slab[row + lz] = if far {
+                                    -dc
+                                } else {
+                                    evals += 1;
+                                    -sdf.eval(pos(x0 + lx, y0 + ly, z0 + lz))
+                                };
+                            }
+                        }
+                    }
+                }
+            }
+            evals
+        })
+        .sum();
+    // Samples within a thousandth of a voxel of the surface are pushed to that distance: a sample
+    // at (nearly) zero puts the vertices of all its crossed edges at one f32 position, which
+    // meshopt reads as a seam and decimates open. The shift is far below the mesh's accuracy.
+    let eps = 1e-3 * voxel;
+    values.par_iter_mut().for_each(|v| {
+        if v.abs() < eps {
+            *v = if *v > 0.0 { eps } else { -eps };
+        }
+    });
+    Ok(Grid { values, dims, bounds: Aabb { min, max }, voxel, evaluations })
+}
+
+/// Result of meshing a shape.
+#[derive(Clone, Debug)]
+pub struct Meshed {
+    /// The closed, outward-oriented mesh (m), base on z = 0, centred in x-y.
+    pub mesh: Mesh,
+    /// The grid's voxel (m).
+    pub voxel: f32,
+    /// Triangles straight out of marching cubes.
+    pub raw_triangles: usize,
+    /// Whether decimation was kept (false: it broke closedness, or was off).
+    pub decimated: bool,
+    /// The translation applied to put the mesh on the table: mesh = shape + offset (m).
+    pub offset: Vec3,
+}
+
+/// Meshes `sdf` (see the module docs). Fails if marching cubes fails or its result is not closed
+/// and consistently oriented.
+pub fn mesh_sdf(sdf: &Sdf, min_feature: f32, opts: &MeshOptions) -> Result<Meshed> {
+    let grid = sample_grid(sdf, min_feature, opts)?;
+    let raw = shapegrasp_geometry::mc::marching_cubes(&grid.values, grid.dims, grid.bounds, 0.0)?;
+    let raw = compact(&raw);
+    if raw.faces.is_empty() {
+        return Err(ObjectsError::Invalid("marching cubes found no surface".into()));
+    }
+    let report = topology::check(&raw);
+    if !report.is_closed_oriented() {
+        return Err(ObjectsError::Invalid(format!("marching cubes gave an open mesh: {report:?}")));
+    }
+    let raw_triangles = raw.faces.len();
+    // Quadric collapse can, rarely, join the two sides of a thin wall into a non-manifold edge;
+    // then a gentler target is tried (x2, x4, x8) before keeping the undecimated mesh.
+    let mut decimated = None;
+    for factor in [1, 2, 4, 8] {
+        let target = MeshOptions { target_triangles: opts.target_triangles * factor, ..*opts };
+        match decimate(&raw, &target) {
+            Some(m) if topology::check(&m).is_closed_oriented() => {
+                decimated = Some(m);
+                break;
+            }
+            Some(_) => tracing::debug!("decimation to {} triangles broke the mesh; retrying", target.target_triangles),
+            None => break,
+        }
+    }
+    let (mut mesh, decimated) = match decimated {
+        Some(m) => (m, true),
+        None => (raw, false),
+    };
+    let offset = place_on_table(&mut mesh);
+    Ok(Meshed { mesh, voxel: grid.voxel, raw_triangles, decimated, offset })
+}
+
+/// meshopt quadric edge collapse towards `opts.target_triangles`; `None` when off or when it
+/// returns nothing.
+fn decimate(mesh: &Mesh, opts: &MeshOptions) -> Option<Mesh> {
+    if opts.target_triangles == 0 || mesh.faces.len() <= opts.target_triangles {
+        return None;
+    }
+    let indices: Vec<u32> = mesh.faces.iter().flatten().copied().collect();
+    let positions: Vec<[f32; 3]> = mesh.vertices.iter().map(|v| v.to_array()).collect();
+    let out = meshopt::simplify_decoder(
+        &indices,
+        &positions,
+        3 * opts.target_triangles,
+        opts.max_error,
+        meshopt::SimplifyOptions::None,
+        None,
+    );
+    if out.len() < 12 {
+        return None;
+    }
+    let faces = out.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+    Some(compact(&Mesh { vertices: mesh.vertices.clone(), faces }))
+}
+
+/// Drops unreferenced vertices and faces with a repeated index (renumbering in first-use order).
+pub fn compact(mesh: &Mesh) -> Mesh {
+    let mut map = vec![u32::MAX; mesh.vertices.len()];
+    let mut vertices = Vec::new();
+    let mut faces = Vec::with_capacity(mesh.faces.len());
+    for f in &mesh.faces {
+        if f[0] == f[1] || f[1] == f[2] || f[0] == f[2] {
+            continue;
+        }
+        faces.push(f.map(|i| {
+            if map[i as usize] == u32::MAX {
+                map[i as usize] = vertices.len() as u32;
+                vertices.push(mesh.vertices[i as usize]);
+            }
+            map[i as usize]
+        }));
+    }
+    Mesh { vertices, faces }
+}
+
+/// Moves the mesh so that its bounding box's bottom is at z = 0 and its x-y centre at the
+/// origin; returns the translation applied.
+pub fn place_on_table(mesh: &mut Mesh) -> Vec3 {
+    let Some(b) = mesh.aabb() else { return Vec3::ZERO };
+    let c = b.center();
+    let shift = Vec3::new(-c.x, -c.y, -b.min.z);
+    for v in &mut mesh.vertices {
+        *v += shift;
+    }
+    shift
+}
