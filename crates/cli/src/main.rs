@@ -46,6 +46,8 @@ enum Command {
     Views(cmd::sensor::ViewsArgs),
     /// Depth image -> point cloud (world or camera frame), optionally with the table removed.
     Cloud(cmd::sensor::CloudArgs),
+    /// Plan grasps on a mesh (annealing, finger closing, epsilon, robustness check) -> grasp JSON.
+    Plan(cmd::plan::PlanArgs),
 }
 
 fn main() -> ExitCode {
@@ -60,6 +62,7 @@ fn main() -> ExitCode {
         Command::Render(a) => cmd::sensor::run_render(a),
         Command::Views(a) => cmd::sensor::run_views(a),
         Command::Cloud(a) => cmd::sensor::run_cloud(a),
+        Command::Plan(a) => cmd::plan::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -12,11 +12,13 @@
 //!   deleting the facets it sees (breadth-first through neighbours) and coning the horizon ridges
 //!   to it; ridges are matched by sorting order-independent hashes of their vertices (checked);
 //! - facet normals are computed by Gram-Schmidt against an interior point, so they always point
-//!   outward; points within the tolerance of a facet are coplanar and never added;
-//! - when rounding breaks the topology (a ridge not shared by exactly two facets, a sliver facet)
-//!   the build is retried on a slightly joggled copy of the points (as qhull's `QJ`), at most four
-//!   times with growing amplitude (1e-11 .. 1e-8 of the coordinate scale); the facets then still
-//!   name the original point indices.
+//!   outward; points within the tolerance of a facet are coplanar and never added, and facets
+//!   coplanar with the added point are replaced too (no sliver facets);
+//! - every result is verified (each point beneath each facet within ten tolerances); when
+//!   rounding broke the topology (a ridge not shared by exactly two facets, a sliver facet) or
+//!   the check fails, the build is retried on a joggled copy of the points (as qhull's `QJ`), at
+//!   most four times with growing amplitude (1e-8 .. 1e-5 of the coordinate scale, so epsilon is
+//!   then exact to about that); the facets still name the original point indices.
 //!
 //! All buffers live in [`HullBuilder`], so building many small hulls (one per grasp) allocates
 //! only while the buffers grow.
@@ -25,8 +27,9 @@
 const NONE: u32 = u32::MAX;
 
 /// Tolerance relative to the largest absolute coordinate: points closer than this to a facet's
-/// hyperplane count as on it.
-const REL_TOL: f64 = 1e-10;
+/// hyperplane count as on it. Facets seen from a point within this distance count as visible,
+/// so every new facet stands at least this high over its horizon ridge (no slivers).
+const REL_TOL: f64 = 1e-9;
 
 /// Relative distance below which a point set counts as flat (affinely dependent).
 const REL_FLAT: f64 = 1e-9;
@@ -199,7 +202,9 @@ impl<const D: usize> HullBuilder<D> {
             if attempt == 0 {
                 self.pts.extend_from_slice(points);
             } else {
-                let amp = scale * 1e-12 * 10f64.powi(attempt as i32);
+                // 1e-8 .. 1e-5 of the scale: always above the tolerance, so that joggling breaks
+                // the coplanarities that broke the previous try.
+                let amp = scale * 1e-9 * 10f64.powi(attempt as i32);
                 let mut state = 0x9E37_79B9_7F4A_7C15u64 ^ attempt as u64;
                 self.pts.extend(points.iter().map(|p| {
                     let mut q = *p;
@@ -211,6 +216,9 @@ impl<const D: usize> HullBuilder<D> {
             }
             self.attempts = attempt + 1;
             match self.run(scale) {
+                Ok(HullShape::Full(h)) if !self.is_convex(&h) => {
+                    tracing::debug!(attempt, n = points.len(), "hull: not convex, joggling");
+                }
                 Ok(shape) => return Ok(shape),
                 Err(()) => {
                     tracing::debug!(attempt, n = points.len(), "hull: topology broke, joggling");
@@ -302,6 +310,15 @@ impl<const D: usize> HullBuilder<D> {
         Ok(HullShape::Full(ConvexHull { facets, interior, volume, tolerance: tol }))
     }
 
+    /// The check that makes the result trustworthy: every (possibly joggled) point lies beneath
+    /// every facet within ten tolerances. With the closed boundary that the construction
+    /// guarantees, every facet is then a supporting hyperplane and the facets cover the hull's
+    /// boundary, so [`ConvexHull::depth`] is exact to the tolerance.
+    fn is_convex(&self, h: &ConvexHull<D>) -> bool {
+        let lim = 10.0 * h.tolerance;
+        h.volume > 0.0 && h.facets.iter().all(|f| self.pts.iter().all(|p| f.distance(p) <= lim))
+    }
+
     fn push_outside(&mut self, facet: u32, p: u32, d: f64) {
         let f = &mut self.facets[facet as usize];
         self.next[p as usize] = f.outside;
@@ -333,7 +350,7 @@ impl<const D: usize> HullBuilder<D> {
                 if gf.visible_stamp == stamp {
                     continue;
                 }
-                if dot(&gf.normal, &x) - gf.offset > tol {
+                if dot(&gf.normal, &x) - gf.offset > -tol {
                     gf.visible_stamp = stamp;
                     self.stack.push(g);
                 }
@@ -545,14 +562,14 @@ fn hyperplane<const D: usize>(
         let e = sub(&pts[vertices[k] as usize], &v0);
         let r = residual(&e, &basis[..k - 1]);
         let len = norm2(&r).sqrt();
-        if len <= tol * 1e-2 {
+        if len <= tol * 1e-3 {
             return None;
         }
         basis[k - 1] = scale(&r, 1.0 / len);
     }
     let r = residual(&sub(&v0, interior), &basis[..D - 1]);
     let len = norm2(&r).sqrt();
-    if len <= tol * 1e-2 {
+    if len <= tol * 1e-3 {
         return None;
     }
     let normal = scale(&r, 1.0 / len);

@@ -4,14 +4,19 @@
 //! - [`quality`]: contact wrenches with linearised Coulomb friction cones and the Ferrari-Canny
 //!   epsilon metric and hull volume, as GraspIt computes them.
 //! - [`object`]: mass properties of a closed mesh (centre of mass, radius) that the wrenches use.
+//! - [`plan`]: the planner (annealing over palm poses, finger closing via `shapegrasp-hand`,
+//!   pose-uncertainty devaluation).
+//! - [`format`]: the grasp JSON format (docs/GRASPS.md).
 //!
 //! Units are metres and newtons (forces are unit-normal-force primitives); frames are the
 //! object's mesh frame unless a function says otherwise.
 #![warn(missing_docs)]
 
 pub mod error;
+pub mod format;
 pub mod hull;
 pub mod object;
+pub mod plan;
 pub mod quality;
 
 pub use error::{PlannerError, Result};

@@ -14,7 +14,7 @@
 use shapegrasp_geometry::math::{DVec3, Vec3, to_f64};
 
 use crate::error::{PlannerError, Result};
-use crate::hull::{HullBuilder, HullShape};
+use crate::hull::{HullBuilder, HullShape, dot};
 use crate::object::MassProperties;
 
 /// A 6-D wrench: force (3) then torque divided by the object radius (3).
@@ -132,6 +132,68 @@ pub fn wrench_space_quality(builder: &mut HullBuilder<6>, wrenches: &[Wrench]) -
     }
 }
 
+/// Exact epsilon by brute force, without any hull (an independent check of the quickhull): when the origin is inside
+/// the wrench hull W, the polar polytope P = {u : u . w_i <= 1 for all i} is bounded, its
+/// vertices are the solutions of D-subsets of the constraints that satisfy all the others,
+/// and the farthest vertex of P from the origin is at 1 / epsilon (a facet of W at distance
+/// e with normal n is the vertex n / e of P). Enumerates all D-subsets: C(n, D) small solves,
+/// for verifying [`wrench_space_quality`] on small sets only. Meaningful only when the origin is
+/// strictly inside the hull (otherwise P is unbounded and the value is not epsilon).
+pub fn brute_force_epsilon<const D: usize>(w: &[[f64; D]]) -> f64 {
+    let n = w.len();
+    let mut idx: Vec<usize> = (0..D).collect();
+    let mut far = 0.0f64;
+    loop {
+        let mut a = [[0.0; D]; D];
+        let mut b = [1.0; D];
+        for (r, &i) in idx.iter().enumerate() {
+            a[r] = w[i];
+        }
+        // Gaussian elimination with partial pivoting.
+        let mut ok = true;
+        for c in 0..D {
+            let p = (c..D).max_by(|&x, &y| a[x][c].abs().total_cmp(&a[y][c].abs())).unwrap();
+            if a[p][c].abs() < 1e-10 {
+                ok = false;
+                break;
+            }
+            a.swap(p, c);
+            b.swap(p, c);
+            let (pivot, pb) = (a[c], b[c]);
+            for (row, rb) in a.iter_mut().zip(b.iter_mut()).skip(c + 1) {
+                let f = row[c] / pivot[c];
+                for (x, p) in row.iter_mut().zip(&pivot).skip(c) {
+                    *x -= f * p;
+                }
+                *rb -= f * pb;
+            }
+        }
+        if ok {
+            let mut u = [0.0; D];
+            for r in (0..D).rev() {
+                let s: f64 = (r + 1..D).map(|k| a[r][k] * u[k]).sum();
+                u[r] = (b[r] - s) / a[r][r];
+            }
+            if w.iter().all(|x| dot(&u, x) <= 1.0 + 1e-9) {
+                far = far.max(dot(&u, &u).sqrt());
+            }
+        }
+        // Next combination.
+        let mut k = D;
+        while k > 0 && idx[k - 1] == n - D + k - 1 {
+            k -= 1;
+        }
+        if k == 0 {
+            break;
+        }
+        idx[k - 1] += 1;
+        for j in k..D {
+            idx[j] = idx[j - 1] + 1;
+        }
+    }
+    1.0 / far
+}
+
 /// Scores grasps with reusable buffers (keep one per thread; scoring then does not allocate once
 /// the buffers have grown).
 #[derive(Debug, Default)]
@@ -164,7 +226,6 @@ pub fn grasp_quality(contacts: &[Contact], object: &MassProperties, friction: Fr
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::hull::dot;
     use shapegrasp_geometry::math::{Mat4, Quat};
     use shapegrasp_geometry::primitives;
 
@@ -183,66 +244,6 @@ mod tests {
         let mut w = Vec::new();
         contact_wrenches(contacts, object, &friction, &mut w).unwrap();
         w
-    }
-
-    /// Independent exact epsilon by brute force, without any hull: when the origin is inside
-    /// the wrench hull W, the polar polytope P = {u : u . w_i <= 1 for all i} is bounded, its
-    /// vertices are the solutions of D-subsets of the constraints that satisfy all the others,
-    /// and the farthest vertex of P from the origin is at 1 / epsilon (a facet of W at distance
-    /// e with normal n is the vertex n / e of P). Enumerates all D-subsets.
-    fn polar_epsilon<const D: usize>(w: &[[f64; D]]) -> f64 {
-        let n = w.len();
-        let mut idx: Vec<usize> = (0..D).collect();
-        let mut far = 0.0f64;
-        loop {
-            let mut a = [[0.0; D]; D];
-            let mut b = [1.0; D];
-            for (r, &i) in idx.iter().enumerate() {
-                a[r] = w[i];
-            }
-            // Gaussian elimination with partial pivoting.
-            let mut ok = true;
-            for c in 0..D {
-                let p = (c..D).max_by(|&x, &y| a[x][c].abs().total_cmp(&a[y][c].abs())).unwrap();
-                if a[p][c].abs() < 1e-10 {
-                    ok = false;
-                    break;
-                }
-                a.swap(p, c);
-                b.swap(p, c);
-                let (pivot, pb) = (a[c], b[c]);
-                for (row, rb) in a.iter_mut().zip(b.iter_mut()).skip(c + 1) {
-                    let f = row[c] / pivot[c];
-                    for (x, p) in row.iter_mut().zip(&pivot).skip(c) {
-                        *x -= f * p;
-                    }
-                    *rb -= f * pb;
-                }
-            }
-            if ok {
-                let mut u = [0.0; D];
-                for r in (0..D).rev() {
-                    let s: f64 = (r + 1..D).map(|k| a[r][k] * u[k]).sum();
-                    u[r] = (b[r] - s) / a[r][r];
-                }
-                if w.iter().all(|x| dot(&u, x) <= 1.0 + 1e-9) {
-                    far = far.max(dot(&u, &u).sqrt());
-                }
-            }
-            // Next combination.
-            let mut k = D;
-            while k > 0 && idx[k - 1] == n - D + k - 1 {
-                k -= 1;
-            }
-            if k == 0 {
-                break;
-            }
-            idx[k - 1] += 1;
-            for j in k..D {
-                idx[j] = idx[j - 1] + 1;
-            }
-        }
-        1.0 / far
     }
 
     #[test]
@@ -275,7 +276,7 @@ mod tests {
         let HullShape::Full(h) = HullBuilder::<5>::new().build(&w).unwrap() else { panic!("flat") };
         let eps5 = h.depth(&[0.0; 5]);
         assert!(eps5 > 0.0 && eps5 <= 0.5 * (std::f64::consts::PI / 8.0).cos() + 1e-12, "{eps5}");
-        let brute = polar_epsilon(&w);
+        let brute = brute_force_epsilon(&w);
         assert!((brute - eps5).abs() < 1e-9, "brute force {brute}, hull {eps5}");
     }
 
@@ -319,7 +320,7 @@ mod tests {
             let q = grasp_quality(&c, &obj, Friction::default()).unwrap();
             assert!(q.epsilon > 0.0 && q.volume > 0.0, "{name}: {q:?}");
             let w = wrenches(&c, &obj, Friction::default());
-            let brute = polar_epsilon(&w);
+            let brute = brute_force_epsilon(&w);
             assert!((brute - q.epsilon).abs() < 1e-9, "{name}: brute force {brute}, hull {}", q.epsilon);
         }
         // Four tetrahedral contacts are better than three in a plane; more friction helps.
@@ -353,7 +354,7 @@ mod tests {
         let q = grasp_quality(&c, &obj, f).unwrap();
         let w = wrenches(&c, &obj, f);
         assert!(q.epsilon > 0.0, "{q:?}");
-        let brute = polar_epsilon(&w);
+        let brute = brute_force_epsilon(&w);
         assert!((brute - q.epsilon).abs() < 1e-9, "brute force {brute}, hull {}", q.epsilon);
     }
 
@@ -413,7 +414,7 @@ mod tests {
             let q = grasp_quality(&c, &obj, Friction::default()).unwrap();
             if q.force_closure() {
                 closures += 1;
-                let brute = polar_epsilon(&wrenches(&c, &obj, Friction::default()));
+                let brute = brute_force_epsilon(&wrenches(&c, &obj, Friction::default()));
                 assert!((brute - q.epsilon).abs() < 1e-9, "trial {trial}: brute force {brute}, hull {q:?}");
             }
         }

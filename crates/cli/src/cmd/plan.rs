@@ -1,0 +1,98 @@
+//! `shapegrasp plan`: the analytical grasp planner on one mesh.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use shapegrasp_geometry::io::load_mesh;
+use shapegrasp_hand::Hand;
+use shapegrasp_planner::plan::{PlanParams, Planner, RobustnessParams};
+use shapegrasp_planner::quality::Friction;
+
+/// Arguments of `plan`.
+#[derive(Args, Debug)]
+pub struct PlanArgs {
+    /// The object mesh (PLY, OBJ, STL or OFF), metres, in the world frame.
+    #[arg(long)]
+    mesh: PathBuf,
+    /// The hand: a directory with hand.json (or one URDF), a sidecar .json or a .urdf.
+    #[arg(long, default_value = "hands/dlr_hand2")]
+    hand: PathBuf,
+    /// Number of grasps to return.
+    #[arg(long = "n", default_value_t = 10)]
+    n: usize,
+    /// Table height (world z, metres). Default: the mesh's lowest point (the object stands on
+    /// the table).
+    #[arg(long, allow_hyphen_values = true)]
+    table_z: Option<f32>,
+    /// Plan without a table.
+    #[arg(long, conflicts_with = "table_z")]
+    no_table: bool,
+    /// Random seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Annealing chains (default: 2.4 per requested grasp, at least 8).
+    #[arg(long)]
+    chains: Option<usize>,
+    /// Annealing steps per chain.
+    #[arg(long, default_value_t = 12)]
+    steps: usize,
+    /// Coefficient of friction.
+    #[arg(long, default_value_t = 0.5)]
+    mu: f64,
+    /// Object shift of the robustness check (metres; 0 disables the check).
+    #[arg(long, default_value_t = 0.02)]
+    shift: f32,
+    /// Joint-change threshold of the robustness check (degrees).
+    #[arg(long, default_value_t = 23.0)]
+    max_joint_change: f32,
+    /// Quality factor of grasps that fail the robustness check.
+    #[arg(long, default_value_t = 0.3)]
+    devaluation: f64,
+    /// Output grasp JSON (docs/GRASPS.md).
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// Runs `plan`.
+pub fn run(a: PlanArgs) -> Result<()> {
+    let mesh = load_mesh(&a.mesh)?;
+    let hand = Hand::load(&a.hand).with_context(|| format!("loading hand {}", a.hand.display()))?;
+    let table_z = if a.no_table {
+        None
+    } else {
+        Some(a.table_z.unwrap_or_else(|| mesh.aabb().map_or(0.0, |b| b.min.z)))
+    };
+    let params = PlanParams {
+        num_grasps: a.n,
+        chains: a.chains.unwrap_or((a.n * 12).div_ceil(5).max(8)),
+        steps: a.steps,
+        friction: Friction { mu: a.mu, ..Friction::default() },
+        robustness: (a.shift > 0.0).then_some(RobustnessParams {
+            shift: a.shift,
+            max_joint_change: a.max_joint_change.to_radians(),
+            factor: a.devaluation,
+        }),
+        ..PlanParams::default()
+    };
+    let planner =
+        Planner::new(&hand, &mesh, table_z, params).with_context(|| a.mesh.display().to_string())?;
+    let t = Instant::now();
+    let (grasps, stats) = planner.plan(a.seed).with_context(|| a.mesh.display().to_string())?;
+    let file = planner.to_file(&grasps);
+    file.write(&a.out)?;
+    let closure = grasps.iter().filter(|g| g.epsilon > 0.0).count();
+    let robust = grasps.iter().filter(|g| g.robust == Some(true)).count();
+    tracing::info!(
+        grasps = grasps.len(),
+        force_closure = closure,
+        robust,
+        best_quality = grasps.first().map_or(0.0, |g| g.quality),
+        evaluations = stats.evaluations,
+        seconds = t.elapsed().as_secs_f32(),
+        "wrote {}",
+        a.out.display()
+    );
+    Ok(())
+}

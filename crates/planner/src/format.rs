@@ -1,0 +1,187 @@
+//! The grasp JSON format: the project's public exchange format for grasps (see docs/GRASPS.md).
+//!
+//! ```json
+//! {"hand": "dlr_hand2", "frame": "world", "grasps": [{
+//!   "position": [x, y, z], "orientation": [qx, qy, qz, qw],
+//!   "joints": {"urdf_joint_name": radians},
+//!   "epsilon": 0.12, "quality": 0.12, "volume": 0.003, "robust": true,
+//!   "contacts": [{"point": [x, y, z], "normal": [nx, ny, nz], "link": "name", "central": true}]}]}
+//! ```
+//!
+//! Grasps are sorted best first (by `quality`). `position`/`orientation` are the palm frame's
+//! pose in the world (metres, unit quaternion); contact normals are the outward object surface
+//! normals. `volume` and `robust` are optional (writers that do not compute them leave them out).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{PlannerError, Result};
+
+/// A grasp file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GraspFile {
+    /// Name of the hand (its sidecar or URDF robot name).
+    pub hand: String,
+    /// Frame of every pose and point; always `"world"`.
+    pub frame: String,
+    /// The grasps, best first.
+    pub grasps: Vec<GraspRecord>,
+}
+
+/// One grasp.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GraspRecord {
+    /// Palm frame origin in the world (m).
+    pub position: [f32; 3],
+    /// Palm frame orientation in the world, quaternion `[qx, qy, qz, qw]`.
+    pub orientation: [f32; 4],
+    /// Joint angles by URDF joint name (radians; mimic joints included).
+    pub joints: BTreeMap<String, f32>,
+    /// Ferrari-Canny epsilon of the contacts (0 without force closure).
+    pub epsilon: f64,
+    /// Robust quality: epsilon, times the devaluation factor when the pose-uncertainty check
+    /// failed.
+    pub quality: f64,
+    /// Grasp wrench space volume (optional).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub volume: Option<f64>,
+    /// Whether the pose-uncertainty check passed (optional).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robust: Option<bool>,
+    /// Contacts with the object.
+    pub contacts: Vec<ContactRecord>,
+}
+
+/// A contact of a grasp.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactRecord {
+    /// Contact point on the object surface (world, m).
+    pub point: [f32; 3],
+    /// Outward unit surface normal of the object (world).
+    pub normal: [f32; 3],
+    /// URDF name of the touching link.
+    pub link: String,
+    /// Whether the contact is at a central contact point of the link.
+    pub central: bool,
+}
+
+impl GraspFile {
+    /// Checks what serde cannot: the frame, finite numbers, unit quaternions, sorted grasps.
+    /// `source` names the file for messages.
+    pub fn validate(&self, source: &str) -> Result<()> {
+        if self.frame != "world" {
+            return Err(PlannerError::invalid(
+                source,
+                format!("frame must be \"world\", got {:?}", self.frame),
+            ));
+        }
+        for (i, g) in self.grasps.iter().enumerate() {
+            let finite = g.position.iter().chain(&g.orientation).all(|x| x.is_finite())
+                && g.joints.values().all(|x| x.is_finite())
+                && g.epsilon.is_finite()
+                && g.quality.is_finite()
+                && g.contacts.iter().all(|c| c.point.iter().chain(&c.normal).all(|x| x.is_finite()));
+            if !finite {
+                return Err(PlannerError::invalid(source, format!("grasp {i} has a non-finite number")));
+            }
+            let n: f32 = g.orientation.iter().map(|x| x * x).sum();
+            if (n.sqrt() - 1.0).abs() > 1e-3 {
+                return Err(PlannerError::invalid(
+                    source,
+                    format!("grasp {i}: orientation is not a unit quaternion"),
+                ));
+            }
+            if i > 0 && self.grasps[i - 1].quality < g.quality {
+                return Err(PlannerError::invalid(
+                    source,
+                    format!("grasp {i}: grasps are not sorted best first"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Reads and validates a grasp file.
+    pub fn read(path: &Path) -> Result<Self> {
+        let file = || path.display().to_string();
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| PlannerError::File { path: path.into(), message: e.to_string() })?;
+        let g: GraspFile = serde_json::from_str(&text).map_err(|e| PlannerError::File {
+            path: path.into(),
+            message: format!("malformed grasp JSON: {e}"),
+        })?;
+        g.validate(&file())?;
+        Ok(g)
+    }
+
+    /// Writes the file atomically (pretty JSON).
+    pub fn write(&self, path: &Path) -> Result<()> {
+        let text = serde_json::to_string_pretty(self)
+            .map_err(|e| PlannerError::File { path: path.into(), message: e.to_string() })?;
+        shapegrasp_geometry::io::atomic_write(path, |w| {
+            w.write_all(text.as_bytes())?;
+            w.write_all(b"\n")
+        })?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample() -> GraspFile {
+        GraspFile {
+            hand: "h".into(),
+            frame: "world".into(),
+            grasps: vec![GraspRecord {
+                position: [0.1, 0.2, 0.3],
+                orientation: [0.0, 0.0, 0.0, 1.0],
+                joints: [("j1".to_string(), 0.5f32)].into_iter().collect(),
+                epsilon: 0.2,
+                quality: 0.06,
+                volume: Some(1e-3),
+                robust: Some(false),
+                contacts: vec![ContactRecord {
+                    point: [0.0, 0.0, 0.0],
+                    normal: [0.0, 0.0, 1.0],
+                    link: "tip".into(),
+                    central: true,
+                }],
+            }],
+        }
+    }
+
+    #[test]
+    fn round_trip_and_validation() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("g.json");
+        let g = sample();
+        g.write(&p).unwrap();
+        assert_eq!(GraspFile::read(&p).unwrap(), g);
+        // The minimal form of the issue (no optional fields) parses.
+        let text = r#"{"hand":"h","frame":"world","grasps":[{"position":[0,0,0],"orientation":[0,0,0,1],
+            "joints":{},"epsilon":0.1,"quality":0.1,"contacts":[]}]}"#;
+        std::fs::write(&p, text).unwrap();
+        assert_eq!(GraspFile::read(&p).unwrap().grasps[0].volume, None);
+        std::fs::write(&p, "{\"hand\": 1").unwrap();
+        let e = GraspFile::read(&p).unwrap_err().to_string();
+        assert!(e.contains("g.json") && e.contains("malformed"), "{e}");
+        let mut bad = sample();
+        bad.grasps[0].orientation = [0.0, 0.0, 0.0, 2.0];
+        assert!(bad.validate("x").is_err());
+        let mut bad = sample();
+        bad.frame = "object".into();
+        assert!(bad.validate("x").is_err());
+        let mut two = sample();
+        let mut second = two.grasps[0].clone();
+        second.quality = 1.0;
+        two.grasps.push(second);
+        assert!(two.validate("x").unwrap_err().to_string().contains("sorted"));
+    }
+}

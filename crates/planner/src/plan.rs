@@ -1,0 +1,527 @@
+//! The analytical grasp planner: stochastic search over palm poses, finger closing, epsilon
+//! quality, and the pose-uncertainty devaluation of Humt, Winkelbauer et al. (2023).
+//!
+//! 1. **Candidates** from the object surface: an area-weighted random surface point, the palm
+//!    approaching along the inward normal tilted by up to `approach_jitter`, a random roll about
+//!    the approach axis, the hand's grasp centre a random depth (up to `max_depth` object radii)
+//!    behind the point ([`Hand::pose_facing`]), from where closing backs the hand off to first
+//!    contact.
+//! 2. **Search**: `chains` independent simulated-annealing chains (GraspIt's planner, shortened):
+//!    each step perturbs the palm pose (a translation and a rotation about the grasp centre,
+//!    scaled by the temperature), closes the fingers from the pre-grasp posture (the hand backs
+//!    off along its approach axis when it collides; [`Hand::close`]) and scores the contacts: the
+//!    epsilon of a coarser friction pyramid (`search_edges`) when in force closure, else a small
+//!    negative energy that rewards fingers in contact. Metropolis acceptance. Poses whose hand
+//!    penetrates the object or the table deeper than `max_penetration` are rejected.
+//! 3. **Selection**: all force-closure states of all chains, best first, greedily kept when their
+//!    pose distance ([`pose_distance`]) to every kept one is at least `min_pose_distance`; at
+//!    most `num_grasps`.
+//! 4. **Scoring**: epsilon and wrench-space volume with the full friction model, then the
+//!    robustness check ([`RobustnessParams`]): shift the object by `+-shift` along each world
+//!    axis, re-close from the grasp's palm pose (backing off as needed) and require every joint
+//!    to stay within `max_joint_change` and every finger that touched to touch again at a central
+//!    contact point; a failure multiplies the quality by `factor`.
+//!
+//! Chains and final checks run in parallel (rayon); chain `i` draws from
+//! `rng::stream(seed, i)`, so results do not depend on the thread count.
+
+use rand::RngExt;
+use rayon::prelude::*;
+use shapegrasp_geometry::Mesh;
+use shapegrasp_geometry::math::{Pose, Quat, Vec3};
+use shapegrasp_geometry::rng;
+use shapegrasp_hand::{CloseParams, ClosedGrasp, Hand, Object, Scene};
+
+use crate::error::{PlannerError, Result};
+use crate::format::{ContactRecord, GraspFile, GraspRecord};
+use crate::object::MassProperties;
+use crate::quality::{Contact, Friction, QualityEvaluator};
+
+/// Parameters of the pose-uncertainty devaluation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RobustnessParams {
+    /// Object shift along each world axis, both signs (m; default 0.02).
+    pub shift: f32,
+    /// Largest allowed change of any joint after re-closing (radians; default 23 degrees).
+    pub max_joint_change: f32,
+    /// Quality factor of a grasp that fails the check (default 0.3).
+    pub factor: f64,
+}
+
+impl Default for RobustnessParams {
+    fn default() -> Self {
+        Self { shift: 0.02, max_joint_change: 23f32.to_radians(), factor: 0.3 }
+    }
+}
+
+/// Parameters of the planner. Distances in metres, angles in radians.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlanParams {
+    /// Grasps to return (K; default 10).
+    pub num_grasps: usize,
+    /// Annealing chains (default 24).
+    pub chains: usize,
+    /// Steps per chain after the initial candidate (default 12).
+    pub steps: usize,
+    /// Initial temperature in epsilon units (default 0.05) and per-step cooling factor (0.8).
+    pub temperature: f64,
+    /// Per-step cooling factor of the temperature.
+    pub cooling: f64,
+    /// Translation step (standard deviation per axis at the initial temperature; 0.01 m).
+    pub step_translation: f32,
+    /// Rotation step (standard deviation of the angle at the initial temperature; 0.2 rad).
+    pub step_rotation: f32,
+    /// Largest tilt of the approach from the inward normal for candidates (0.35 rad).
+    pub approach_jitter: f32,
+    /// Candidates put the grasp centre up to this fraction of the object radius *inside* the
+    /// surface along the approach (uniformly at random; default 1.0): closing then backs the hand
+    /// off until it is free, which approaches the object until first contact (GraspIt's
+    /// approach-to-contact).
+    pub max_depth: f32,
+    /// Two kept grasps differ by at least this [`pose_distance`] (0.015).
+    pub min_pose_distance: f32,
+    /// Metres per radian in [`pose_distance`] (0.03).
+    pub rotation_weight: f32,
+    /// Deepest allowed penetration of the hand into the object or table (0.001 m).
+    pub max_penetration: f32,
+    /// Friction model of the final epsilon.
+    pub friction: Friction,
+    /// Friction cone edges during the search (4: a quarter of the hull work of 8).
+    pub search_edges: usize,
+    /// The robustness check; `None` skips it (quality = epsilon).
+    pub robustness: Option<RobustnessParams>,
+    /// Finger closing.
+    pub close: CloseParams,
+}
+
+impl Default for PlanParams {
+    fn default() -> Self {
+        Self {
+            num_grasps: 10,
+            chains: 24,
+            steps: 12,
+            temperature: 0.05,
+            cooling: 0.8,
+            step_translation: 0.01,
+            step_rotation: 0.2,
+            approach_jitter: 0.35,
+            max_depth: 1.0,
+            min_pose_distance: 0.015,
+            rotation_weight: 0.03,
+            max_penetration: 1e-3,
+            friction: Friction::default(),
+            search_edges: 4,
+            robustness: Some(RobustnessParams::default()),
+            close: CloseParams::default(),
+        }
+    }
+}
+
+impl PlanParams {
+    fn validate(&self) -> Result<()> {
+        self.friction.validate()?;
+        Friction { mu: self.friction.mu, edges: self.search_edges }.validate()?;
+        let bad = |m: &str| Err(PlannerError::invalid("plan parameters", m.to_string()));
+        if self.num_grasps == 0 || self.chains == 0 {
+            return bad("num_grasps and chains must be positive");
+        }
+        let all_finite = [
+            self.step_translation,
+            self.step_rotation,
+            self.approach_jitter,
+            self.max_depth,
+            self.min_pose_distance,
+            self.rotation_weight,
+            self.max_penetration,
+        ]
+        .iter()
+        .all(|x| x.is_finite() && *x >= 0.0);
+        if !(all_finite && self.temperature > 0.0 && self.cooling > 0.0 && self.cooling <= 1.0) {
+            return bad("steps, distances and temperatures must be finite and >= 0, cooling in (0, 1]");
+        }
+        if let Some(r) = &self.robustness
+            && !(r.shift.is_finite() && r.max_joint_change > 0.0 && (0.0..=1.0).contains(&r.factor))
+        {
+            return bad("robustness: shift finite, max_joint_change > 0, factor in [0, 1]");
+        }
+        Ok(())
+    }
+}
+
+/// A planned grasp.
+#[derive(Clone, Debug)]
+pub struct PlannedGrasp {
+    /// The closed hand: palm pose (world), joint values, contacts, penetration.
+    pub closed: ClosedGrasp,
+    /// Epsilon with the full friction model.
+    pub epsilon: f64,
+    /// Grasp wrench space volume.
+    pub volume: f64,
+    /// Robust quality (epsilon, devalued when the check failed).
+    pub quality: f64,
+    /// Whether the robustness check passed (`None` when it was skipped).
+    pub robust: Option<bool>,
+    /// Which shifts failed (`[+x, -x, +y, -y, +z, -z]`), empty when skipped.
+    pub failed_shifts: Vec<bool>,
+}
+
+/// Counters of one planner run.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PlanStats {
+    /// Hand closings in the search.
+    pub evaluations: usize,
+    /// Search states in force closure (within the penetration limit).
+    pub force_closure_states: usize,
+    /// Grasps robustness-checked.
+    pub checked: usize,
+}
+
+/// Distance between palm poses: translation distance plus `rotation_weight` times the rotation
+/// angle (m).
+pub fn pose_distance(a: &Pose, b: &Pose, rotation_weight: f32) -> f32 {
+    let dq = (a.rotation.inverse() * b.rotation).normalize();
+    let angle = 2.0 * dq.w.abs().min(1.0).acos();
+    (a.translation - b.translation).length() + rotation_weight * angle
+}
+
+/// Area-weighted surface sampling (points with outward face normals).
+struct Surface {
+    cdf: Vec<f64>,
+}
+
+impl Surface {
+    fn new(mesh: &Mesh) -> Result<Self> {
+        let mut acc = 0.0;
+        let cdf: Vec<f64> = (0..mesh.faces.len())
+            .map(|f| {
+                let [a, b, c] = mesh.triangle(f);
+                acc += 0.5 * (b - a).cross(c - a).length() as f64;
+                acc
+            })
+            .collect();
+        if acc.is_nan() || acc <= 0.0 {
+            return Err(PlannerError::invalid("object mesh", "has zero surface area"));
+        }
+        Ok(Self { cdf })
+    }
+
+    fn sample(&self, mesh: &Mesh, r: &mut rng::Rng) -> (Vec3, Vec3) {
+        let total = *self.cdf.last().expect("non-empty");
+        let x = r.random::<f64>() * total;
+        let f = self.cdf.partition_point(|&c| c < x).min(self.cdf.len() - 1);
+        let [a, b, c] = mesh.triangle(f);
+        let (mut u, mut v) = (r.random::<f32>(), r.random::<f32>());
+        if u + v > 1.0 {
+            (u, v) = (1.0 - u, 1.0 - v);
+        }
+        (a + u * (b - a) + v * (c - a), mesh.face_normal(f))
+    }
+}
+
+/// A standard normal sample (Box-Muller).
+fn gauss(r: &mut rng::Rng) -> f32 {
+    let u1 = r.random::<f32>().max(1e-12);
+    let u2 = r.random::<f32>();
+    (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
+}
+
+fn random_unit(r: &mut rng::Rng) -> Vec3 {
+    loop {
+        let v = Vec3::new(gauss(r), gauss(r), gauss(r));
+        if v.length_squared() > 1e-6 {
+            return v.normalize();
+        }
+    }
+}
+
+/// One evaluated search state.
+#[derive(Clone)]
+struct State {
+    /// The palm pose before closing (what the search moves).
+    pose: Pose,
+    score: f64,
+    closed: Option<ClosedGrasp>,
+}
+
+/// The planner for one hand, one object and one table.
+pub struct Planner<'a> {
+    hand: &'a Hand,
+    mesh: &'a Mesh,
+    object: Object,
+    mass: MassProperties,
+    table_z: Option<f32>,
+    surface: Surface,
+    /// The parameters.
+    pub params: PlanParams,
+}
+
+impl<'a> Planner<'a> {
+    /// A planner for `mesh` (world frame, metres) resting above a table at height `table_z`
+    /// (world z; `None`: no table).
+    pub fn new(hand: &'a Hand, mesh: &'a Mesh, table_z: Option<f32>, params: PlanParams) -> Result<Self> {
+        params.validate()?;
+        if let Some(z) = table_z
+            && !z.is_finite()
+        {
+            return Err(PlannerError::invalid("table_z", "must be finite"));
+        }
+        let object = Object::new(mesh).map_err(|e| PlannerError::invalid("object mesh", e.to_string()))?;
+        let mass = MassProperties::of_mesh(mesh, "object mesh")?;
+        let surface = Surface::new(mesh)?;
+        Ok(Self { hand, mesh, object, mass, table_z, surface, params })
+    }
+
+    /// The object's mass properties.
+    pub fn mass(&self) -> &MassProperties {
+        &self.mass
+    }
+
+    fn scene(&self, shift: Vec3) -> Scene<'_> {
+        let s = Scene::new(&self.object).with_object_pose(Pose::from_translation(shift));
+        match self.table_z {
+            Some(z) => s.with_table(z),
+            None => s,
+        }
+    }
+
+    /// Closes the hand from its pre-grasp posture at palm pose `pose` (world) on the unshifted
+    /// object (backing off first when it collides); `None` when it cannot be freed.
+    pub fn close_at(&self, pose: &Pose) -> Result<Option<ClosedGrasp>> {
+        self.close(&self.scene(Vec3::ZERO), pose)
+    }
+
+    fn close(&self, scene: &Scene, pose: &Pose) -> Result<Option<ClosedGrasp>> {
+        self.hand
+            .close(scene, pose, &self.hand.pregrasp, &self.params.close)
+            .map_err(|e| PlannerError::invalid("finger closing", e.to_string()))
+    }
+
+    /// Contacts of a closed grasp in the object frame (= world; the object is not moved).
+    fn contacts(closed: &ClosedGrasp, out: &mut Vec<Contact>) {
+        out.clear();
+        out.extend(closed.contacts.iter().map(|c| Contact { point: c.point, normal: c.normal }));
+    }
+
+    /// Within the penetration limits.
+    fn admissible(&self, closed: &ClosedGrasp) -> bool {
+        closed.penetration.object <= self.params.max_penetration
+            && closed.penetration.table <= self.params.max_penetration
+    }
+
+    /// Closes at `pose` and scores it for the search.
+    fn evaluate(&self, pose: Pose, eval: &mut QualityEvaluator, buf: &mut Vec<Contact>) -> Result<State> {
+        let scene = self.scene(Vec3::ZERO);
+        let Some(closed) = self.close(&scene, &pose)? else {
+            return Ok(State { pose, score: -1.0, closed: None });
+        };
+        if !self.admissible(&closed) {
+            return Ok(State { pose, score: -1.0, closed: None });
+        }
+        let touching = closed.finger_contact.iter().filter(|&&t| t).count();
+        let nf = closed.finger_contact.len().max(1);
+        let mut score = 0.1 * (touching as f64 / nf as f64 - 1.0) - 0.01;
+        if touching >= 2 {
+            Self::contacts(&closed, buf);
+            let q = eval.evaluate(buf, &self.mass)?;
+            if q.force_closure() {
+                score = q.epsilon;
+            }
+        }
+        Ok(State { pose, score, closed: Some(closed) })
+    }
+
+    fn candidate(&self, r: &mut rng::Rng) -> Pose {
+        let (p, n) = self.surface.sample(self.mesh, r);
+        let inward = -n;
+        let tilt = self.params.approach_jitter * r.random::<f32>().sqrt();
+        let axis = inward.any_orthonormal_vector();
+        let axis = Quat::from_axis_angle(inward, std::f32::consts::TAU * r.random::<f32>()) * axis;
+        let dir = Quat::from_axis_angle(axis, tilt) * inward;
+        let roll = std::f32::consts::TAU * r.random::<f32>();
+        let depth = self.params.max_depth * self.mass.radius as f32 * r.random::<f32>();
+        self.hand.pose_facing(p, dir, roll, -depth)
+    }
+
+    fn perturb(&self, pose: &Pose, scale: f32, r: &mut rng::Rng) -> Pose {
+        let center = pose.transform_point(self.hand.grasp_center);
+        let dt = self.params.step_translation * scale * Vec3::new(gauss(r), gauss(r), gauss(r));
+        let dq = Quat::from_axis_angle(random_unit(r), self.params.step_rotation * scale * gauss(r));
+        let rotation = (dq * pose.rotation).normalize();
+        let new_center = center + dt;
+        Pose::from_parts(new_center - rotation * self.hand.grasp_center, rotation)
+    }
+
+    /// One annealing chain; returns every admissible force-closure state it visited.
+    fn chain(&self, seed: u64, index: usize) -> Result<(Vec<State>, usize)> {
+        let mut r = rng::stream(seed, index as u64);
+        let mut eval =
+            QualityEvaluator::new(Friction { mu: self.params.friction.mu, edges: self.params.search_edges });
+        let mut buf = Vec::new();
+        let mut out = Vec::new();
+        let mut cur = self.evaluate(self.candidate(&mut r), &mut eval, &mut buf)?;
+        let mut evaluations = 1;
+        // Infeasible start (cannot be freed or penetrates): try a few fresh candidates.
+        for _ in 0..3 {
+            if cur.closed.is_some() {
+                break;
+            }
+            cur = self.evaluate(self.candidate(&mut r), &mut eval, &mut buf)?;
+            evaluations += 1;
+        }
+        if cur.score > 0.0 {
+            out.push(cur.clone());
+        }
+        let mut t = self.params.temperature;
+        for _ in 0..self.params.steps {
+            let scale = (t / self.params.temperature).sqrt().max(0.2) as f32;
+            let next = self.evaluate(self.perturb(&cur.pose, scale, &mut r), &mut eval, &mut buf)?;
+            evaluations += 1;
+            if next.score > 0.0 {
+                out.push(next.clone());
+            }
+            let accept = next.score >= cur.score || r.random::<f64>() < ((next.score - cur.score) / t).exp();
+            if accept && next.closed.is_some() {
+                cur = next;
+            }
+            t *= self.params.cooling;
+        }
+        Ok((out, evaluations))
+    }
+
+    /// The robustness check of a closed grasp: per shift, whether it failed.
+    pub fn robustness_failures(&self, closed: &ClosedGrasp, rp: &RobustnessParams) -> Result<Vec<bool>> {
+        let mut failed = Vec::with_capacity(6);
+        for axis in 0..3 {
+            for sign in [1.0f32, -1.0] {
+                let mut shift = Vec3::ZERO;
+                shift[axis] = sign * rp.shift;
+                let scene = self.scene(shift);
+                let ok = match self.close(&scene, &closed.palm_pose)? {
+                    None => false,
+                    Some(again) => {
+                        let joints_ok =
+                            again.q.iter().zip(&closed.q).all(|(a, b)| (a - b).abs() < rp.max_joint_change);
+                        let fingers_ok = closed
+                            .finger_contact
+                            .iter()
+                            .enumerate()
+                            .all(|(f, &touched)| !touched || again.finger_touches_central(f));
+                        tracing::debug!(
+                            axis,
+                            sign,
+                            max_dq = again
+                                .q
+                                .iter()
+                                .zip(&closed.q)
+                                .map(|(a, b)| (a - b).abs())
+                                .fold(0.0f32, f32::max),
+                            joints_ok,
+                            fingers_ok,
+                            backoff = again.backoff,
+                            "robustness shift"
+                        );
+                        joints_ok && fingers_ok
+                    }
+                };
+                failed.push(!ok);
+            }
+        }
+        Ok(failed)
+    }
+
+    /// Scores a closed grasp with the full friction model and the robustness check.
+    pub fn score(&self, closed: ClosedGrasp, eval: &mut QualityEvaluator) -> Result<PlannedGrasp> {
+        let mut buf = Vec::new();
+        Self::contacts(&closed, &mut buf);
+        let q = eval.evaluate(&buf, &self.mass)?;
+        let (robust, failed_shifts) = match &self.params.robustness {
+            None => (None, Vec::new()),
+            Some(rp) => {
+                let failed = self.robustness_failures(&closed, rp)?;
+                (Some(!failed.iter().any(|&f| f)), failed)
+            }
+        };
+        let factor = match (robust, &self.params.robustness) {
+            (Some(false), Some(rp)) => rp.factor,
+            _ => 1.0,
+        };
+        Ok(PlannedGrasp {
+            closed,
+            epsilon: q.epsilon,
+            volume: q.volume,
+            quality: q.epsilon * factor,
+            robust,
+            failed_shifts,
+        })
+    }
+
+    /// Plans up to `num_grasps` distinct force-closure grasps, best (robust quality) first.
+    pub fn plan(&self, seed: u64) -> Result<(Vec<PlannedGrasp>, PlanStats)> {
+        let chains: Vec<(Vec<State>, usize)> =
+            (0..self.params.chains).into_par_iter().map(|i| self.chain(seed, i)).collect::<Result<_>>()?;
+        let mut stats = PlanStats::default();
+        let mut states: Vec<State> = Vec::new();
+        for (s, n) in chains {
+            stats.evaluations += n;
+            states.extend(s);
+        }
+        stats.force_closure_states = states.len();
+        // Stable sort: ties keep chain order, so the result is deterministic.
+        states.sort_by(|a, b| b.score.total_cmp(&a.score));
+        let mut picked: Vec<ClosedGrasp> = Vec::new();
+        for s in states {
+            let closed = s.closed.expect("force-closure states are closed");
+            let far = picked.iter().all(|p| {
+                pose_distance(&p.palm_pose, &closed.palm_pose, self.params.rotation_weight)
+                    >= self.params.min_pose_distance
+            });
+            if far {
+                picked.push(closed);
+                if picked.len() == self.params.num_grasps {
+                    break;
+                }
+            }
+        }
+        stats.checked = picked.len();
+        let mut grasps: Vec<PlannedGrasp> = picked
+            .into_par_iter()
+            .map_init(|| QualityEvaluator::new(self.params.friction), |eval, c| self.score(c, eval))
+            .collect::<Result<_>>()?;
+        grasps.sort_by(|a, b| b.quality.total_cmp(&a.quality));
+        Ok((grasps, stats))
+    }
+
+    /// The grasps as the project's JSON format.
+    pub fn to_file(&self, grasps: &[PlannedGrasp]) -> GraspFile {
+        GraspFile {
+            hand: self.hand.name.clone(),
+            frame: "world".into(),
+            grasps: grasps
+                .iter()
+                .map(|g| {
+                    let p = &g.closed.palm_pose;
+                    GraspRecord {
+                        position: p.translation.to_array(),
+                        orientation: p.rotation.normalize().to_array(),
+                        joints: self.hand.joint_map(&g.closed.q).into_iter().collect(),
+                        epsilon: g.epsilon,
+                        quality: g.quality,
+                        volume: Some(g.volume),
+                        robust: g.robust,
+                        contacts: g
+                            .closed
+                            .contacts
+                            .iter()
+                            .map(|c| ContactRecord {
+                                point: c.point.to_array(),
+                                normal: c.normal.to_array(),
+                                link: self.hand.links[c.link].name.clone(),
+                                central: c.central,
+                            })
+                            .collect(),
+                    }
+                })
+                .collect(),
+        }
+    }
+}

@@ -1,0 +1,86 @@
+//! Planner tests on the repository's small three-finger test hand
+//! (assets/tests/hands/tri_gripper): force closure on a sphere, determinism, distinctness, and
+//! the pose-uncertainty devaluation of a fingertip-on-edge grasp on a thin box.
+
+use std::path::PathBuf;
+
+use shapegrasp_geometry::math::{Mat4, Vec3};
+use shapegrasp_geometry::primitives;
+use shapegrasp_hand::Hand;
+use shapegrasp_planner::plan::{PlanParams, Planner, pose_distance};
+use shapegrasp_planner::quality::{Friction, QualityEvaluator};
+
+fn tri_gripper() -> Hand {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../assets/tests/hands/tri_gripper");
+    Hand::load(&dir).expect("test hand loads")
+}
+
+#[test]
+fn plans_distinct_force_closure_grasps_on_a_sphere_deterministically() {
+    let hand = tri_gripper();
+    let mut mesh = primitives::icosphere(0.035, 3);
+    mesh.transform(&Mat4::from_translation(Vec3::new(0.0, 0.0, 0.035)));
+    let params = PlanParams { num_grasps: 4, chains: 8, ..PlanParams::default() };
+    let planner = Planner::new(&hand, &mesh, Some(0.0), params.clone()).unwrap();
+    let (grasps, stats) = planner.plan(7).unwrap();
+    assert!(grasps.len() >= 2, "{stats:?}");
+    for (i, g) in grasps.iter().enumerate() {
+        assert!(g.epsilon > 0.0, "grasp {i} not in force closure");
+        assert!(g.closed.penetration.object <= 1e-3 && g.closed.penetration.table <= 1e-3);
+        assert!(g.quality == g.epsilon || (g.quality - 0.3 * g.epsilon).abs() < 1e-12);
+        if i > 0 {
+            assert!(grasps[i - 1].quality >= g.quality, "not sorted");
+        }
+        for h in &grasps[..i] {
+            let d = pose_distance(&g.closed.palm_pose, &h.closed.palm_pose, params.rotation_weight);
+            assert!(d >= params.min_pose_distance, "grasps too close: {d}");
+        }
+    }
+    // Same seed, one thread: the same grasps.
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let (again, _) = pool.install(|| planner.plan(7).unwrap());
+    assert_eq!(again.len(), grasps.len());
+    for (a, b) in again.iter().zip(&grasps) {
+        assert_eq!(a.closed.q, b.closed.q);
+        assert_eq!(a.epsilon, b.epsilon);
+    }
+    // The JSON names every joint of the hand.
+    let file = planner.to_file(&grasps);
+    file.validate("planned").unwrap();
+    assert_eq!(
+        file.grasps[0].joints.len(),
+        hand.joints.iter().filter(|j| j.kind != shapegrasp_hand::JointKind::Fixed).count()
+    );
+}
+
+#[test]
+fn fingertip_on_edge_grasp_of_a_thin_box_is_devalued() {
+    // A 10 x 1.6 x 10 cm box standing on the table, grasped from above with the fingers on its
+    // two large faces. Deep, the fingers hold it however it shifts down; with only the
+    // fingertips over its top edge, a 2 cm downward shift leaves them closing on nothing.
+    let hand = tri_gripper();
+    let mut mesh = primitives::cuboid(Vec3::new(0.10, 0.016, 0.10));
+    mesh.transform(&Mat4::from_translation(Vec3::new(0.0, 0.0, 0.05)));
+    let planner = Planner::new(&hand, &mesh, Some(0.0), PlanParams::default()).unwrap();
+    let mut eval = QualityEvaluator::new(Friction::default());
+    let top = Vec3::new(0.0, 0.0, 0.10);
+    let score = |standoff: f32, eval: &mut QualityEvaluator| {
+        let closed = planner.close_at(&hand.pose_facing(top, Vec3::NEG_Z, 0.0, standoff)).unwrap().unwrap();
+        planner.score(closed, eval).unwrap()
+    };
+    let deep = score(-0.06, &mut eval);
+    let edge = score(0.01, &mut eval);
+    assert!(deep.epsilon > 0.0 && edge.epsilon > 0.0, "both hold the unshifted box");
+    // Shifts are [+x, -x, +y, -y, +z, -z].
+    assert!(!deep.failed_shifts[5], "deep grasp survives the downward shift: {:?}", deep.failed_shifts);
+    assert!(edge.failed_shifts[5], "edge grasp loses the box when it shifts down: {:?}", edge.failed_shifts);
+    assert_eq!(edge.robust, Some(false));
+    assert!((edge.quality - 0.3 * edge.epsilon).abs() < 1e-12);
+    // Without the check the same grasp keeps its epsilon.
+    let unchecked =
+        Planner::new(&hand, &mesh, Some(0.0), PlanParams { robustness: None, ..PlanParams::default() })
+            .unwrap();
+    let closed = unchecked.close_at(&hand.pose_facing(top, Vec3::NEG_Z, 0.0, 0.01)).unwrap().unwrap();
+    let g = unchecked.score(closed, &mut eval).unwrap();
+    assert_eq!((g.quality, g.robust), (g.epsilon, None));
+}
