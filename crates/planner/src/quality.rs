@@ -422,6 +422,27 @@ mod tests {
     }
 
     #[test]
+    fn axis_aligned_box_pinch_matches_brute_force() {
+        // Regression: a three-finger pinch of a thin box with face-aligned normals gives a wrench
+        // set full of exact coplanarities, on which the first hull (coplanar facets not
+        // replaced, 1e-10 tolerance) was silently non-convex and reported no force closure.
+        let m = primitives::cuboid(Vec3::new(0.10, 0.016, 0.10));
+        let obj = MassProperties::of_mesh(&m, "thin box").unwrap();
+        let c = [
+            Contact { point: Vec3::new(0.0, 0.008, 0.001), normal: Vec3::Y },
+            Contact { point: Vec3::new(0.0, 0.008, 0.006), normal: Vec3::Y },
+            Contact { point: Vec3::new(0.0, 0.006, -0.05), normal: Vec3::NEG_Z },
+            Contact { point: Vec3::new(-0.0346, -0.008, -0.003), normal: Vec3::NEG_Y },
+            Contact { point: Vec3::new(0.0346, -0.008, -0.003), normal: Vec3::NEG_Y },
+        ];
+        let q = grasp_quality(&c, &obj, Friction::default()).unwrap();
+        let brute = brute_force_epsilon(&wrenches(&c, &obj, Friction::default()));
+        assert!(q.epsilon > 0.0, "{q:?}");
+        // Joggling may move facets by up to ~1e-5 of the wrench scale.
+        assert!((brute - q.epsilon).abs() < 1e-5, "brute force {brute}, hull {q:?}");
+    }
+
+    #[test]
     fn bad_inputs_are_errors() {
         let obj = sphere();
         let bad = [Contact { point: Vec3::X, normal: Vec3::ZERO }];
