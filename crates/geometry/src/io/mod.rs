@@ -510,7 +510,8 @@ mod tests {
                     assert!(r.is_err(), "{name} cut at {cut} loaded");
                 }
                 if let Err(e) = r {
-                    assert!(e.to_string().contains(name), "{e}");
+                    let msg = e.to_string();
+                    assert!(msg.contains(name) && !msg.contains('\n'), "{msg}");
                 }
             }
             for _ in 0..40 {

@@ -101,7 +101,12 @@ fn is_int(t: &ScalarType) -> bool {
 }
 
 pub(crate) fn parse(bytes: &[u8], path: &Path) -> Result<RawMesh> {
-    let err = |e: ply_rs_bw::parser::ParseError| GeometryError::parse(path, format!("malformed PLY: {e}"));
+    // ply-rs-bw chains its causes over several lines; keep the message on one.
+    let err = |e: ply_rs_bw::parser::ParseError| {
+        let text = e.to_string();
+        let one_line: Vec<&str> = text.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
+        GeometryError::parse(path, format!("malformed PLY: {}", one_line.join("; ")))
+    };
     let mut reader = Reader::new(BufReader::new(bytes));
     let header = Parser::<Skip>::new().read_header(&mut reader).map_err(err)?;
     let vdef = header
