@@ -12,6 +12,10 @@ use shapegrasp_geometry::io::load_mesh;
 pub enum MeshCmd {
     /// Print facts about a mesh as JSON: vertices, faces, watertight, components, bounds, area, volume.
     Info(InfoArgs),
+    /// Label points inside (1) or outside (0) a mesh: P.npy (N,3) float32/float64 -> O.npy uint8 (N,).
+    Occupancy(super::mesh_labels::OccupancyArgs),
+    /// Draw and label the query sets of Algorithm 1 for the normalised mesh into an .npz.
+    Queries(super::mesh_labels::QueriesArgs),
 }
 
 /// Arguments of `mesh info`.
@@ -46,5 +50,7 @@ pub fn run(cmd: MeshCmd) -> Result<()> {
             };
             crate::util::write_json(&info, None)
         }
+        MeshCmd::Occupancy(a) => super::mesh_labels::occupancy(a),
+        MeshCmd::Queries(a) => super::mesh_labels::queries(a),
     }
 }
