@@ -2,3 +2,4 @@
 
 pub mod mesh;
 pub mod sensor;
+pub mod mesh_labels;
