@@ -106,7 +106,7 @@ impl Plane {
     pub fn through(a: Vec3, b: Vec3, c: Vec3) -> Option<Self> {
         let n = (b - a).cross(c - a);
         let len = n.length();
-        if !(len > 1e-12) {
+        if len.is_nan() || len <= 1e-12 {
             return None;
         }
         let normal = n / len;
@@ -131,19 +131,28 @@ pub struct SegmentConfig {
     /// If set, only planes whose normal is within this angle (degrees) of world +z count as
     /// table (the segmentation frame must then be the world frame). Default `None`.
     pub max_tilt_deg: Option<f32>,
-    /// Points closer than this are connected (same cluster). Default 0.01.
+    /// Points closer than this are connected (same cluster). Default 0.04: the Kinect window
+    /// erodes thin rims and the projector shadow of a handle cuts stripes, which leaves gaps of
+    /// 2-4 cm inside one object (a rendered mug split in two at 2 cm in 3 of 5 views). Lower it
+    /// for cluttered scenes.
     pub cluster_distance: f32,
     /// The object cluster must have points in this pixel box `[u0, v0, u1, v1)` (exclusive end);
     /// `None`: the central half of the image (a quarter of its area).
     pub roi: Option<[u32; 4]>,
-    /// Neighbours for statistical outlier removal; 0 turns it off. Default 16.
+    /// Neighbours for statistical outlier removal; 0 turns it off. Default 8.
     pub sor_neighbours: usize,
     /// Outlier threshold in standard deviations of the mean neighbour distance. Default 3.0.
     pub sor_std_ratio: f32,
-    /// Enlargement of the convex hull for bottom recovery. Default 0.002.
+    /// Points whose mean neighbour distance is below this are never outliers. Default 0.01 (a
+    /// surface seen edge-on is sampled sparsely, yet belongs to the object).
+    pub sor_min_distance: f32,
+    /// Enlargement of the convex hull for bottom recovery. Default 0.0005 (the hull of noisy
+    /// points is already enlarged by the noise; every millimetre adds a ring of table points).
     pub hull_margin: f32,
-    /// How far the hull moves towards the table for bottom recovery. Default 0.01.
-    pub hull_drop: f32,
+    /// How far the hull moves towards the table for bottom recovery; `None` (default): the plane
+    /// tolerance, which brings the lowest object points (just above the tolerance) down to the
+    /// plane without sweeping the slanted hull faces (e.g. under a handle) over the table.
+    pub hull_drop: Option<f32>,
     /// Fewest points an object may have. Default 20.
     pub min_object_points: usize,
 }
@@ -155,12 +164,13 @@ impl Default for SegmentConfig {
             ransac_iterations: 300,
             ransac_sample: 20_000,
             max_tilt_deg: None,
-            cluster_distance: 0.01,
+            cluster_distance: 0.04,
             roi: None,
-            sor_neighbours: 16,
+            sor_neighbours: 8,
             sor_std_ratio: 3.0,
-            hull_margin: 0.002,
-            hull_drop: 0.01,
+            sor_min_distance: 0.01,
+            hull_margin: 0.0005,
+            hull_drop: None,
             min_object_points: 20,
         }
     }
@@ -254,21 +264,21 @@ fn symmetric_eigen(m: DMat3) -> ([f64; 3], DMat3) {
             let t = if theta == 0.0 { 1.0 } else { t };
             let c = 1.0 / (t * t + 1.0).sqrt();
             let s = t * c;
-            for k in 0..3 {
-                let (akp, akq) = (a[k][p], a[k][q]);
-                a[k][p] = c * akp - s * akq;
-                a[k][q] = s * akp + c * akq;
+            for row in a.iter_mut() {
+                let (akp, akq) = (row[p], row[q]);
+                row[p] = c * akp - s * akq;
+                row[q] = s * akp + c * akq;
             }
+            let (ap, aq) = (a[p], a[q]);
             for k in 0..3 {
-                let (apk, aqk) = (a[p][k], a[q][k]);
-                a[p][k] = c * apk - s * aqk;
-                a[q][k] = s * apk + c * aqk;
+                a[p][k] = c * ap[k] - s * aq[k];
+                a[q][k] = s * ap[k] + c * aq[k];
             }
             // `v` is stored column-major: v[col][row]; eigenvectors are its columns.
+            let (vp, vq) = (v[p], v[q]);
             for k in 0..3 {
-                let (vkp, vkq) = (v[p][k], v[q][k]);
-                v[p][k] = c * vkp - s * vkq;
-                v[q][k] = s * vkp + c * vkq;
+                v[p][k] = c * vp[k] - s * vq[k];
+                v[q][k] = s * vp[k] + c * vq[k];
             }
         }
     }
@@ -277,16 +287,29 @@ fn symmetric_eigen(m: DMat3) -> ([f64; 3], DMat3) {
 
 /// Labels connected components: points closer than `distance` are linked. Returns one label
 /// per point (labels `0..count`, numbered by first appearance) and the component sizes.
+///
+/// Points are hashed into cubic cells of side `distance / sqrt(3)`, so all points of a cell are
+/// linked to each other; union-find then runs over cells, and two neighbouring cells (up to two
+/// cells apart) are compared point by point only while they are still in different components,
+/// stopping at the first close pair. This keeps dense clouds near linear in the point count.
 pub fn connected_components(points: &[Vec3], distance: f32) -> (Vec<u32>, Vec<usize>) {
     let n = points.len();
-    let cell = distance.max(1e-6);
+    let side = (distance / 3f32.sqrt()).max(1e-6);
     let key =
-        |p: Vec3| ((p.x / cell).floor() as i32, (p.y / cell).floor() as i32, (p.z / cell).floor() as i32);
-    let mut grid: HashMap<(i32, i32, i32), Vec<u32>> = HashMap::new();
+        |p: Vec3| ((p.x / side).floor() as i32, (p.y / side).floor() as i32, (p.z / side).floor() as i32);
+    let mut cell_of_key: HashMap<(i32, i32, i32), u32> = HashMap::new();
+    let mut cells: Vec<((i32, i32, i32), Vec<u32>)> = Vec::new();
+    let mut cell_of_point = Vec::with_capacity(n);
     for (i, &p) in points.iter().enumerate() {
-        grid.entry(key(p)).or_default().push(i as u32);
+        let k = key(p);
+        let c = *cell_of_key.entry(k).or_insert_with(|| {
+            cells.push((k, Vec::new()));
+            (cells.len() - 1) as u32
+        });
+        cells[c as usize].1.push(i as u32);
+        cell_of_point.push(c);
     }
-    let mut parent: Vec<u32> = (0..n as u32).collect();
+    let mut parent: Vec<u32> = (0..cells.len() as u32).collect();
     fn find(parent: &mut [u32], mut i: u32) -> u32 {
         while parent[i as usize] != i {
             parent[i as usize] = parent[parent[i as usize] as usize];
@@ -295,20 +318,27 @@ pub fn connected_components(points: &[Vec3], distance: f32) -> (Vec<u32>, Vec<us
         i
     }
     let d2 = distance * distance;
-    for (i, &p) in points.iter().enumerate() {
-        let (x, y, z) = key(p);
-        for dx in -1..=1 {
-            for dy in -1..=1 {
-                for dz in -1..=1 {
-                    let Some(cell) = grid.get(&(x + dx, y + dy, z + dz)) else { continue };
-                    for &j in cell {
-                        if j as usize <= i || points[j as usize].distance_squared(p) > d2 {
-                            continue;
-                        }
-                        let (a, b) = (find(&mut parent, i as u32), find(&mut parent, j));
-                        if a != b {
-                            parent[a.max(b) as usize] = a.min(b);
-                        }
+    for ci in 0..cells.len() {
+        let (x, y, z) = cells[ci].0;
+        for dx in -2..=2 {
+            for dy in -2..=2 {
+                for dz in -2..=2 {
+                    // Each unordered pair of cells once.
+                    if (dx, dy, dz) <= (0, 0, 0) {
+                        continue;
+                    }
+                    let Some(&cj) = cell_of_key.get(&(x + dx, y + dy, z + dz)) else { continue };
+                    let (a, b) = (find(&mut parent, ci as u32), find(&mut parent, cj));
+                    if a == b {
+                        continue;
+                    }
+                    let (pi, pj) = (&cells[ci].1, &cells[cj as usize].1);
+                    let linked = pi.iter().any(|&i| {
+                        let p = points[i as usize];
+                        pj.iter().any(|&j| points[j as usize].distance_squared(p) <= d2)
+                    });
+                    if linked {
+                        parent[a.max(b) as usize] = a.min(b);
                     }
                 }
             }
@@ -316,9 +346,10 @@ pub fn connected_components(points: &[Vec3], distance: f32) -> (Vec<u32>, Vec<us
     }
     let mut label_of_root: HashMap<u32, u32> = HashMap::new();
     let mut sizes = Vec::new();
-    let labels = (0..n as u32)
-        .map(|i| {
-            let root = find(&mut parent, i);
+    let labels = cell_of_point
+        .iter()
+        .map(|&c| {
+            let root = find(&mut parent, c);
             let next = label_of_root.len() as u32;
             let l = *label_of_root.entry(root).or_insert(next);
             if l as usize == sizes.len() {
@@ -364,9 +395,15 @@ pub fn largest_cluster(
 }
 
 /// Statistical outlier removal: keeps points whose mean distance to their `k` nearest
-/// neighbours is at most the mean of that quantity plus `std_ratio` standard deviations.
-/// Returns the keep mask.
-pub fn remove_statistical_outliers(points: &[Vec3], k: usize, std_ratio: f32) -> Vec<bool> {
+/// neighbours is at most the mean of that quantity plus `std_ratio` standard deviations, or at
+/// most `min_distance` (metres; so that a clean cloud, whose spacing varies only with depth and
+/// obliqueness, loses nothing). Returns the keep mask.
+pub fn remove_statistical_outliers(
+    points: &[Vec3],
+    k: usize,
+    std_ratio: f32,
+    min_distance: f32,
+) -> Vec<bool> {
     if k == 0 || points.len() <= k + 1 {
         return vec![true; points.len()];
     }
@@ -386,7 +423,7 @@ pub fn remove_statistical_outliers(points: &[Vec3], k: usize, std_ratio: f32) ->
     let n = mean_d.len() as f64;
     let mu = mean_d.iter().sum::<f64>() / n;
     let sd = (mean_d.iter().map(|d| (d - mu).powi(2)).sum::<f64>() / n).sqrt();
-    let limit = mu + std_ratio as f64 * sd;
+    let limit = (mu + std_ratio as f64 * sd).max(min_distance as f64);
     mean_d.iter().map(|&d| d <= limit).collect()
 }
 
@@ -446,7 +483,12 @@ pub fn segment_object(
     }
     let roi = roi_or_default(config.roi, camera);
     let cluster = largest_cluster(&above, camera, config.cluster_distance, roi)?;
-    let keep = remove_statistical_outliers(&cluster.points, config.sor_neighbours, config.sor_std_ratio);
+    let keep = remove_statistical_outliers(
+        &cluster.points,
+        config.sor_neighbours,
+        config.sor_std_ratio,
+        config.sor_min_distance,
+    );
     let outliers = keep.iter().filter(|k| !**k).count();
     let mut object = cluster.select(&keep);
     if object.len() < config.min_object_points {
@@ -462,7 +504,7 @@ pub fn segment_object(
     let mut recovered = 0;
     if let Some(halfspaces) = hull_halfspaces(&object.points) {
         // A point p is inside the hull moved by -drop * n iff p + drop * n is inside the hull.
-        let shift = plane.normal * config.hull_drop;
+        let shift = plane.normal * config.hull_drop.unwrap_or(tol);
         let margin = config.hull_margin;
         for (i, &p) in cloud.points.iter().enumerate() {
             if dist[i].abs() > tol {
@@ -522,7 +564,7 @@ mod tests {
             }
         }
         let p = fit_plane_lsq(&pts).unwrap();
-        assert!(p.normal.dot(n).abs() > 1 as f32 - 1e-6);
+        assert!(p.normal.dot(n).abs() > 1.0 - 1e-6);
         assert!(pts.iter().all(|&q| p.distance(q).abs() < 1e-5));
     }
 
@@ -550,7 +592,7 @@ mod tests {
         let (labels, sizes) = connected_components(&pts, 0.006);
         assert_eq!(sizes, vec![40, 10, 1]);
         assert!(labels[..40].iter().all(|&l| l == 0) && labels[40..50].iter().all(|&l| l == 1));
-        let keep = remove_statistical_outliers(&pts, 4, 2.0);
+        let keep = remove_statistical_outliers(&pts, 4, 2.0, 0.0);
         assert!(!keep[50]);
         assert!(keep[..50].iter().all(|&k| k));
     }

@@ -154,10 +154,10 @@ impl KinectConfig {
         {
             return bad("oblique_start_deg", "need 0 <= start < end <= 90");
         }
-        if !(self.quantisation_px > 0.0) {
+        if self.quantisation_px.is_nan() || self.quantisation_px <= 0.0 {
             return bad("quantisation_px", "must be positive");
         }
-        if self.window % 2 == 0 || self.window > 31 {
+        if self.window.is_multiple_of(2) || self.window > 31 {
             return bad("window", "must be odd and at most 31");
         }
         if !(self.dot_density > 0.0 && self.dot_density <= 1.0) {

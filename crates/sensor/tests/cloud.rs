@@ -110,14 +110,17 @@ fn mug_on_table_is_segmented() {
 
 #[test]
 fn mug_in_kinect_depth_is_segmented() {
-    let m = segment_mug(SensorMode::Kinect, 40.0, 30.0, 7);
-    eprintln!(
-        "kinect: kept {:.4}, table {:.4}, bottom kept {:.3}, recovered {}",
-        m.kept, m.table_fraction, m.bottom_kept, m.recovered
-    );
-    assert!(m.kept >= 0.97, "kept {}", m.kept);
-    assert!(m.table_fraction < 0.02, "table fraction {}", m.table_fraction);
-    assert!(m.recovered > 0);
+    // Views around the mug, the handle in front, beside and behind it.
+    for (elev, azim) in [(40.0, -30.0), (45.0, 0.0), (30.0, 150.0), (60.0, 90.0)] {
+        let m = segment_mug(SensorMode::Kinect, elev, azim, 7);
+        eprintln!(
+            "kinect view ({elev}, {azim}): kept {:.4}, table {:.4}, bottom kept {:.3}, recovered {}",
+            m.kept, m.table_fraction, m.bottom_kept, m.recovered
+        );
+        assert!(m.kept >= 0.98, "kept {}", m.kept);
+        assert!(m.table_fraction < 0.01, "table fraction {}", m.table_fraction);
+        assert!(m.recovered > 0 && m.bottom_kept > 0.75, "bottom kept {}", m.bottom_kept);
+    }
 }
 
 #[test]

@@ -54,7 +54,7 @@ fn projector_shadow_falls_left_of_the_column() {
     // window's edge erosion (at most half a window) removes pixels.
     let d = simulate(SensorMode::Kinect, &r, &scene, &cam, &cfg, 5).unwrap();
     let mut lefts = Vec::new();
-    for v in (200..280).step_by(10) {
+    for v in (220..262).step_by(5) {
         let (left, right) = shadow_bands(&|i| d.data[i] > 0.0, &r.labels, w, v);
         assert!(right <= 4, "row {v}: right band {right}");
         lefts.push(left);
