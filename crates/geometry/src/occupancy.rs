@@ -10,7 +10,12 @@
 //! regions, which is what makes it preferable to ray parity. Ray parity with several rays and a
 //! vote was the alternative; it needs several full ray casts per point (slower than one winding
 //! evaluation here) and still fails on meshes with holes along the chosen rays, so the winding
-//! number was chosen.
+//! number was chosen. Measured here (2 shared cores): parry3d's solid point test, a ray-cast
+//! parity test, costs about 10 us per point (`notes/rust-stack.md`), i.e. ~1 s CPU for 100k
+//! points, against ~0.1 s for the hierarchical winding number alone and a few hundredths with
+//! the grid below (see `benches/occupancy.rs`). On all 58 YCB test objects the labels agree with
+//! trimesh (embree rays) and libigl's fast winding number on >= 99.999 % of 100k uniform points
+//! (`tests/occupancy_reference.rs`).
 //!
 //! Evaluation follows Barill et al. 2018 ("Fast winding numbers for soups and clouds"):
 //! - A BVH over the triangles (median split, written here because the evaluation needs per-node
@@ -34,6 +39,11 @@
 //! For open meshes (holes, flipped faces, soups) the grid is not used (the winding number varies
 //! inside empty regions): every point inside the bounding box is evaluated. Results are the same
 //! labels either way for a closed mesh; the grid only saves time.
+//!
+//! Accuracy: the far-field error of the winding number at `beta = 2` is up to ~0.07 for points far
+//! from the surface (where `w` is near 0 or 1, so labels do not change) and vanishes near it,
+//! where the nearby triangles are summed exactly. Points within f32 rounding (~1e-7 of the
+//! object size) of the surface may get either label, as with any floating-point test.
 //!
 //! Points are in the mesh's own frame (whatever unit the mesh uses). Non-finite points are
 //! labelled outside (`false`) and get a winding number of NaN.

@@ -9,6 +9,7 @@ mod common;
 
 use std::path::PathBuf;
 
+use rayon::prelude::*;
 use shapegrasp_geometry::Occupancy;
 
 const MIN_AGREEMENT: f64 = 0.999;
@@ -46,9 +47,8 @@ fn ycb_agreement_with_trimesh_and_libigl() {
         eprintln!("no YCB objects found (assets/ycb/ or ../shared): nothing to compare");
         return;
     }
-    let mut worst = (1.0f64, String::new());
-    let mut failures = Vec::new();
-    let mut compared = 0;
+    // Read the (small) reference arrays first, then compare objects in parallel.
+    let mut jobs = Vec::new();
     for path in &files {
         let stem = path.file_stem().unwrap().to_string_lossy().to_string();
         let Some(ig) = archive.by_name(&format!("{stem}_igl")).unwrap() else {
@@ -59,12 +59,22 @@ fn ycb_agreement_with_trimesh_and_libigl() {
         let xor = archive.by_name(&format!("{stem}_trimesh_xor")).unwrap().unwrap();
         let tm: Vec<bool> =
             unpack(&xor.into_vec::<u8>().unwrap(), n).iter().zip(&ig).map(|(x, i)| x ^ i).collect();
-        let mesh = common::read_ply(path).unwrap();
-        let points = common::reference_points(&mesh, n, seed, padding);
-        let ours = Occupancy::new(&mesh).unwrap().contains(&points);
-        let agree = |r: &[bool]| ours.iter().zip(r).filter(|(a, b)| a == b).count() as f64 / n as f64;
-        let (a_tm, a_ig) = (agree(&tm), agree(&ig));
-        compared += 1;
+        jobs.push((stem, path.clone(), tm, ig));
+    }
+    let results: Vec<(String, f64, f64)> = jobs
+        .par_iter()
+        .map(|(stem, path, tm, ig)| {
+            let mesh = common::read_ply(path).unwrap();
+            let points = common::reference_points(&mesh, n, seed, padding);
+            let ours = Occupancy::new(&mesh).unwrap().contains(&points);
+            let agree = |r: &[bool]| ours.iter().zip(r).filter(|(a, b)| a == b).count() as f64 / n as f64;
+            (stem.clone(), agree(tm), agree(ig))
+        })
+        .collect();
+    let compared = results.len();
+    let mut worst = (1.0f64, String::new());
+    let mut failures = Vec::new();
+    for (stem, a_tm, a_ig) in results {
         println!("{stem}: agreement trimesh {a_tm:.5}, libigl {a_ig:.5}");
         if a_tm.min(a_ig) < worst.0 {
             worst = (a_tm.min(a_ig), stem.clone());
