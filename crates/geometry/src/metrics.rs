@@ -17,7 +17,9 @@ use serde::Serialize;
 
 use crate::error::{GeometryError, Result};
 use crate::math::Vec3;
-use crate::rng;
+use crate::mesh::Mesh;
+use crate::occupancy::Occupancy;
+use crate::{rng, sample};
 
 /// Points per chunk for streaming and deterministic summation.
 const CHUNK: usize = 8192;
@@ -316,6 +318,103 @@ fn one_way(
     Ok(OneWay { mean_dist: d / n, within_tau: w as f64 / n, normal_dot: normals.map(|_| nd / n) })
 }
 
+/// Options of [`evaluate_shape`] (defaults as in Occupancy Networks / ConvONet).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShapeEvalOptions {
+    /// Surface points sampled on each mesh (default 100,000).
+    pub n_points: usize,
+    /// F-score threshold in the GT's normalised frame (default 0.01).
+    pub tau: f32,
+    /// Uniform points for the volumetric metrics (default 1,000,000).
+    pub n_volume: usize,
+    /// Padding of the volume cube (default 0.1: `[-0.55, 0.55]^3`).
+    pub padding: f32,
+    /// Seed of all sampling: both surfaces are sampled with `seed` (identical meshes give identical
+    /// samples, hence perfect scores), the volume points with `seed + 1`.
+    pub seed: u64,
+}
+
+impl Default for ShapeEvalOptions {
+    fn default() -> Self {
+        Self { n_points: 100_000, tau: 0.01, n_volume: 1_000_000, padding: 0.1, seed: 0 }
+    }
+}
+
+/// All shape metrics of a predicted mesh against a ground-truth mesh, both taken into the GT's
+/// normalised frame (see [`crate::Normalization`]). Field names are those of the
+/// `shapegrasp eval shape` JSON.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct ShapeMetrics {
+    /// Volumetric IoU.
+    pub iou: f64,
+    /// Volumetric precision.
+    pub precision: f64,
+    /// Volumetric recall.
+    pub recall: f64,
+    /// Volumetric F1.
+    pub f1: f64,
+    /// Chamfer-L1 (normalised frame units).
+    pub chamfer_l1: f64,
+    /// Mean distance pred -> GT.
+    pub accuracy: f64,
+    /// Mean distance GT -> pred.
+    pub completeness: f64,
+    /// Surface F-score at tau.
+    pub surface_f1: f64,
+    /// Fraction of predicted surface points within tau of the GT surface points.
+    pub surface_precision: f64,
+    /// Fraction of GT surface points within tau of the predicted surface points.
+    pub surface_recall: f64,
+    /// Normal consistency (mean |cos| of nearest neighbours' normals, both directions).
+    pub normal_consistency: f64,
+}
+
+/// Evaluates `pred` against `gt`: both are mapped into the GT's normalised frame; surfaces are
+/// sampled by area ([`crate::sample::sample_surface`]) and compared with [`surface_metrics`];
+/// occupancy comes from [`crate::occupancy::Occupancy`] (generalized winding number, inside
+/// above 0.5) on [`volume_points`].
+///
+/// # Errors
+/// A mesh that cannot be normalised, sampled or labelled (no faces, zero area), or bad options.
+pub fn evaluate_shape(pred: &Mesh, gt: &Mesh, opts: &ShapeEvalOptions) -> Result<ShapeMetrics> {
+    if opts.n_points == 0 || opts.n_volume == 0 {
+        return Err(GeometryError::invalid(
+            "shape evaluation",
+            format!(
+                "{} surface points and {} volume points: both must be positive",
+                opts.n_points, opts.n_volume
+            ),
+        ));
+    }
+    let norm = gt.normalization()?;
+    let m = norm.matrix();
+    let (gt_n, pred_n) = (gt.transformed(&m), pred.transformed(&m));
+    let gs = sample::sample_surface(&gt_n, opts.n_points, opts.seed)?;
+    let ps = sample::sample_surface(&pred_n, opts.n_points, opts.seed)?;
+    let s = surface_metrics(&ps.points, Some(&ps.normals), &gs.points, Some(&gs.normals), opts.tau)?;
+    let (occ_pred, occ_gt) = (Occupancy::new(&pred_n)?, Occupancy::new(&gt_n)?);
+    let v = volume_metrics(
+        |p| occ_pred.contains(p),
+        |p| occ_gt.contains(p),
+        opts.n_volume,
+        opts.padding,
+        opts.seed.wrapping_add(1),
+    )?;
+    Ok(ShapeMetrics {
+        iou: v.iou,
+        precision: v.precision,
+        recall: v.recall,
+        f1: v.f1,
+        chamfer_l1: s.chamfer_l1,
+        accuracy: s.accuracy,
+        completeness: s.completeness,
+        surface_f1: s.f1,
+        surface_precision: s.precision,
+        surface_recall: s.recall,
+        normal_consistency: s.normal_consistency.unwrap_or(f64::NAN),
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -400,6 +499,44 @@ mod tests {
         assert!(pts.iter().all(|p| p.abs().max_element() <= 0.55));
         assert_eq!(volume_points(1000, 0.1, 6), volume_points(1000, 0.1, 6));
         assert_ne!(volume_points(1000, 0.1, 6), volume_points(1000, 0.1, 7));
+    }
+
+    #[test]
+    fn evaluate_shape_of_cubes() {
+        use crate::math::Mat4;
+        let opts = ShapeEvalOptions { n_points: 20_000, n_volume: 200_000, ..Default::default() };
+        // In metres, off-centre: the GT frame normalises it to the unit cube.
+        let gt = crate::primitives::cuboid(Vec3::splat(0.2))
+            .transformed(&Mat4::from_translation(Vec3::new(0.3, -0.1, 0.7)));
+        let same = evaluate_shape(&gt, &gt, &opts).unwrap();
+        assert_eq!((same.iou, same.f1), (1.0, 1.0));
+        assert_eq!((same.chamfer_l1, same.surface_f1, same.normal_consistency), (0.0, 1.0, 1.0));
+        // The same cube tessellated differently (each face split into 4 triangles) is not the
+        // same sample set: Chamfer-L1 is then the sampling spacing (~0.5 sqrt(area / n)).
+        let mut fine = gt.clone();
+        for f in 0..12 {
+            let [a, b, c] = gt.faces[f];
+            let m = (gt.vertices[a as usize] + gt.vertices[b as usize] + gt.vertices[c as usize]) / 3.0;
+            fine.vertices.push(m);
+            let k = fine.vertices.len() as u32 - 1;
+            fine.faces[f] = [a, b, k];
+            fine.faces.extend([[b, c, k], [c, a, k]]);
+        }
+        let re = evaluate_shape(&fine, &gt, &opts).unwrap();
+        assert_eq!(re.iou, 1.0);
+        assert!(re.chamfer_l1 > 0.0 && re.chamfer_l1 < 0.6 * (6.0f64 / 20_000.0).sqrt(), "{re:?}");
+        // Only points near the cube edges find a neighbour on the perpendicular face.
+        assert!(re.normal_consistency > 0.97 && re.normal_consistency < 1.0, "{re:?}");
+        // A cube 10 % larger (same centre): in the GT frame side 1.1 vs 1, volume ratio 1/1.331.
+        let big = crate::primitives::cuboid(Vec3::splat(0.22))
+            .transformed(&Mat4::from_translation(Vec3::new(0.3, -0.1, 0.7)));
+        let m = evaluate_shape(&big, &gt, &opts).unwrap();
+        assert_eq!(m.recall, 1.0);
+        assert!((m.iou - 1.0 / 1.331).abs() < 0.01, "{m:?}");
+        assert!((m.precision - 1.0 / 1.331).abs() < 0.01);
+        // Faces 0.05 apart, so every pred point is >= 0.05 from the GT points except near edges.
+        assert!(m.accuracy > 0.045 && m.accuracy < 0.07, "{m:?}");
+        assert!(m.surface_f1 < 0.05, "{m:?}");
     }
 
     #[test]
