@@ -98,6 +98,13 @@ impl ClosedGrasp {
     }
 }
 
+/// Per-link scratch of [`Hand::close`] (allocated once per call, not per step).
+struct Scratch {
+    lb: Vec<f32>,
+    exact: Vec<f32>,
+    speed: Vec<f32>,
+}
+
 impl Hand {
     /// The approach direction in the world for a palm pose.
     pub fn approach_world(&self, palm_pose: &Pose) -> Vec3 {
@@ -191,8 +198,23 @@ impl Hand {
         let mut active = vec![false; self.dof()];
         let mut vel = vec![0.0f32; self.dof()];
         let mut steps = 0;
+        let mut scratch = Scratch {
+            lb: vec![0.0; self.links.len()],
+            exact: vec![0.0; self.links.len()],
+            speed: vec![0.0; self.links.len()],
+        };
         for fi in 0..self.fingers.len() {
-            steps += self.close_finger(fi, scene, &palm, &mut q, params, &mut poses, &mut active, &mut vel);
+            steps += self.close_finger(
+                fi,
+                scene,
+                &palm,
+                &mut q,
+                params,
+                &mut poses,
+                &mut active,
+                &mut vel,
+                &mut scratch,
+            );
         }
         self.forward_into(&q, &palm, &mut poses);
         let contacts = self.contacts(&poses, scene, params);
@@ -219,8 +241,12 @@ impl Hand {
         poses: &mut [Pose],
         active: &mut [bool],
         vel: &mut [f32],
+        scratch: &mut Scratch,
     ) -> usize {
         let finger = &self.fingers[fi];
+        // Lower bounds of each link's gap, carried between steps: a link is re-measured only
+        // when its bound has halved since its last exact query or is within a few tolerances.
+        scratch.lb.iter_mut().for_each(|v| *v = f32::NEG_INFINITY);
         active.iter_mut().for_each(|a| *a = false);
         vel.iter_mut().for_each(|v| *v = 0.0);
         for &(d, v) in &finger.closing {
@@ -269,10 +295,18 @@ impl Hand {
                 if !moving || link.shapes.is_empty() {
                     continue;
                 }
-                let mut gap = self.link_table_gap(l, &poses[l], scene).min(params.far);
-                if let Some(p) = self.link_proximity(l, &poses[l], scene, gap) {
-                    gap = gap.min(p.gap);
-                }
+                scratch.speed[l] = speed;
+                let gap = if scratch.lb[l] < 0.5 * scratch.exact[l] || scratch.lb[l] < 4.0 * tol {
+                    let mut gap = self.link_table_gap(l, &poses[l], scene).min(params.far);
+                    if let Some(p) = self.link_proximity(l, &poses[l], scene, gap) {
+                        gap = gap.min(p.gap);
+                    }
+                    scratch.lb[l] = gap;
+                    scratch.exact[l] = gap;
+                    gap
+                } else {
+                    scratch.lb[l]
+                };
                 if gap <= tol {
                     // Contact: stop every joint that moves this link.
                     for &j in &link.chain {
@@ -301,6 +335,10 @@ impl Hand {
             }
             if !dt.is_finite() {
                 return step;
+            }
+            for &l in &finger.links {
+                scratch.lb[l] -= scratch.speed[l] * dt;
+                scratch.speed[l] = 0.0;
             }
             for d in 0..self.dof() {
                 if active[d] {
