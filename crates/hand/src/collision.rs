@@ -216,7 +216,31 @@ pub fn shape_object_proximity(
             let bp = to_obj * pose;
             let cub = Cuboid::new(half_extents * 1000.0);
             let bp_mm = Pose::from_parts(bp.translation * 1000.0, bp.rotation);
-            let res = tight_closest_points(&bp_mm, &cub, &obj.trimesh_mm, max_dist * 1000.0);
+            let res = if max_dist <= 0.0 {
+                // Only penetrations are wanted: an intersection test (AABB overlaps and a
+                // separating-axis test per triangle) is far cheaper than a distance query.
+                if query::intersection_test(&bp_mm, &cub, &Pose::IDENTITY, &obj.trimesh_mm)
+                    .is_ok_and(|i| i.intersecting)
+                {
+                    ClosestPoints::Intersecting
+                } else {
+                    ClosestPoints::Disjoint
+                }
+            } else if max_dist <= 5e-3 {
+                // A small margin (contacts): reject with an intersection test of the box grown
+                // by the margin, then one margin-bounded closest-points query.
+                let grown = Cuboid::new((half_extents + Vec3::splat(max_dist)) * 1000.0);
+                if query::intersection_test(&bp_mm, &grown, &Pose::IDENTITY, &obj.trimesh_mm)
+                    .is_ok_and(|i| i.intersecting)
+                {
+                    query::closest_points(&bp_mm, &cub, &Pose::IDENTITY, &obj.trimesh_mm, max_dist * 1000.0)
+                        .unwrap_or(ClosestPoints::Disjoint)
+                } else {
+                    ClosestPoints::Disjoint
+                }
+            } else {
+                tight_closest_points(&bp_mm, &cub, &obj.trimesh_mm, max_dist * 1000.0)
+            };
             let res = match res {
                 ClosestPoints::WithinMargin(a, b) => ClosestPoints::WithinMargin(a * 1e-3, b * 1e-3),
                 r => r,
