@@ -171,7 +171,7 @@ impl VqdifConfig {
             return err("unet_channels must not be empty".into());
         }
         let levels = self.unet_channels.len() - 1;
-        if self.latent_resolution % (1 << levels) != 0 {
+        if !self.latent_resolution.is_multiple_of(1 << levels) {
             return err(format!(
                 "latent_resolution {} must be divisible by 2^{levels} for a {}-level U-Net",
                 self.latent_resolution,

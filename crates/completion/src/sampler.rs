@@ -129,8 +129,8 @@ mod tests {
         // Class 1 (one object) gets half of the mass, as class 0 (three objects).
         assert!((p[6] + p[7] - 0.5).abs() < 1e-12);
         assert!((p[6] - 0.375).abs() < 1e-12 && (p[7] - 0.125).abs() < 1e-12);
-        for v in 0..6 {
-            assert!((p[v] - 0.5 / 6.0).abs() < 1e-12, "view {v}: {}", p[v]);
+        for (v, pv) in p.iter().enumerate().take(6) {
+            assert!((pv - 0.5 / 6.0).abs() < 1e-12, "view {v}: {pv}");
         }
     }
 
@@ -143,13 +143,13 @@ mod tests {
         let p = s.probabilities();
         let n = 200_000;
         let draws = s.sample(n, 11, 0);
-        let mut freq = vec![0usize; 6];
+        let mut freq = [0usize; 6];
         for d in &draws {
             freq[*d] += 1;
         }
-        for v in 0..6 {
-            let f = freq[v] as f64 / n as f64;
-            assert!((f - p[v]).abs() < 0.005, "view {v}: frequency {f} vs probability {}", p[v]);
+        for (v, (count, pv)) in freq.iter().zip(&p).enumerate() {
+            let f = *count as f64 / n as f64;
+            assert!((f - pv).abs() < 0.005, "view {v}: frequency {f} vs probability {pv}");
         }
         assert!(freq[3] < 5);
         assert_eq!(draws, s.sample(n, 11, 0));

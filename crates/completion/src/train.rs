@@ -384,20 +384,30 @@ pub fn validate(
     Ok((loss / n as f64, iou / n as f64))
 }
 
-/// Trains a network on `train`, validating on `val` after every epoch, in run directory `out`.
+/// The examples of a run.
+#[derive(Clone, Copy)]
+pub struct TrainData<'a> {
+    /// Training examples.
+    pub train: &'a dyn ExampleSource,
+    /// Validation examples.
+    pub val: &'a dyn ExampleSource,
+}
+
+/// Trains a network on `data.train`, validating on `data.val` after every epoch, in run
+/// directory `out`.
 /// `device` is the execution device (e.g. `Device::flex()`); autodiff is enabled internally.
 /// `progress` is called after every step.
 pub fn train(
     cfg: &VqdifConfig,
     tcfg: &TrainConfig,
-    train: &dyn ExampleSource,
-    val: &dyn ExampleSource,
+    data: TrainData<'_>,
     out: &Path,
     options: &RunOptions,
     device: &Device,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<TrainOutcome> {
     cfg.validate()?;
+    let TrainData { train, val } = data;
     if train.is_empty() {
         return Err(CompletionError::Input("training source is empty".into()));
     }
