@@ -95,7 +95,7 @@ impl VqdifConfig {
         }
     }
 
-    /// The `tiny` preset for tests (a few thousand parameters).
+    /// The `tiny` preset for tests (under 100k parameters).
     pub fn tiny() -> Self {
         Self {
             grid_resolution: 8,

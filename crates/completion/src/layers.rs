@@ -107,21 +107,26 @@ impl ResBlockFc {
     }
 }
 
-/// Two 3x3x3 convolutions with ReLU (resolution kept).
+/// One or two 3x3x3 convolutions with ReLU (resolution kept).
 #[derive(Module, Debug)]
 pub struct ConvBlock3d {
     c0: Conv3d,
-    c1: Conv3d,
+    c1: Option<Conv3d>,
 }
 
 impl ConvBlock3d {
-    pub(crate) fn new(c_in: usize, c_out: usize, rng: &mut Rng, device: &Device) -> Self {
-        Self { c0: conv3d(c_in, c_out, 3, 1, 1, rng, device), c1: conv3d(c_out, c_out, 3, 1, 1, rng, device) }
+    pub(crate) fn new(c_in: usize, c_out: usize, two: bool, rng: &mut Rng, device: &Device) -> Self {
+        let c0 = conv3d(c_in, c_out, 3, 1, 1, rng, device);
+        Self { c0, c1: two.then(|| conv3d(c_out, c_out, 3, 1, 1, rng, device)) }
     }
 
     /// `[B, c_in, G, G, G]` -> `[B, c_out, G, G, G]`.
     pub fn forward(&self, x: Tensor<5>) -> Tensor<5> {
-        relu(self.c1.forward(relu(self.c0.forward(x))))
+        let x = relu(self.c0.forward(x));
+        match &self.c1 {
+            Some(c) => relu(c.forward(x)),
+            None => x,
+        }
     }
 }
 

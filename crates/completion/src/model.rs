@@ -48,8 +48,9 @@ impl LocalPointNet {
     }
 }
 
-/// 3-D U-Net on the latent grid: a conv block per level, 2x average pooling down, 2x
-/// transposed convolution up with skip concatenation.
+/// 3-D U-Net on the latent grid: a block of two 3x3x3 convolutions per level (one at the
+/// coarsest level, the bottleneck, which keeps the `paper` network at ShapeFormer's ~17M
+/// parameters), 2x average pooling down, 2x transposed convolution up with skip concatenation.
 #[derive(Module, Debug)]
 pub struct UNet3d {
     down_blocks: Vec<ConvBlock3d>,
@@ -61,15 +62,16 @@ impl UNet3d {
     fn new(c_in: usize, channels: &[usize], rng: &mut rng::Rng, device: &Device) -> Self {
         let mut down_blocks = Vec::new();
         let mut prev = c_in;
-        for &c in channels {
-            down_blocks.push(ConvBlock3d::new(prev, c, rng, device));
+        for (i, &c) in channels.iter().enumerate() {
+            let bottleneck = channels.len() > 1 && i + 1 == channels.len();
+            down_blocks.push(ConvBlock3d::new(prev, c, !bottleneck, rng, device));
             prev = c;
         }
         let mut ups = Vec::new();
         let mut up_blocks = Vec::new();
         for i in (0..channels.len() - 1).rev() {
             ups.push(up_conv3d(channels[i + 1], channels[i], rng, device));
-            up_blocks.push(ConvBlock3d::new(2 * channels[i], channels[i], rng, device));
+            up_blocks.push(ConvBlock3d::new(2 * channels[i], channels[i], true, rng, device));
         }
         Self { down_blocks, ups, up_blocks }
     }

@@ -263,12 +263,12 @@ fn overfits_one_partially_seen_sphere() {
     let src = Spheres::one();
     let mut net = Vqdif::new(&cfg, 4, &ad);
     let mut optim = burn::optim::AdamWConfig::new().with_weight_decay(0.01).init();
-    let steps = 150;
+    let steps = 400;
     let mut last = 0.0;
     for s in 0..steps {
         let ex = [src.example(0, 100 + s).unwrap()];
         let batch = Batch::new(&ex, cfg.max_points, s);
-        let (n, r) = train::train_step(net, &mut optim, 3e-3, &cfg, &batch, s, &ad);
+        let (n, r) = train::train_step(net, &mut optim, 2e-3, &cfg, &batch, s, &ad);
         net = n;
         last = r.loss;
     }
@@ -456,10 +456,11 @@ fn config_files_match_presets() {
         let cfg = VqdifConfig::load(&root.join(format!("{name}.json"))).unwrap();
         assert_eq!(Some(cfg), VqdifConfig::preset(name), "{name}.json differs from the preset");
     }
-    let counts: Vec<usize> = ["tiny", "cpu"]
+    let counts: Vec<usize> = ["tiny", "cpu", "paper"]
         .iter()
         .map(|n| shapegrasp_completion::num_params(&Vqdif::new(&VqdifConfig::preset(n).unwrap(), 0, &dev())))
         .collect();
-    println!("parameters: tiny {}, cpu {}", counts[0], counts[1]);
+    println!("parameters: tiny {}, cpu {}, paper {}", counts[0], counts[1], counts[2]);
     assert!(counts[0] < 100_000 && counts[1] < 2_000_000, "{counts:?}");
+    assert!((15_000_000..19_000_000).contains(&counts[2]), "paper should have ~17M: {counts:?}");
 }
