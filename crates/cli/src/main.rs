@@ -40,6 +40,9 @@ enum Command {
     /// Mesh tools: info, surface sampling, occupancy labels, query sets, iso-surfaces.
     #[command(subcommand)]
     Mesh(cmd::mesh::MeshCmd),
+    /// Procedural household objects (PLY + index.json + preview PNG); `objects scan` lists a mesh
+    /// collection.
+    Objects(cmd::objects::ObjectsArgs),
 }
 
 fn main() -> ExitCode {
@@ -51,6 +54,7 @@ fn main() -> ExitCode {
     }
     let result = match cli.command {
         Command::Mesh(c) => cmd::mesh::run(c),
+        Command::Objects(a) => cmd::objects::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

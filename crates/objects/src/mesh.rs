@@ -18,11 +18,11 @@
 
 use rayon::prelude::*;
 use shapegrasp_geometry::math::Vec3;
+use shapegrasp_geometry::topology;
 use shapegrasp_geometry::{Aabb, Mesh};
 
 use crate::error::{ObjectsError, Result};
 use crate::sdf::Sdf;
-use crate::topology;
 
 /// Most cells along the longest side of an object's grid (before feature refinement).
 pub const MAX_CELLS: usize = 180;
@@ -73,7 +73,7 @@ pub fn sample_grid(sdf: &Sdf, min_feature: f32, opts: &MeshOptions) -> Result<Gr
     let b = sdf.bounds().ok_or_else(|| ObjectsError::Invalid("shape is unbounded".into()))?;
     let ext = b.extent();
     let longest = ext.max_element();
-    if !(longest.is_finite() && longest > 0.0) || !(opts.voxel.is_finite() && opts.voxel > 0.0) {
+    if !(longest.is_finite() && longest > 0.0 && opts.voxel.is_finite() && opts.voxel > 0.0) {
         return Err(ObjectsError::Invalid(format!(
             "cannot mesh: bounds extent {ext:?}, voxel {} m",
             opts.voxel
@@ -176,8 +176,8 @@ pub fn mesh_sdf(sdf: &Sdf, min_feature: f32, opts: &MeshOptions) -> Result<Meshe
     if raw.faces.is_empty() {
         return Err(ObjectsError::Invalid("marching cubes found no surface".into()));
     }
-    let report = topology::check(&raw);
-    if !report.is_closed_oriented() {
+    let report = topology::edge_report(&raw);
+    if !report.is_watertight() {
         return Err(ObjectsError::Invalid(format!("marching cubes gave an open mesh: {report:?}")));
     }
     let raw_triangles = raw.faces.len();
@@ -187,11 +187,14 @@ pub fn mesh_sdf(sdf: &Sdf, min_feature: f32, opts: &MeshOptions) -> Result<Meshe
     for factor in [1, 2, 4, 8] {
         let target = MeshOptions { target_triangles: opts.target_triangles * factor, ..*opts };
         match decimate(&raw, &target) {
-            Some(m) if topology::check(&m).is_closed_oriented() => {
+            Some(m) if topology::edge_report(&m).is_watertight() => {
                 decimated = Some(m);
                 break;
             }
-            Some(_) => tracing::debug!("decimation to {} triangles broke the mesh; retrying", target.target_triangles),
+            Some(_) => tracing::debug!(
+                "decimation to {} triangles broke the mesh; retrying",
+                target.target_triangles
+            ),
             None => break,
         }
     }

@@ -4,8 +4,9 @@
 use rand::RngExt;
 use shapegrasp_geometry::math::Vec3;
 use shapegrasp_geometry::rng;
+use shapegrasp_geometry::topology;
 use shapegrasp_objects::library::wall_min;
-use shapegrasp_objects::{Category, MeshOptions, generate, object_seed, sample, topology};
+use shapegrasp_objects::{Category, MeshOptions, generate, object_seed, sample};
 
 /// Genus of the closed surface a variant must have (handles and through-holes).
 fn expected_genus(variant: &str) -> i64 {
@@ -21,9 +22,9 @@ fn check_category(c: Category, seeds: std::ops::Range<u64>) {
         let seed = object_seed(42, k);
         let g = generate(c, seed, &opts).unwrap_or_else(|e| panic!("{c} seed {seed}: {e}"));
         let what = format!("{c}/{} seed {seed}", g.spec.variant);
-        let r = topology::check(&g.mesh);
-        assert!(r.is_closed_oriented(), "{what}: {r:?}");
-        assert_eq!(r.components, 1, "{what}");
+        let r = topology::edge_report(&g.mesh);
+        assert!(r.is_watertight(), "{what}: {r:?}");
+        assert_eq!(topology::component_count(&g.mesh), 1, "{what}");
         // Euler characteristic of a closed surface: V - E + F = 2 - 2 genus, E = 3F / 2.
         let chi = g.mesh.vertices.len() as i64 - g.mesh.faces.len() as i64 / 2;
         assert_eq!(chi, 2 - 2 * expected_genus(g.spec.variant), "{what}: Euler characteristic");
@@ -40,7 +41,10 @@ fn check_category(c: Category, seeds: std::ops::Range<u64>) {
         }
         // The decimated surface stays within about a voxel of the shape's zero set.
         let worst = g.mesh.vertices.iter().map(|&p| g.spec.sdf.eval(p - g.offset).abs()).fold(0.0, f32::max);
-        assert!(worst < 2.0 * g.voxel + 0.003 * ext.max_element(), "{what}: vertex off the surface by {worst}");
+        assert!(
+            worst < 2.0 * g.voxel + 0.003 * ext.max_element(),
+            "{what}: vertex off the surface by {worst}"
+        );
     }
 }
 
@@ -81,7 +85,11 @@ fn parameters_stay_in_range_over_many_seeds() {
             let what = format!("{c}/{} #{k}: bounds {ext:?}", s.variant);
             // Conservative bounds (smooth unions are padded): the mesh tests check the exact box.
             assert!(ext.max_element() >= 0.02 && ext.max_element() <= 0.31, "{what}");
-            assert!(s.min_feature >= 0.9 * wall_min(ext.max_element()).min(0.004), "{what}: {}", s.min_feature);
+            assert!(
+                s.min_feature >= 0.9 * wall_min(ext.max_element()).min(0.004),
+                "{what}: {}",
+                s.min_feature
+            );
             assert!(s.exact_volume.is_none_or(|v| v > 0.0), "{what}");
             assert!(s.params.values().all(|v| v.is_finite()), "{what}");
             // The centre of the bounds region is not necessarily inside (rings, cups), but some

@@ -1,3 +1,4 @@
 //! One module per subcommand group.
 
 pub mod mesh;
+pub mod objects;
