@@ -46,6 +46,9 @@ enum Command {
     Views(cmd::sensor::ViewsArgs),
     /// Depth image -> point cloud (world or camera frame), optionally with the table removed.
     Cloud(cmd::sensor::CloudArgs),
+    /// Procedural household objects (PLY + index.json + preview PNG); `objects scan` lists a mesh
+    /// collection.
+    Objects(cmd::objects::ObjectsArgs),
 }
 
 fn main() -> ExitCode {
@@ -60,6 +63,7 @@ fn main() -> ExitCode {
         Command::Render(a) => cmd::sensor::run_render(a),
         Command::Views(a) => cmd::sensor::run_views(a),
         Command::Cloud(a) => cmd::sensor::run_cloud(a),
+        Command::Objects(a) => cmd::objects::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

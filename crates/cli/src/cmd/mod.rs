@@ -3,3 +3,4 @@
 pub mod mesh;
 pub mod sensor;
 pub mod mesh_labels;
+pub mod objects;
