@@ -131,7 +131,18 @@ fn segment_aabb_lower_bound(aabb: &Aabb, p: Vec3, q: Vec3, m: Vec3, h: f32) -> f
     let lo = p.min(q);
     let hi = p.max(q);
     let gap = (aabb.mins - hi).max(lo - aabb.maxs).max(Vec3::ZERO);
-    b1.max(gap.length())
+    // Bound 3: distance from the box centre to the segment minus the box's half diagonal.
+    let c = 0.5 * (aabb.mins + aabb.maxs);
+    let b3 = point_segment_distance(c, p, q) - 0.5 * (aabb.maxs - aabb.mins).length();
+    b1.max(gap.length()).max(b3)
+}
+
+#[inline]
+fn point_segment_distance(x: Vec3, p: Vec3, q: Vec3) -> f32 {
+    let d = q - p;
+    let l2 = d.length_squared();
+    let t = if l2 > 0.0 { ((x - p).dot(d) / l2).clamp(0.0, 1.0) } else { 0.0 };
+    (x - (p + d * t)).length()
 }
 
 /// The closest points `(on_segment, on_mesh, triangle)` between segment `pq` and the mesh's
@@ -165,8 +176,14 @@ fn piece_mesh_closest(mesh: &TriMesh, p: Vec3, q: Vec3, max_dist: f32) -> Option
         .find_best(
             max_dist,
             |node, _| segment_aabb_lower_bound(&node.aabb(), p, q, m, h),
-            |tri, _| {
+            |tri, best| {
                 let t = mesh.triangle(tri);
+                // Cheap reject: the triangle's bounding sphere (about its centroid).
+                let c = (t.a + t.b + t.c) / 3.0;
+                let r = (t.a - c).length().max((t.b - c).length()).max((t.c - c).length());
+                if point_segment_distance(c, p, q) - r >= best {
+                    return None;
+                }
                 let (ps, pt) = closest_points_segment_triangle(p, q, t.a, t.b, t.c);
                 Some(((ps - pt).length(), (ps, pt)))
             },
