@@ -15,6 +15,10 @@ pub enum MeshCmd {
     Info(InfoArgs),
     /// Sample points uniformly by area on the surface, with face normals, to float32 (N, 3) .npy.
     Sample(SampleArgs),
+    /// Label points inside (1) or outside (0) a mesh: P.npy (N,3) float32/float64 -> O.npy uint8 (N,).
+    Occupancy(super::mesh_labels::OccupancyArgs),
+    /// Draw and label the query sets of Algorithm 1 for the normalised mesh into an .npz.
+    Queries(super::mesh_labels::QueriesArgs),
 }
 
 /// Arguments of `mesh info`.
@@ -99,5 +103,7 @@ pub fn run(cmd: MeshCmd) -> Result<()> {
             tracing::info!("sampled {} points on {}", a.n, a.mesh.display());
             Ok(())
         }
+        MeshCmd::Occupancy(a) => super::mesh_labels::occupancy(a),
+        MeshCmd::Queries(a) => super::mesh_labels::queries(a),
     }
 }

@@ -1,4 +1,4 @@
-//! Test and bench helpers: a minimal binary PLY reader for the YCB fixtures, the reference point
+//! Test and bench helpers: mesh loading, the reference point
 //! generator of tools/reference/ycb_occupancy.py, and where the shared assets are.
 #![allow(dead_code, missing_docs)]
 
@@ -20,50 +20,9 @@ pub fn shared_dir() -> Option<PathBuf> {
     dir.is_dir().then_some(dir)
 }
 
-/// Reads a binary little-endian PLY with float vertex properties (x, y, z first) and a face list
-/// `uchar` count + `int`/`uint` indices: the layout of the YCB fixtures. Test-only; the project's
-/// loader lives in `geometry::io`.
+/// Loads a mesh with the project's loader (error as text, for tests).
 pub fn read_ply(path: &Path) -> Result<Mesh, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let end = bytes.windows(11).position(|w| w == b"end_header\n").ok_or("no end_header")? + 11;
-    let header = std::str::from_utf8(&bytes[..end]).map_err(|e| e.to_string())?;
-    if !header.contains("format binary_little_endian 1.0") {
-        return Err("not binary little-endian".into());
-    }
-    let (mut nv, mut nf, mut vprops, mut in_vertex) = (0usize, 0usize, 0usize, false);
-    for line in header.lines() {
-        let w: Vec<&str> = line.split_whitespace().collect();
-        match w.as_slice() {
-            ["element", "vertex", n] => (nv, in_vertex) = (n.parse().map_err(|_| "bad count")?, true),
-            ["element", "face", n] => (nf, in_vertex) = (n.parse().map_err(|_| "bad count")?, false),
-            ["property", "float", _] if in_vertex => vprops += 1,
-            ["property", t, _] if in_vertex => return Err(format!("vertex property type {t}")),
-            ["property", "list", "uchar", "int" | "uint", _] => {}
-            ["property", ..] => return Err(format!("unsupported {line}")),
-            _ => {}
-        }
-    }
-    let f32_at = |o: usize| f32::from_le_bytes(bytes[o..o + 4].try_into().unwrap());
-    let mut o = end;
-    if bytes.len() < o + nv * vprops * 4 {
-        return Err("truncated".into());
-    }
-    let vertices = (0..nv).map(|i| {
-        let b = o + i * vprops * 4;
-        Vec3::new(f32_at(b), f32_at(b + 4), f32_at(b + 8))
-    });
-    let vertices: Vec<Vec3> = vertices.collect();
-    o += nv * vprops * 4;
-    let mut faces = Vec::with_capacity(nf);
-    for _ in 0..nf {
-        if bytes.len() < o + 13 || bytes[o] != 3 {
-            return Err("truncated or non-triangle face".into());
-        }
-        let idx = |k: usize| u32::from_le_bytes(bytes[o + 1 + 4 * k..o + 5 + 4 * k].try_into().unwrap());
-        faces.push([idx(0), idx(1), idx(2)]);
-        o += 13;
-    }
-    Mesh::try_new(vertices, faces, &path.display().to_string()).map_err(|e| e.to_string())
+    shapegrasp_geometry::io::load_mesh(path).map_err(|e| e.to_string())
 }
 
 /// splitmix64's output function.
