@@ -65,7 +65,7 @@ fn occupancy(c: &mut Criterion) {
     let points = common::reference_points(&mesh, 100_000, 7, 0.1);
     let occ = Occupancy::new(&mesh).unwrap();
     let plain =
-        Occupancy::with_options(&mesh, OccupancyOptions { grid_resolution: Some(0), ..Default::default() })
+        Occupancy::with_options(&mesh, OccupancyOptions { grid_cells: Some(0), ..Default::default() })
             .unwrap();
     eprintln!("{name}: {} faces, closed {}", mesh.faces.len(), occ.is_closed());
     cpu_per_call("build", 20, || Occupancy::new(&mesh).unwrap());

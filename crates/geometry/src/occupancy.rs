@@ -70,14 +70,15 @@ pub struct OccupancyOptions {
     /// Far-field criterion: a node is approximated when the query is farther than `beta` times
     /// its radius from its centre. Larger is more accurate and slower; Barill et al. use 2.
     pub beta: f32,
-    /// Cells along the longest side of the pre-classification grid; `None` picks
-    /// `clamp(sqrt(F) / 2, 16, 128)` for `F` triangles; `Some(0)` disables the grid.
-    pub grid_resolution: Option<usize>,
+    /// Target number of cells of the pre-classification grid (cubic cells, sized so the
+    /// bounding box holds about this many); `None` picks `clamp(32 F, 2^15, 2^21)` for `F`
+    /// triangles (524,288 for 16k triangles); `Some(0)` disables the grid.
+    pub grid_cells: Option<usize>,
 }
 
 impl Default for OccupancyOptions {
     fn default() -> Self {
-        Self { beta: 2.0, grid_resolution: None }
+        Self { beta: 2.0, grid_cells: None }
     }
 }
 
@@ -159,9 +160,8 @@ impl Occupancy {
         let closed = is_closed(&checked);
         let mut occ = Self { nodes, tris, bbox, closed, beta2: options.beta * options.beta, grid: None };
         if closed {
-            let res = options.grid_resolution.unwrap_or_else(|| {
-                ((checked.faces.len() as f32).sqrt() * 0.5).round().clamp(16.0, 128.0) as usize
-            });
+            let res =
+                options.grid_cells.unwrap_or_else(|| (32 * checked.faces.len()).clamp(1 << 15, 1 << 21));
             if res > 0 {
                 occ.grid = Some(occ.build_grid(res));
             }
@@ -292,10 +292,14 @@ impl Occupancy {
         (far + 2.0 * near) * INV_4PI
     }
 
-    /// The pre-classification grid: `res` cells along the longest side of the box.
-    fn build_grid(&self, res: usize) -> Grid {
+    /// The pre-classification grid: about `target` cubic cells over the box. Cells are sized
+    /// by volume, not by the longest side, so that thin objects get thin-enough cells.
+    fn build_grid(&self, target: usize) -> Grid {
         let ext = self.bbox.extent();
-        let cell = ext.max_element() / res as f32;
+        let longest = ext.max_element();
+        // Flat boxes count at least 1/64 of the longest side in each direction.
+        let padded = ext.max(Vec3::splat(longest / 64.0));
+        let cell = ((padded.x * padded.y * padded.z) / target as f32).cbrt().max(longest / 1024.0);
         // A margin of one cell on each side so that the region outside the mesh is connected.
         let origin = self.bbox.min - Vec3::splat(cell);
         let dims = [0, 1, 2].map(|a| ((ext[a] / cell).ceil() as usize).max(1) + 2);
@@ -511,8 +515,7 @@ mod tests {
         // surface, where labels cannot flip); both shrink as beta grows.
         let (worst, mean) = errors(&occ);
         assert!(worst < 0.1 && mean < 0.008, "beta 2: worst {worst}, mean {mean}");
-        let tight =
-            Occupancy::with_options(&s, OccupancyOptions { beta: 5.0, grid_resolution: None }).unwrap();
+        let tight = Occupancy::with_options(&s, OccupancyOptions { beta: 5.0, grid_cells: None }).unwrap();
         let (worst5, mean5) = errors(&tight);
         assert!(worst5 < 0.25 * worst && mean5 < 0.25 * mean, "beta 5: worst {worst5}, mean {mean5}");
         let labels_agree =
@@ -551,7 +554,7 @@ mod tests {
             .transformed(&Mat4::from_translation(Vec3::new(0.3, -0.2, 0.1)));
         let with_grid = Occupancy::new(&m).unwrap();
         let plain =
-            Occupancy::with_options(&m, OccupancyOptions { grid_resolution: Some(0), ..Default::default() })
+            Occupancy::with_options(&m, OccupancyOptions { grid_cells: Some(0), ..Default::default() })
                 .unwrap();
         assert!(with_grid.grid.is_some() && plain.grid.is_none());
         let pts: Vec<Vec3> =
