@@ -16,6 +16,7 @@
 //!   file writing shared by every crate that writes outputs.
 //! - [`topology`]: watertightness, boundary edges, connected components.
 //! - [`sample`]: seeded area-weighted surface sampling.
+//! - [`queries`]: labelled query points for training and evaluation (Algorithm 1).
 //!
 //! Units are metres unless a function says "normalised frame" (bounding box centred at the origin,
 //! longest side 1; see [`mesh::Normalization`]).

@@ -87,6 +87,8 @@ pub struct ClosedGrasp {
     pub finger_contact: Vec<bool>,
     /// Worst penetration at the final configuration.
     pub penetration: Penetration,
+    /// Closing steps taken over all fingers (a cost diagnostic).
+    pub steps: usize,
 }
 
 impl ClosedGrasp {
@@ -94,6 +96,13 @@ impl ClosedGrasp {
     pub fn finger_touches_central(&self, f: usize) -> bool {
         self.contacts.iter().any(|c| c.finger == Some(f) && c.central)
     }
+}
+
+/// Per-link scratch of [`Hand::close`] (allocated once per call, not per step).
+struct Scratch {
+    lb: Vec<f32>,
+    exact: Vec<f32>,
+    speed: Vec<f32>,
 }
 
 impl Hand {
@@ -188,8 +197,24 @@ impl Hand {
         let mut poses = vec![Pose::IDENTITY; self.links.len()];
         let mut active = vec![false; self.dof()];
         let mut vel = vec![0.0f32; self.dof()];
+        let mut steps = 0;
+        let mut scratch = Scratch {
+            lb: vec![0.0; self.links.len()],
+            exact: vec![0.0; self.links.len()],
+            speed: vec![0.0; self.links.len()],
+        };
         for fi in 0..self.fingers.len() {
-            self.close_finger(fi, scene, &palm, &mut q, params, &mut poses, &mut active, &mut vel);
+            steps += self.close_finger(
+                fi,
+                scene,
+                &palm,
+                &mut q,
+                params,
+                &mut poses,
+                &mut active,
+                &mut vel,
+                &mut scratch,
+            );
         }
         self.forward_into(&q, &palm, &mut poses);
         let contacts = self.contacts(&poses, scene, params);
@@ -200,7 +225,7 @@ impl Hand {
             }
         }
         let penetration = self.penetration(&poses, scene);
-        Ok(Some(ClosedGrasp { palm_pose: palm, backoff, q, contacts, finger_contact, penetration }))
+        Ok(Some(ClosedGrasp { palm_pose: palm, backoff, q, contacts, finger_contact, penetration, steps }))
     }
 
     /// Closes finger `fi` in place (conservative advancement). Scratch buffers are passed in so
@@ -216,8 +241,12 @@ impl Hand {
         poses: &mut [Pose],
         active: &mut [bool],
         vel: &mut [f32],
-    ) {
+        scratch: &mut Scratch,
+    ) -> usize {
         let finger = &self.fingers[fi];
+        // Lower bounds of each link's gap, carried between steps: a link is re-measured only
+        // when its bound has halved since its last exact query or is within a few tolerances.
+        scratch.lb.iter_mut().for_each(|v| *v = f32::NEG_INFINITY);
         active.iter_mut().for_each(|a| *a = false);
         vel.iter_mut().for_each(|v| *v = 0.0);
         for &(d, v) in &finger.closing {
@@ -228,9 +257,9 @@ impl Hand {
             }
         }
         let tol = params.touch_tolerance;
-        for _ in 0..params.max_steps {
+        for step in 0..params.max_steps {
             if !active.iter().any(|&a| a) {
-                return;
+                return step;
             }
             self.forward_into(q, palm, poses);
             let mut dt = f32::INFINITY;
@@ -266,10 +295,18 @@ impl Hand {
                 if !moving || link.shapes.is_empty() {
                     continue;
                 }
-                let mut gap = self.link_table_gap(l, &poses[l], scene).min(params.far);
-                if let Some(p) = self.link_proximity(l, &poses[l], scene, gap) {
-                    gap = gap.min(p.gap);
-                }
+                scratch.speed[l] = speed;
+                let gap = if scratch.lb[l] < 0.5 * scratch.exact[l] || scratch.lb[l] < 4.0 * tol {
+                    let mut gap = self.link_table_gap(l, &poses[l], scene).min(params.far);
+                    if let Some(p) = self.link_proximity(l, &poses[l], scene, gap) {
+                        gap = gap.min(p.gap);
+                    }
+                    scratch.lb[l] = gap;
+                    scratch.exact[l] = gap;
+                    gap
+                } else {
+                    scratch.lb[l]
+                };
                 if gap <= tol {
                     // Contact: stop every joint that moves this link.
                     for &j in &link.chain {
@@ -285,7 +322,7 @@ impl Hand {
                 }
             }
             if !moving_any {
-                return;
+                return step;
             }
             // Joint limits.
             for d in 0..self.dof() {
@@ -297,7 +334,11 @@ impl Hand {
                 }
             }
             if !dt.is_finite() {
-                return;
+                return step;
+            }
+            for &l in &finger.links {
+                scratch.lb[l] -= scratch.speed[l] * dt;
+                scratch.speed[l] = 0.0;
             }
             for d in 0..self.dof() {
                 if active[d] {
@@ -309,6 +350,7 @@ impl Hand {
                 }
             }
         }
+        params.max_steps
     }
 
     /// Contacts of the hand (at world link poses `poses`) with the object: see the module docs.
@@ -339,7 +381,11 @@ impl Hand {
             for cp in &link.contact_points {
                 let w = poses[l].transform_point(cp.position);
                 let local = scene.object_pose.inverse_transform_point(w);
-                let (s, on, n) = scene.object.signed_distance(local);
+                let Some((s, on, n)) =
+                    scene.object.signed_distance_within(local, params.contact_point_tolerance)
+                else {
+                    continue;
+                };
                 if s > params.contact_point_tolerance {
                     continue;
                 }

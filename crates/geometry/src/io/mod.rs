@@ -11,6 +11,8 @@
 use std::io::Write;
 use std::path::Path;
 
+pub mod point_cloud;
+
 use crate::error::{GeometryError, Result};
 use crate::math::Vec3;
 use crate::mesh::Mesh;
