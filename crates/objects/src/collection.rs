@@ -103,7 +103,12 @@ fn scan_subfolder(dir: &Path, root_name: &str, opts: ScanOptions, out: &mut Vec<
         let v1 = c.join("model.obj");
         let v2 = c.join("models").join("model_normalized.obj");
         if let Some(p) = [v1, v2].into_iter().find(|p| p.is_file()) {
-            shapenet.push(MeshEntry { path: p, category: name.clone(), id: folder_name(c), scale: Vec3::ONE });
+            shapenet.push(MeshEntry {
+                path: p,
+                category: name.clone(),
+                id: folder_name(c),
+                scale: Vec3::ONE,
+            });
         }
     }
     if !shapenet.is_empty() {
@@ -217,7 +222,8 @@ mod tests {
         touch(&root.join("007/007.obj"));
         std::fs::write(root.join("007/007.urdf"), URDF).unwrap();
         let c = Collection::scan_with(&root, ScanOptions::default()).unwrap();
-        let got: Vec<(String, String)> = c.entries.iter().map(|e| (e.category.clone(), e.id.clone())).collect();
+        let got: Vec<(String, String)> =
+            c.entries.iter().map(|e| (e.category.clone(), e.id.clone())).collect();
         let want = [
             ("02876657", "a2"),
             ("02876657", "b1"),
@@ -254,7 +260,10 @@ mod tests {
             assert!(matches!(Collection::scan(&link), Err(ObjectsError::TestSetRefused { .. })));
         }
         // A parent folder holding it as a category is refused as well.
-        assert!(matches!(Collection::scan(&tmp.path().join("assets")), Err(ObjectsError::TestSetRefused { .. })));
+        assert!(matches!(
+            Collection::scan(&tmp.path().join("assets")),
+            Err(ObjectsError::TestSetRefused { .. })
+        ));
         let ok = Collection::scan_with(&ycb, ScanOptions { allow_test_set: true }).unwrap();
         assert_eq!(ok.entries.len(), 1);
         assert_eq!(ok.entries[0].category, "ycb_16k_ply");

@@ -37,7 +37,9 @@ pub enum ObjectsError {
         path: PathBuf,
     },
     /// A collection folder holds no meshes.
-    #[error("{path}: no meshes found (expected ShapeNet synset/model/model.obj, NNN/NNN.urdf, or category sub-folders of .obj/.ply/.stl/.off files)")]
+    #[error(
+        "{path}: no meshes found (expected ShapeNet synset/model/model.obj, NNN/NNN.urdf, or category sub-folders of .obj/.ply/.stl/.off files)"
+    )]
     EmptyCollection {
         /// The folder.
         path: PathBuf,

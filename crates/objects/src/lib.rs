@@ -58,9 +58,8 @@ pub struct Generated {
 /// Samples and meshes one object of `category` from `seed`.
 pub fn generate(category: Category, seed: u64, opts: &MeshOptions) -> Result<Generated> {
     let spec = sample(category, seed);
-    let m = mesh::mesh_sdf(&spec.sdf, spec.min_feature, opts).map_err(|e| {
-        ObjectsError::Invalid(format!("{category} (seed {seed}, {}): {e}", spec.variant))
-    })?;
+    let m = mesh::mesh_sdf(&spec.sdf, spec.min_feature, opts)
+        .map_err(|e| ObjectsError::Invalid(format!("{category} (seed {seed}, {}): {e}", spec.variant)))?;
     Ok(Generated { spec, mesh: m.mesh, voxel: m.voxel, raw_triangles: m.raw_triangles, offset: m.offset })
 }
 

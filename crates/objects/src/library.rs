@@ -184,7 +184,13 @@ fn profile(points: Vec<Vec2>) -> Vec<Vec2> {
 
 /// A revolved shell: outer wall `r_out(z)` for z in [0, h], inner wall `r_in(z)` for z in
 /// [base, h], open at the top (flat rim), closed by a base of thickness `base`.
-fn shell_profile(r_out: impl Fn(f32) -> f32, r_in: impl Fn(f32) -> f32, h: f32, base: f32, n: usize) -> Vec<Vec2> {
+fn shell_profile(
+    r_out: impl Fn(f32) -> f32,
+    r_in: impl Fn(f32) -> f32,
+    h: f32,
+    base: f32,
+    n: usize,
+) -> Vec<Vec2> {
     let mut pts = vec![Vec2::new(0.0, 0.0)];
     for i in 0..=n {
         let z = h * i as f32 / n as f32;
@@ -232,7 +238,10 @@ impl Sampler {
         let [a, b, c] = (size - Vec3::splat(2.0 * r)).to_array().map(|x| x as f64);
         let rr = r as f64;
         let pi = std::f64::consts::PI;
-        let v = a * b * c + 2.0 * rr * (a * b + b * c + c * a) + pi * rr * rr * (a + b + c) + 4.0 / 3.0 * pi * rr.powi(3);
+        let v = a * b * c
+            + 2.0 * rr * (a * b + b * c + c * a)
+            + pi * rr * rr * (a + b + c)
+            + 4.0 / 3.0 * pi * rr.powi(3);
         ("box", Sdf::RoundBox { half: 0.5 * size, radius: r }, size.min_element(), Some(v))
     }
 
@@ -354,9 +363,7 @@ impl Sampler {
         let wm = wall_min(h.max(2.0 * r + 0.06));
         let t = self.u("wall", wm, 1.5 * wm);
         let tb = self.u("base_thickness", t, 2.0 * t);
-        let body = Sdf::Revolve {
-            profile: shell_profile(|_| r, |_| r - t, h, tb, 1),
-        };
+        let body = Sdf::Revolve { profile: shell_profile(|_| r, |_| r - t, h, tb, 1) };
         // Handle: a torus tube in the x-z plane centred on the wall, cut inside the wall so that it
         // never reaches the cavity. The cut face lies inside the wall where rh^2 < r t - t^2 / 4.
         let rh_max = 0.9 * (r * t - 0.25 * t * t).sqrt();
@@ -368,7 +375,8 @@ impl Sampler {
             Sdf::Torus { major: ring, minor: rh },
             Mat4::from_translation(Vec3::new(r, 0.0, zc)) * Mat4::from_rotation_x(0.5 * PI),
         );
-        let handle = Sdf::Intersection(vec![torus, Sdf::HalfSpace { normal: Vec3::NEG_X, offset: -(r - 0.5 * t) }]);
+        let handle =
+            Sdf::Intersection(vec![torus, Sdf::HalfSpace { normal: Vec3::NEG_X, offset: -(r - 0.5 * t) }]);
         ("mug", Sdf::smooth_union(body, handle, 0.5 * t), t.min(2.0 * rh), None)
     }
 
@@ -377,7 +385,11 @@ impl Sampler {
         let radii = if sphere {
             Vec3::splat(self.lu("radius", 0.012, 0.12))
         } else {
-            Vec3::new(self.lu("radius_x", 0.012, 0.12), self.lu("radius_y", 0.012, 0.12), self.lu("radius_z", 0.012, 0.1))
+            Vec3::new(
+                self.lu("radius_x", 0.012, 0.12),
+                self.lu("radius_y", 0.012, 0.12),
+                self.lu("radius_z", 0.012, 0.1),
+            )
         };
         let v = 4.0 / 3.0 * std::f64::consts::PI * radii.x as f64 * radii.y as f64 * radii.z as f64;
         let sdf = if sphere { Sdf::Sphere { radius: radii.x } } else { Sdf::Ellipsoid { radii } };
@@ -432,10 +444,12 @@ impl Sampler {
         let bend = self.u("bend_radius", 0.06, 0.2);
         let half_angle = self.u("half_angle", 0.35, 0.9).min(0.135 / bend);
         self.set("half_angle", half_angle);
-        let taper = if self.rng.random_bool(0.2) { self.set("taper", 0.0) } else { self.u("taper", 0.0, 0.5) };
+        let taper =
+            if self.rng.random_bool(0.2) { self.set("taper", 0.0) } else { self.u("taper", 0.0, 0.5) };
         let v = (taper == 0.0).then(|| {
             let r = radius as f64;
-            std::f64::consts::PI * r * r * (2.0 * bend * half_angle) as f64 + 4.0 / 3.0 * std::f64::consts::PI * r.powi(3)
+            std::f64::consts::PI * r * r * (2.0 * bend * half_angle) as f64
+                + 4.0 / 3.0 * std::f64::consts::PI * r.powi(3)
         });
         // Turned over so that it lies on its convex side, like a banana on a table.
         let sdf = Sdf::placed(Sdf::Arc { bend, half_angle, radius, taper }, Mat4::from_rotation_x(PI));
@@ -462,7 +476,8 @@ impl Sampler {
             1 => {
                 let len = self.u("handle_length", 0.12, 0.17);
                 let rh = self.u("handle_radius", 0.008, 0.013);
-                let blade = Vec3::new(self.u("blade_half_x", 0.03, 0.05), self.u("blade_half_y", 0.025, 0.045), 0.0);
+                let blade =
+                    Vec3::new(self.u("blade_half_x", 0.03, 0.05), self.u("blade_half_y", 0.025, 0.045), 0.0);
                 let wm = wall_min(len + 2.0 * blade.x + rh);
                 let thick = self.u("blade_thickness", wm, 1.4 * wm);
                 let blade = Vec3::new(blade.x, blade.y, 0.5 * thick);

@@ -191,7 +191,10 @@ pub fn mesh_sdf(sdf: &Sdf, min_feature: f32, opts: &MeshOptions) -> Result<Meshe
                 decimated = Some(m);
                 break;
             }
-            Some(_) => tracing::debug!("decimation to {} triangles broke the mesh; retrying", target.target_triangles),
+            Some(_) => tracing::debug!(
+                "decimation to {} triangles broke the mesh; retrying",
+                target.target_triangles
+            ),
             None => break,
         }
     }

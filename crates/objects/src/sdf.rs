@@ -191,8 +191,9 @@ impl Sdf {
             }
             Self::Revolve { profile } => {
                 let r = profile.iter().map(|q| q.x).fold(0.0, f32::max);
-                let (lo, hi) =
-                    profile.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), q| (l.min(q.y), h.max(q.y)));
+                let (lo, hi) = profile
+                    .iter()
+                    .fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), q| (l.min(q.y), h.max(q.y)));
                 Some(Aabb { min: Vec3::new(-r, -r, lo), max: Vec3::new(r, r, hi) })
             }
             Self::Arc { bend, half_angle, radius, .. } => {
@@ -379,9 +380,16 @@ mod tests {
         let (half, r) = (Vec3::new(0.04, 0.025, 0.01), 0.004f32);
         let [a, b, c] = (2.0 * (half - Vec3::splat(r))).to_array().map(|x| x as f64);
         let rr = r as f64;
-        let v = a * b * c + 2.0 * rr * (a * b + b * c + c * a) + PI * rr * rr * (a + b + c) + 4.0 / 3.0 * PI * rr.powi(3);
+        let v = a * b * c
+            + 2.0 * rr * (a * b + b * c + c * a)
+            + PI * rr * rr * (a + b + c)
+            + 4.0 / 3.0 * PI * rr.powi(3);
         check_volume(&Sdf::RoundBox { half, radius: r }, v, "round box");
-        check_volume(&Sdf::Torus { major: 0.05, minor: 0.012 }, 2.0 * PI * PI * 0.05 * 0.012f64.powi(2), "torus");
+        check_volume(
+            &Sdf::Torus { major: 0.05, minor: 0.012 },
+            2.0 * PI * PI * 0.05 * 0.012f64.powi(2),
+            "torus",
+        );
         check_volume(
             &Sdf::Capsule { a: Vec3::new(-0.03, 0.0, 0.01), b: Vec3::new(0.04, 0.02, 0.0), radius: 0.01 },
             PI * 1e-4 * (0.07f64.powi(2) + 0.02f64.powi(2) + 0.01f64.powi(2)).sqrt() + 4.0 / 3.0 * PI * 1e-6,
@@ -423,7 +431,8 @@ mod tests {
         assert!((s.eval(Vec3::new(0.0, 0.0, 0.05)) - (r - t)).abs() < 1e-6, "cavity centre");
         assert!((s.eval(Vec3::new(0.0, 0.05, 0.05)) - 0.01).abs() < 1e-6);
         // An annulus (funnel-like tube) never touching the axis.
-        let tube = vec![Vec2::new(0.01, 0.0), Vec2::new(0.02, 0.0), Vec2::new(0.02, 0.05), Vec2::new(0.01, 0.05)];
+        let tube =
+            vec![Vec2::new(0.01, 0.0), Vec2::new(0.02, 0.0), Vec2::new(0.02, 0.05), Vec2::new(0.01, 0.05)];
         let v = PI * (0.02f64.powi(2) - 0.01f64.powi(2)) * 0.05;
         assert!((revolve_volume(&tube) - v).abs() < 1e-6 * v);
         check_volume(&Sdf::Revolve { profile: tube }, v, "tube");

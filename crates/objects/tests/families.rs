@@ -40,7 +40,10 @@ fn check_category(c: Category, seeds: std::ops::Range<u64>) {
         }
         // The decimated surface stays within about a voxel of the shape's zero set.
         let worst = g.mesh.vertices.iter().map(|&p| g.spec.sdf.eval(p - g.offset).abs()).fold(0.0, f32::max);
-        assert!(worst < 2.0 * g.voxel + 0.003 * ext.max_element(), "{what}: vertex off the surface by {worst}");
+        assert!(
+            worst < 2.0 * g.voxel + 0.003 * ext.max_element(),
+            "{what}: vertex off the surface by {worst}"
+        );
     }
 }
 
@@ -81,7 +84,11 @@ fn parameters_stay_in_range_over_many_seeds() {
             let what = format!("{c}/{} #{k}: bounds {ext:?}", s.variant);
             // Conservative bounds (smooth unions are padded): the mesh tests check the exact box.
             assert!(ext.max_element() >= 0.02 && ext.max_element() <= 0.31, "{what}");
-            assert!(s.min_feature >= 0.9 * wall_min(ext.max_element()).min(0.004), "{what}: {}", s.min_feature);
+            assert!(
+                s.min_feature >= 0.9 * wall_min(ext.max_element()).min(0.004),
+                "{what}: {}",
+                s.min_feature
+            );
             assert!(s.exact_volume.is_none_or(|v| v > 0.0), "{what}");
             assert!(s.params.values().all(|v| v.is_finite()), "{what}");
             // The centre of the bounds region is not necessarily inside (rings, cups), but some

@@ -24,7 +24,6 @@ use std::path::Path;
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use rand::RngExt;
 use rayon::prelude::*;
-use shapegrasp_geometry::io::atomic_write;
 use shapegrasp_geometry::math::{DMat3, DVec3, Mat4, Vec3};
 use shapegrasp_geometry::rng;
 
@@ -532,19 +531,7 @@ pub fn save_points(path: &Path, points: &[Vec3]) -> Result<()> {
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     match ext.as_str() {
         "ply" => Ok(shapegrasp_geometry::io::point_cloud::save_point_cloud_ply(path, points)?),
-        "npy" => {
-            use npyz::WriterBuilder;
-            atomic_write(path, |w| {
-                let mut writer = npyz::WriteOptions::new()
-                    .default_dtype()
-                    .shape(&[points.len() as u64, 3])
-                    .writer(w)
-                    .begin_nd()?;
-                writer.extend(points.iter().flat_map(|p| p.to_array()))?;
-                writer.finish()
-            })?;
-            Ok(())
-        }
+        "npy" => Ok(shapegrasp_geometry::io::npy::write_points(path, points)?),
         _ => Err(SensorError::format(path, "unsupported point cloud format (expected .ply or .npy)")),
     }
 }

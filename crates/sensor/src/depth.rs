@@ -126,48 +126,28 @@ impl DepthImage {
 
     /// Loads a float32 (or float64) `.npy` of shape `(height, width)` in metres.
     pub fn load_npy(path: &Path) -> Result<Self> {
-        let bytes = std::fs::read(path).map_err(|e| SensorError::io(path, e))?;
+        use shapegrasp_geometry::io::npy::{NpyData, read_npy};
+        let arr = read_npy(path)?;
         let bad = |m: String| SensorError::format(path, m);
-        let npy = npyz::NpyFile::new(&bytes[..]).map_err(|e| bad(format!("not a readable .npy: {e}")))?;
-        let shape = npy.shape().to_vec();
-        if shape.len() != 2 || shape.iter().any(|&s| s == 0 || s > 100_000) {
-            return Err(bad(format!("depth .npy must have shape (height, width), found {shape:?}")));
+        if arr.shape.len() != 2 || arr.shape.iter().any(|&s| s == 0 || s > 100_000) {
+            return Err(bad(format!("depth .npy must have shape (height, width), found {:?}", arr.shape)));
         }
-        if npy.order() != npyz::Order::C {
-            return Err(bad("depth .npy must be C-ordered (row-major)".into()));
-        }
-        let (h, w) = (shape[0] as u32, shape[1] as u32);
-        let data: Vec<f32> = match npy.try_data::<f32>() {
-            Ok(r) => r
-                .collect::<std::io::Result<Vec<f32>>>()
-                .map_err(|e| bad(format!("truncated or unreadable data: {e}")))?,
-            Err(npy) => match npy.try_data::<f64>() {
-                Ok(r) => r
-                    .collect::<std::io::Result<Vec<f64>>>()
-                    .map_err(|e| bad(format!("truncated or unreadable data: {e}")))?
-                    .into_iter()
-                    .map(|x| x as f32)
-                    .collect(),
-                Err(npy) => {
-                    return Err(bad(format!("depth .npy must be float32, found {}", npy.dtype().descr())));
-                }
-            },
+        let (h, w) = (arr.shape[0] as u32, arr.shape[1] as u32);
+        let data: Vec<f32> = match arr.data {
+            NpyData::F32(v) => v,
+            NpyData::F64(v) => v.into_iter().map(|x| x as f32).collect(),
+            _ => return Err(bad(format!("depth .npy must be float32, found {}", arr.dtype().name()))),
         };
         Self::from_values(w, h, data, &path.display().to_string())
     }
 
     /// Saves as a float32 `.npy` of shape `(height, width)`, metres, 0 = no reading.
     pub fn save_npy(&self, path: &Path) -> Result<()> {
-        use npyz::WriterBuilder;
-        atomic_write(path, |w| {
-            let mut writer = npyz::WriteOptions::new()
-                .default_dtype()
-                .shape(&[self.height as u64, self.width as u64])
-                .writer(w)
-                .begin_nd()?;
-            writer.extend(self.data.iter().copied())?;
-            writer.finish()
-        })?;
+        shapegrasp_geometry::io::npy::write_npy(
+            path,
+            &[self.height as usize, self.width as usize],
+            &self.data,
+        )?;
         Ok(())
     }
 }

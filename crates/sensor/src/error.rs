@@ -12,12 +12,13 @@ pub type Result<T, E = SensorError> = std::result::Result<T, E>;
 #[non_exhaustive]
 pub enum SensorError {
     /// A file could not be read or written.
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Io {
         /// The file.
         path: PathBuf,
-        /// The underlying error.
-        source: std::io::Error,
+        /// The underlying error (in the message, not chained as a source, so that the CLI's
+        /// one-line message does not repeat it).
+        error: std::io::Error,
     },
     /// A camera file is malformed: a field is missing or has a bad value.
     #[error("{path}: camera field `{field}`: {message}")]
@@ -61,7 +62,7 @@ pub enum SensorError {
 impl SensorError {
     /// A [`SensorError::Io`] for `path`.
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        Self::Io { path: path.into(), source }
+        Self::Io { path: path.into(), error: source }
     }
 
     /// A [`SensorError::Format`] for `path`.

@@ -14,7 +14,7 @@
 //! 4. **9x9 window over the dot pattern.** The projector's pseudo-random dot pattern (density
 //!    `dot_density`, fixed per device by `pattern_seed`) marks the pixels that carry a
 //!    measurement. A pixel is valid only if at least `min_valid_fraction` (2/3) of the dots in its
-//!    `window` x `window` neighbourhood are valid and agree with its disparity within
+//!    `window` x `window` neighbourhood are valid and agree with its (noise-free) disparity within
 //!    `inlier_threshold_px`; this erodes edges and thin parts and leaves holes. Its disparity is
 //!    the Gaussian-weighted (`weight_sigma_px`) mean of those inlier dots.
 //! 5. **Quantisation.** The disparity is rounded to `quantisation_px` (1/8 pixel) and turned back
@@ -289,6 +289,13 @@ fn kinect(
             *out = fb / z + cfg.disparity_noise_px * noise;
         }
     });
+    // The inlier test compares noise-free disparities (which surface a dot lies on is geometry;
+    // comparing noisy values punched speckle holes into plain tables).
+    let clean: Vec<f32> = disp
+        .par_iter()
+        .zip(&rendering.depth.data)
+        .map(|(&d, &z)| if d.is_nan() { f32::NAN } else { fb / z })
+        .collect();
     let half = (cfg.window / 2) as isize;
     let two_s2 = 2.0 * cfg.weight_sigma_px.max(1e-3).powi(2);
     let weights: Vec<f32> = (-half..=half)
@@ -299,7 +306,7 @@ fn kinect(
     let mut out = vec![0f32; w * h];
     out.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
         for (u, o) in row.iter_mut().enumerate() {
-            let dc = disp[v * w + u];
+            let dc = clean[v * w + u];
             if dc.is_nan() {
                 continue;
             }
@@ -323,11 +330,10 @@ fn kinect(
                         continue;
                     }
                     dots_total += 1;
-                    let dj = disp[j];
-                    if (dj - dc).abs() <= cfg.inlier_threshold_px {
+                    if (clean[j] - dc).abs() <= cfg.inlier_threshold_px {
                         inliers += 1;
                         sw += wk;
-                        swd += wk * dj;
+                        swd += wk * disp[j];
                     }
                 }
             }
