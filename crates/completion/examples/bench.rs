@@ -60,6 +60,37 @@ fn main() {
         }
     }
     report("train_step batch 8", times);
+    // Where a step's time goes (forward stages, synchronised by reading one value back).
+    let sync = |t: burn::tensor::Tensor<5>| t.sum().into_data();
+    let (mut te, mut tq, mut td, mut tl, mut tb) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..runs {
+        let t = Instant::now();
+        let z = net.encode_continuous(&batch.points, &batch.point_batch, 8, &ad);
+        sync(z.clone());
+        te.push(t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        let q = net.quantize(z);
+        sync(q.grid.clone());
+        tq.push(t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        let f = net.decode_features(q.grid);
+        sync(f.clone());
+        td.push(t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        let logits = net.decode_logits(f, &batch.queries, &batch.query_batch);
+        let loss = logits.mean() + q.commitment;
+        loss.clone().into_data();
+        tl.push(t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        let _ = loss.backward();
+        tb.push(t.elapsed().as_secs_f64());
+    }
+    report("  forward encoder (PointNet + pooling + down convs)", te);
+    report("  forward quantiser", tq);
+    report("  forward U-Net + up convs", td);
+    report("  forward trilinear + MLP", tl);
+    report("  backward", tb);
     let model = CompletionModel::new(cfg.clone(), net, &device);
     let n = 64;
     let grid: Vec<Vec3> = (0..n * n * n)
