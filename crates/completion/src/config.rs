@@ -51,7 +51,8 @@ pub struct VqdifConfig {
 }
 
 impl VqdifConfig {
-    /// The `paper` preset: ShapeFormer's VQDIF-16 (R=64, L=16, K=4096), for a GPU.
+    /// The `paper` preset: ShapeFormer's VQDIF-16 (R=64, L=16, K=4096; 16.9M parameters), for a
+    /// GPU.
     pub fn paper() -> Self {
         Self {
             grid_resolution: 64,
@@ -73,7 +74,10 @@ impl VqdifConfig {
         }
     }
 
-    /// The `cpu` preset: small enough to train on two CPU cores in a few hours.
+    /// The `cpu` preset: small enough to train on two CPU cores (R=32, L=8, K=512, U-Net 64/128;
+    /// 1.13M parameters). One training step at batch 8 (2048 points, 2048 queries per example)
+    /// measured 6.5-7.5 s on this 2-core machine at load average ~16 (8 helpers compiling), of
+    /// which ~2/3 is the backward pass; `examples/bench.rs` measures it.
     pub fn cpu() -> Self {
         Self {
             grid_resolution: 32,
