@@ -40,6 +40,9 @@ enum Command {
     /// Mesh tools: info, surface sampling, occupancy labels, query sets, iso-surfaces.
     #[command(subcommand)]
     Mesh(cmd::mesh::MeshCmd),
+    /// Evaluation: shape metrics of completed meshes.
+    #[command(subcommand)]
+    Eval(cmd::eval::EvalCmd),
 }
 
 fn main() -> ExitCode {
@@ -51,6 +54,7 @@ fn main() -> ExitCode {
     }
     let result = match cli.command {
         Command::Mesh(c) => cmd::mesh::run(c),
+        Command::Eval(c) => cmd::eval::run(c),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -307,7 +307,7 @@ fn one_way(
                 if let Some((a, b)) = normals {
                     let (na, nb) =
                         (a[k * CHUNK + i].normalize_or_zero(), b[nn.item as usize].normalize_or_zero());
-                    nd += na.dot(nb).abs() as f64;
+                    nd += na.dot(nb).abs().min(1.0) as f64;
                 }
             }
             (d, w, nd)

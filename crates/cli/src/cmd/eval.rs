@@ -1,0 +1,63 @@
+//! `shapegrasp eval ...`: evaluation of completions (shape metrics).
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::{Args, Subcommand};
+use shapegrasp_geometry::io::load_mesh;
+use shapegrasp_geometry::metrics::{ShapeEvalOptions, evaluate_shape};
+
+/// Evaluation subcommands.
+#[derive(Subcommand, Debug)]
+pub enum EvalCmd {
+    /// Shape metrics of a predicted mesh against a ground-truth mesh, as JSON (both meshes in the
+    /// GT's normalised frame): iou, precision, recall, f1 (volumetric), chamfer_l1, accuracy,
+    /// completeness, surface_f1, surface_precision, surface_recall, normal_consistency.
+    Shape(ShapeArgs),
+}
+
+/// Arguments of `eval shape`.
+#[derive(Args, Debug)]
+pub struct ShapeArgs {
+    /// The predicted mesh (PLY, OBJ, STL or OFF).
+    #[arg(long)]
+    pred: PathBuf,
+    /// The ground-truth mesh; its normalisation (bounding box centred, longest side 1) is the frame.
+    #[arg(long)]
+    gt: PathBuf,
+    /// Surface points sampled on each mesh.
+    #[arg(long, default_value_t = 100_000)]
+    n_points: usize,
+    /// F-score distance threshold in the normalised frame.
+    #[arg(long, default_value_t = 0.01)]
+    tau: f32,
+    /// Uniform points in the padded cube [-0.55, 0.55]^3 for the volumetric metrics.
+    #[arg(long, default_value_t = 1_000_000)]
+    n_volume: usize,
+    /// Seed of the sampling.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Write the JSON here (atomically) instead of stdout.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+/// Runs an eval subcommand.
+pub fn run(cmd: EvalCmd) -> Result<()> {
+    match cmd {
+        EvalCmd::Shape(a) => {
+            let pred = load_mesh(&a.pred)?;
+            let gt = load_mesh(&a.gt)?;
+            let opts = ShapeEvalOptions {
+                n_points: a.n_points,
+                tau: a.tau,
+                n_volume: a.n_volume,
+                seed: a.seed,
+                ..Default::default()
+            };
+            let m = evaluate_shape(&pred, &gt, &opts)
+                .with_context(|| format!("evaluating {} against {}", a.pred.display(), a.gt.display()))?;
+            crate::util::write_json(&m, a.out.as_deref())
+        }
+    }
+}
