@@ -1,5 +1,6 @@
 //! One module per subcommand group.
 
+pub mod eval;
 pub mod mesh;
 pub mod mesh_labels;
 pub mod objects;
