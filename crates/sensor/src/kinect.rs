@@ -303,6 +303,9 @@ fn kinect(
         .map(|(dx, dy)| (-((dx * dx + dy * dy) as f32) / two_s2).exp())
         .collect();
     let q = cfg.quantisation_px;
+    // Columns of the dots in each row, so the window visits only its ~density x 81 dots.
+    let dot_cols: Vec<Vec<u32>> =
+        dots.chunks(w).map(|row| (0..w as u32).filter(|&x| row[x as usize]).collect()).collect();
     let mut out = vec![0f32; w * h];
     out.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
         for (u, o) in row.iter_mut().enumerate() {
@@ -311,26 +314,21 @@ fn kinect(
                 continue;
             }
             let (mut dots_total, mut inliers, mut sw, mut swd) = (0u32, 0u32, 0f32, 0f32);
-            let mut k = 0;
+            let (x0, x1) =
+                ((u as isize - half).max(0) as u32, (u as isize + half).min(w as isize - 1) as u32);
             for dy in -half..=half {
                 let y = v as isize + dy;
                 if y < 0 || y >= h as isize {
-                    k += cfg.window;
                     continue;
                 }
-                for dx in -half..=half {
-                    let x = u as isize + dx;
-                    let wk = weights[k];
-                    k += 1;
-                    if x < 0 || x >= w as isize {
-                        continue;
-                    }
-                    let j = y as usize * w + x as usize;
-                    if !dots[j] {
-                        continue;
-                    }
+                let cols = &dot_cols[y as usize];
+                let start = cols.partition_point(|&x| x < x0);
+                let wrow = &weights[((dy + half) as usize) * cfg.window..];
+                for &x in cols[start..].iter().take_while(|&&x| x <= x1) {
                     dots_total += 1;
+                    let j = y as usize * w + x as usize;
                     if (clean[j] - dc).abs() <= cfg.inlier_threshold_px {
+                        let wk = wrow[(x as isize - u as isize + half) as usize];
                         inliers += 1;
                         sw += wk;
                         swd += wk * disp[j];
