@@ -1,4 +1,6 @@
 //! One module per subcommand group.
 
 pub mod mesh;
+pub mod mesh_labels;
+pub mod objects;
 pub mod sensor;
