@@ -52,6 +52,8 @@ enum Command {
     /// Evaluation: shape metrics of completed meshes.
     #[command(subcommand)]
     Eval(cmd::eval::EvalCmd),
+    /// Plan grasps on a mesh (annealing, finger closing, epsilon, robustness check) -> grasp JSON.
+    Plan(cmd::plan::PlanArgs),
 }
 
 fn main() -> ExitCode {
@@ -68,6 +70,7 @@ fn main() -> ExitCode {
         Command::Cloud(a) => cmd::sensor::run_cloud(a),
         Command::Objects(a) => cmd::objects::run(a),
         Command::Eval(c) => cmd::eval::run(c),
+        Command::Plan(a) => cmd::plan::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

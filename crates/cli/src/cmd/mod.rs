@@ -4,4 +4,5 @@ pub mod eval;
 pub mod mesh;
 pub mod mesh_labels;
 pub mod objects;
+pub mod plan;
 pub mod sensor;
