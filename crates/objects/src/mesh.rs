@@ -203,6 +203,12 @@ pub fn mesh_sdf(sdf: &Sdf, min_feature: f32, opts: &MeshOptions) -> Result<Meshe
         None => (raw, false),
     };
     let offset = place_on_table(&mut mesh);
+    // Exactly collinear slivers (decimation lines vertices up on flat faces) are valid topology,
+    // but the project's loader drops zero-area faces, which would open the mesh on reload. Done
+    // after placement, since moving the vertices changes the rounding.
+    if !split_slivers(&mut mesh) || !topology::edge_report(&mesh).is_watertight() {
+        return Err(ObjectsError::Invalid("could not remove zero-area triangles".into()));
+    }
     Ok(Meshed { mesh, voxel: grid.voxel, raw_triangles, decimated, offset })
 }
 
@@ -227,6 +233,60 @@ fn decimate(mesh: &Mesh, opts: &MeshOptions) -> Option<Mesh> {
     }
     let faces = out.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
     Some(compact(&Mesh { vertices: mesh.vertices.clone(), faces }))
+}
+
+/// Removes exactly zero-area triangles `(a, b, c)` (corners collinear in f64, `c` between `a` and
+/// `b`) by splitting the neighbour across `a`-`b` at `c`: `(b, a, d)` becomes `(b, c, d)` and
+/// `(c, a, d)`, which take over the sliver's edges. Topology and shape are unchanged. Returns
+/// false if slivers remain after 32 passes.
+pub fn split_slivers(mesh: &mut Mesh) -> bool {
+    use shapegrasp_geometry::io::clean::is_degenerate;
+    use std::collections::HashMap;
+    for _pass in 0..32 {
+        let slivers: Vec<usize> =
+            (0..mesh.faces.len()).filter(|&f| is_degenerate(mesh, mesh.faces[f])).collect();
+        if slivers.is_empty() {
+            return true;
+        }
+        let mut owner: HashMap<(u32, u32), usize> = HashMap::with_capacity(3 * mesh.faces.len());
+        for (fi, f) in mesh.faces.iter().enumerate() {
+            for k in 0..3 {
+                owner.insert((f[k], f[(k + 1) % 3]), fi);
+            }
+        }
+        for fi in slivers {
+            let f = mesh.faces[fi];
+            if !is_degenerate(mesh, f) || f[0] == f[1] || f[1] == f[2] || f[0] == f[2] {
+                continue;
+            }
+            // Rotate (orientation kept) so that c is opposite the longest edge.
+            let len =
+                |i: u32, j: u32| (mesh.vertices[i as usize] - mesh.vertices[j as usize]).length_squared();
+            let k = (0..3).max_by(|&x, &y| len(f[x], f[(x + 1) % 3]).total_cmp(&len(f[y], f[(y + 1) % 3])));
+            let k = k.unwrap_or(0);
+            let (a, b, c) = (f[k], f[(k + 1) % 3], f[(k + 2) % 3]);
+            let Some(&ni) = owner.get(&(b, a)) else { return false };
+            let n = mesh.faces[ni];
+            let Some(&d) = n.iter().find(|&&v| v != a && v != b) else { return false };
+            if d == c {
+                return false;
+            }
+            for g in [f, n] {
+                for k in 0..3 {
+                    owner.remove(&(g[k], g[(k + 1) % 3]));
+                }
+            }
+            mesh.faces[fi] = [b, c, d];
+            mesh.faces[ni] = [c, a, d];
+            for g in [fi, ni] {
+                let g2 = mesh.faces[g];
+                for k in 0..3 {
+                    owner.insert((g2[k], g2[(k + 1) % 3]), g);
+                }
+            }
+        }
+    }
+    (0..mesh.faces.len()).all(|f| !is_degenerate(mesh, mesh.faces[f]))
 }
 
 /// Drops unreferenced vertices and faces with a repeated index (renumbering in first-use order).
@@ -259,4 +319,67 @@ pub fn place_on_table(mesh: &mut Mesh) -> Vec3 {
         *v += shift;
     }
     shift
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shapegrasp_geometry::io::clean::is_degenerate;
+    use shapegrasp_geometry::primitives;
+
+    #[test]
+    fn slivers_are_split_without_opening_the_mesh() {
+        // A unit cube whose -z face diagonal 0-3 carries a midpoint m and a collinear sliver.
+        let mut m = primitives::cuboid(Vec3::ONE);
+        assert_eq!(m.faces[0], [0, 2, 3]);
+        let mid = m.vertices.len() as u32;
+        m.vertices.push(0.5 * (m.vertices[0] + m.vertices[3]));
+        m.faces[0] = [0, 2, mid];
+        m.faces.push([mid, 2, 3]);
+        m.faces.push([0, mid, 3]);
+        assert!(topology::edge_report(&m).is_watertight());
+        assert_eq!(m.faces.iter().filter(|f| is_degenerate(&m, **f)).count(), 1);
+        assert!(split_slivers(&mut m));
+        assert!(topology::edge_report(&m).is_watertight());
+        assert!(m.faces.iter().all(|f| !is_degenerate(&m, *f)));
+        assert!((m.signed_volume() - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn grid_covers_the_shape_with_outside_border() {
+        let sdf = Sdf::Sphere { radius: 0.03 };
+        let g = sample_grid(&sdf, 0.0, &MeshOptions::default()).unwrap();
+        assert!(g.bounds.min.max_element() < -0.03 - g.voxel && g.bounds.max.min_element() > 0.03 + g.voxel);
+        // 6 cm at 1 mm would be 60 cells: below MIN_CELLS, so 64 cells.
+        assert!((g.voxel - 0.06 / MIN_CELLS as f32).abs() < 1e-7, "{}", g.voxel);
+        let [nx, ny, nz] = g.dims;
+        // Border samples are outside (negative), the centre inside with the exact depth.
+        assert!(g.values[..ny * nz].iter().all(|&v| v < 0.0));
+        // Every sample has the right sign; near the surface the value is the exact distance.
+        let mut near = 0;
+        for ix in 0..nx {
+            for iy in 0..ny {
+                for iz in 0..nz {
+                    let p = g.bounds.min + Vec3::new(ix as f32, iy as f32, iz as f32) * g.voxel;
+                    let (v, exact) = (g.values[(ix * ny + iy) * nz + iz], 0.03 - p.length());
+                    assert_eq!(v > 0.0, exact > 0.0, "{p:?}");
+                    if exact.abs() < g.voxel && exact.abs() > 0.01 * g.voxel {
+                        assert!((v - exact).abs() < 1e-6, "{p:?}: {v} vs {exact}");
+                        near += 1;
+                    }
+                }
+            }
+        }
+        assert!(near > 1000);
+        // The narrow band saves most evaluations.
+        assert!(g.evaluations < g.values.len() / 2, "{} of {}", g.evaluations, g.values.len());
+        let m = mesh_sdf(&sdf, 0.0, &MeshOptions::default()).unwrap();
+        let v = 4.0 / 3.0 * std::f64::consts::PI * 0.03f64.powi(3);
+        assert!((m.mesh.signed_volume() - v).abs() < 0.01 * v);
+        assert!(m.decimated && m.mesh.faces.len() <= 4000);
+        assert!(
+            sample_grid(&Sdf::HalfSpace { normal: Vec3::Z, offset: 0.0 }, 0.0, &MeshOptions::default())
+                .is_err()
+        );
+    }
 }

@@ -22,6 +22,10 @@ fn check_category(c: Category, seeds: std::ops::Range<u64>) {
         let seed = object_seed(42, k);
         let g = generate(c, seed, &opts).unwrap_or_else(|e| panic!("{c} seed {seed}: {e}"));
         let what = format!("{c}/{} seed {seed}", g.spec.variant);
+        // The project's loader cleaning (duplicate vertices, zero-area faces) must find nothing.
+        let mut cleaned = g.mesh.clone();
+        let cr = shapegrasp_geometry::io::clean::clean(&mut cleaned);
+        assert_eq!(cr, Default::default(), "{what}: cleaning on load would change the mesh");
         let r = topology::edge_report(&g.mesh);
         assert!(r.is_watertight(), "{what}: {r:?}");
         assert_eq!(topology::component_count(&g.mesh), 1, "{what}");
