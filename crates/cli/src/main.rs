@@ -46,6 +46,12 @@ enum Command {
     Views(cmd::sensor::ViewsArgs),
     /// Depth image -> point cloud (world or camera frame), optionally with the table removed.
     Cloud(cmd::sensor::CloudArgs),
+    /// Procedural household objects (PLY + index.json + preview PNG); `objects scan` lists a mesh
+    /// collection.
+    Objects(cmd::objects::ObjectsArgs),
+    /// Evaluation: shape metrics of completed meshes.
+    #[command(subcommand)]
+    Eval(cmd::eval::EvalCmd),
     /// Plan grasps on a mesh (annealing, finger closing, epsilon, robustness check) -> grasp JSON.
     Plan(cmd::plan::PlanArgs),
 }
@@ -62,6 +68,8 @@ fn main() -> ExitCode {
         Command::Render(a) => cmd::sensor::run_render(a),
         Command::Views(a) => cmd::sensor::run_views(a),
         Command::Cloud(a) => cmd::sensor::run_cloud(a),
+        Command::Objects(a) => cmd::objects::run(a),
+        Command::Eval(c) => cmd::eval::run(c),
         Command::Plan(a) => cmd::plan::run(a),
     };
     match result {

@@ -28,7 +28,6 @@ pub mod library;
 pub mod mesh;
 pub mod preview;
 pub mod sdf;
-pub mod topology;
 
 use std::collections::BTreeMap;
 

@@ -4,8 +4,9 @@
 use rand::RngExt;
 use shapegrasp_geometry::math::Vec3;
 use shapegrasp_geometry::rng;
+use shapegrasp_geometry::topology;
 use shapegrasp_objects::library::wall_min;
-use shapegrasp_objects::{Category, MeshOptions, generate, object_seed, sample, topology};
+use shapegrasp_objects::{Category, MeshOptions, generate, object_seed, sample};
 
 /// Genus of the closed surface a variant must have (handles and through-holes).
 fn expected_genus(variant: &str) -> i64 {
@@ -21,9 +22,13 @@ fn check_category(c: Category, seeds: std::ops::Range<u64>) {
         let seed = object_seed(42, k);
         let g = generate(c, seed, &opts).unwrap_or_else(|e| panic!("{c} seed {seed}: {e}"));
         let what = format!("{c}/{} seed {seed}", g.spec.variant);
-        let r = topology::check(&g.mesh);
-        assert!(r.is_closed_oriented(), "{what}: {r:?}");
-        assert_eq!(r.components, 1, "{what}");
+        // The project's loader cleaning (duplicate vertices, zero-area faces) must find nothing.
+        let mut cleaned = g.mesh.clone();
+        let cr = shapegrasp_geometry::io::clean::clean(&mut cleaned);
+        assert_eq!(cr, Default::default(), "{what}: cleaning on load would change the mesh");
+        let r = topology::edge_report(&g.mesh);
+        assert!(r.is_watertight(), "{what}: {r:?}");
+        assert_eq!(topology::component_count(&g.mesh), 1, "{what}");
         // Euler characteristic of a closed surface: V - E + F = 2 - 2 genus, E = 3F / 2.
         let chi = g.mesh.vertices.len() as i64 - g.mesh.faces.len() as i64 / 2;
         assert_eq!(chi, 2 - 2 * expected_genus(g.spec.variant), "{what}: Euler characteristic");

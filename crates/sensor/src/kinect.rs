@@ -14,7 +14,7 @@
 //! 4. **9x9 window over the dot pattern.** The projector's pseudo-random dot pattern (density
 //!    `dot_density`, fixed per device by `pattern_seed`) marks the pixels that carry a
 //!    measurement. A pixel is valid only if at least `min_valid_fraction` (2/3) of the dots in its
-//!    `window` x `window` neighbourhood are valid and agree with its disparity within
+//!    `window` x `window` neighbourhood are valid and agree with its (noise-free) disparity within
 //!    `inlier_threshold_px`; this erodes edges and thin parts and leaves holes. Its disparity is
 //!    the Gaussian-weighted (`weight_sigma_px`) mean of those inlier dots.
 //! 5. **Quantisation.** The disparity is rounded to `quantisation_px` (1/8 pixel) and turned back
@@ -154,10 +154,10 @@ impl KinectConfig {
         {
             return bad("oblique_start_deg", "need 0 <= start < end <= 90");
         }
-        if !(self.quantisation_px > 0.0) {
+        if self.quantisation_px.is_nan() || self.quantisation_px <= 0.0 {
             return bad("quantisation_px", "must be positive");
         }
-        if self.window % 2 == 0 || self.window > 31 {
+        if self.window.is_multiple_of(2) || self.window > 31 {
             return bad("window", "must be odd and at most 31");
         }
         if !(self.dot_density > 0.0 && self.dot_density <= 1.0) {
@@ -289,6 +289,13 @@ fn kinect(
             *out = fb / z + cfg.disparity_noise_px * noise;
         }
     });
+    // The inlier test compares noise-free disparities (which surface a dot lies on is geometry;
+    // comparing noisy values punched speckle holes into plain tables).
+    let clean: Vec<f32> = disp
+        .par_iter()
+        .zip(&rendering.depth.data)
+        .map(|(&d, &z)| if d.is_nan() { f32::NAN } else { fb / z })
+        .collect();
     let half = (cfg.window / 2) as isize;
     let two_s2 = 2.0 * cfg.weight_sigma_px.max(1e-3).powi(2);
     let weights: Vec<f32> = (-half..=half)
@@ -296,38 +303,35 @@ fn kinect(
         .map(|(dx, dy)| (-((dx * dx + dy * dy) as f32) / two_s2).exp())
         .collect();
     let q = cfg.quantisation_px;
+    // Columns of the dots in each row, so the window visits only its ~density x 81 dots.
+    let dot_cols: Vec<Vec<u32>> =
+        dots.chunks(w).map(|row| (0..w as u32).filter(|&x| row[x as usize]).collect()).collect();
     let mut out = vec![0f32; w * h];
     out.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
         for (u, o) in row.iter_mut().enumerate() {
-            let dc = disp[v * w + u];
+            let dc = clean[v * w + u];
             if dc.is_nan() {
                 continue;
             }
             let (mut dots_total, mut inliers, mut sw, mut swd) = (0u32, 0u32, 0f32, 0f32);
-            let mut k = 0;
+            let (x0, x1) =
+                ((u as isize - half).max(0) as u32, (u as isize + half).min(w as isize - 1) as u32);
             for dy in -half..=half {
                 let y = v as isize + dy;
                 if y < 0 || y >= h as isize {
-                    k += cfg.window;
                     continue;
                 }
-                for dx in -half..=half {
-                    let x = u as isize + dx;
-                    let wk = weights[k];
-                    k += 1;
-                    if x < 0 || x >= w as isize {
-                        continue;
-                    }
-                    let j = y as usize * w + x as usize;
-                    if !dots[j] {
-                        continue;
-                    }
+                let cols = &dot_cols[y as usize];
+                let start = cols.partition_point(|&x| x < x0);
+                let wrow = &weights[((dy + half) as usize) * cfg.window..];
+                for &x in cols[start..].iter().take_while(|&&x| x <= x1) {
                     dots_total += 1;
-                    let dj = disp[j];
-                    if (dj - dc).abs() <= cfg.inlier_threshold_px {
+                    let j = y as usize * w + x as usize;
+                    if (clean[j] - dc).abs() <= cfg.inlier_threshold_px {
+                        let wk = wrow[(x as isize - u as isize + half) as usize];
                         inliers += 1;
                         sw += wk;
-                        swd += wk * dj;
+                        swd += wk * disp[j];
                     }
                 }
             }

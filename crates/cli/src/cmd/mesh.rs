@@ -5,13 +5,22 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::{Args, Subcommand};
 use serde::Serialize;
-use shapegrasp_geometry::io::load_mesh;
+use shapegrasp_geometry::io::{load_mesh, npy};
+use shapegrasp_geometry::{sample, topology};
 
 /// Mesh subcommands.
 #[derive(Subcommand, Debug)]
 pub enum MeshCmd {
     /// Print facts about a mesh as JSON: vertices, faces, watertight, components, bounds, area, volume.
     Info(InfoArgs),
+    /// Sample points uniformly by area on the surface, with face normals, to float32 (N, 3) .npy.
+    Sample(SampleArgs),
+    /// Label points inside (1) or outside (0) a mesh: P.npy (N,3) float32/float64 -> O.npy uint8 (N,).
+    Occupancy(super::mesh_labels::OccupancyArgs),
+    /// Draw and label the query sets of Algorithm 1 for the normalised mesh into an .npz.
+    Queries(super::mesh_labels::QueriesArgs),
+    /// Extract the iso-surface of a dense scalar grid (marching cubes) into a mesh file.
+    Iso(IsoArgs),
 }
 
 /// Arguments of `mesh info`.
@@ -22,29 +31,143 @@ pub struct InfoArgs {
     mesh: PathBuf,
 }
 
+/// Arguments of `mesh sample`.
+#[derive(Args, Debug)]
+pub struct SampleArgs {
+    /// The mesh (PLY, OBJ, STL or OFF).
+    #[arg(long)]
+    mesh: PathBuf,
+    /// Number of points.
+    #[arg(long)]
+    n: usize,
+    /// Random seed (same seed, same points, whatever the thread count).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output points: float32 (N, 3) .npy in the mesh's frame and unit.
+    #[arg(long)]
+    out: PathBuf,
+    /// Also write the unit face normals at the points: float32 (N, 3) .npy.
+    #[arg(long)]
+    normals_out: Option<PathBuf>,
+}
+
+/// `mesh info` output. Metres (or the mesh's unit): bounds as [min, max], area m^2, signed
+/// volume m^3 (positive for outward faces). `watertight`: every edge has exactly two faces in
+/// opposite directions; `closed_volume`: faces pair up on every edge (shells may touch along an
+/// edge); `components`: connected by shared vertices.
 #[derive(Serialize)]
 struct Info {
     vertices: usize,
     faces: usize,
+    watertight: bool,
+    components: usize,
     bounds: [[f32; 3]; 2],
     area: f64,
     volume: f64,
+    closed_volume: bool,
+    boundary_edges: usize,
+    non_manifold_edges: usize,
 }
 
 /// Runs a mesh subcommand.
 pub fn run(cmd: MeshCmd) -> Result<()> {
     match cmd {
+        MeshCmd::Iso(a) => iso(a),
         MeshCmd::Info(a) => {
             let mesh = load_mesh(&a.mesh)?;
             let b = mesh.aabb().expect("a loaded mesh has faces, so vertices");
+            let edges = topology::edge_report(&mesh);
             let info = Info {
                 vertices: mesh.vertices.len(),
                 faces: mesh.faces.len(),
+                watertight: edges.is_watertight(),
+                components: topology::component_count(&mesh),
                 bounds: [b.min.to_array(), b.max.to_array()],
                 area: mesh.area(),
                 volume: mesh.signed_volume(),
+                closed_volume: edges.is_closed_volume(),
+                boundary_edges: edges.boundary_edges,
+                non_manifold_edges: edges.non_manifold_edges,
             };
             crate::util::write_json(&info, None)
         }
+        MeshCmd::Sample(a) => {
+            let mesh = load_mesh(&a.mesh)?;
+            let s = sample::sample_surface(&mesh, a.n, a.seed)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", a.mesh.display()))?;
+            npy::write_points(&a.out, &s.points)?;
+            if let Some(n) = &a.normals_out
+                && let Err(e) = npy::write_points(n, &s.normals)
+            {
+                // Leave no half of the output behind.
+                let _ = std::fs::remove_file(&a.out);
+                return Err(e.into());
+            }
+            tracing::info!("sampled {} points on {}", a.n, a.mesh.display());
+            Ok(())
+        }
+        MeshCmd::Occupancy(a) => super::mesh_labels::occupancy(a),
+        MeshCmd::Queries(a) => super::mesh_labels::queries(a),
     }
+}
+
+/// Arguments of `mesh iso`.
+#[derive(Args, Debug)]
+pub struct IsoArgs {
+    /// The grid: a `.npy` float32 (or float64) array of shape (X, Y, Z), C order, x slowest.
+    #[arg(long)]
+    grid: PathBuf,
+    /// The iso level; values greater than it are inside.
+    #[arg(long, allow_hyphen_values = true)]
+    level: f32,
+    /// Where the corner samples lie: x0,y0,z0,x1,y1,z1 (sample (i,j,k) at min + i/(X-1) * extent).
+    #[arg(long, allow_hyphen_values = true)]
+    bounds: String,
+    /// Close the surface where it meets the grid border (pads one layer of outside values).
+    #[arg(long)]
+    close: bool,
+    /// The output mesh (`.ply` or `.obj`), outward-oriented.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+fn iso(a: IsoArgs) -> Result<()> {
+    use anyhow::{Context, bail};
+    use shapegrasp_geometry::math::Vec3;
+    use shapegrasp_geometry::{Aabb, mc};
+    let b: Vec<f32> = a
+        .bounds
+        .split(',')
+        .map(|t| t.trim().parse::<f32>())
+        .collect::<std::result::Result<_, _>>()
+        .with_context(|| format!("--bounds {:?}: expected six numbers x0,y0,z0,x1,y1,z1", a.bounds))?;
+    if b.len() != 6 {
+        bail!("--bounds {:?}: expected six numbers x0,y0,z0,x1,y1,z1, got {}", a.bounds, b.len());
+    }
+    let bounds = Aabb { min: Vec3::new(b[0], b[1], b[2]), max: Vec3::new(b[3], b[4], b[5]) };
+    let ctx = a.grid.display().to_string();
+    let arr = shapegrasp_geometry::io::npy::read_npy(&a.grid)?;
+    let dims: [usize; 3] =
+        arr.shape.as_slice().try_into().map_err(|_| {
+            anyhow::anyhow!("{ctx}: expected a 3-D array (X, Y, Z), found shape {:?}", arr.shape)
+        })?;
+    let values = arr.to_f32(&ctx)?;
+    let mut mesh = if a.close {
+        let (lo, hi) = values.iter().fold((f32::MAX, f32::MIN), |(l, h), &v| (l.min(v), h.max(v)));
+        let fill = a.level.min(lo) - 1.0 - (hi - lo);
+        let (pv, pd, pb) = mc::pad(&values, dims, bounds, fill).with_context(|| ctx.clone())?;
+        mc::marching_cubes(&pv, pd, pb, a.level)
+    } else {
+        mc::marching_cubes(&values, dims, bounds, a.level)
+    }
+    .with_context(|| ctx.clone())?;
+    if mesh.faces.is_empty() {
+        bail!("{ctx}: the grid does not cross level {} (no surface)", a.level);
+    }
+    // Zero-area triangles (from samples exactly at the level) are kept: dropping them could open
+    // the surface; loaders drop them where needed.
+    mesh.vertices.shrink_to_fit();
+    shapegrasp_geometry::io::save_mesh(&a.out, &mesh)?;
+    tracing::info!("{}: {} vertices, {} faces", a.out.display(), mesh.vertices.len(), mesh.faces.len());
+    Ok(())
 }

@@ -1,5 +1,8 @@
 //! One module per subcommand group.
 
+pub mod eval;
 pub mod mesh;
+pub mod mesh_labels;
+pub mod objects;
 pub mod plan;
 pub mod sensor;
