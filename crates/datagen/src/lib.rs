@@ -1,0 +1,586 @@
+//! Training-data generation for shapegrasp (Algorithm 1 of Humt, Winkelbauer et al. 2023).
+//!
+//! Per object: the mesh is checked to be closed (watertight conversion of open meshes is not
+//! implemented yet: they are reported as failures), normalised (bounding box centred, longest side
+//! 1), its query sets labelled (`geometry::queries`), and V views rendered on the upper hemisphere
+//! with the object standing on a table z = 0 at its real size (clean depth, normals, simulated
+//! Kinect depth and the camera per view). The layout on disk is described in `docs/DATASET.md`.
+//!
+//! Safety: each object is written into `DATA/.partial/<id>.<pid>` and renamed to `DATA/<id>` only
+//! when complete, so a killed run never leaves a half object and a re-run skips finished ones.
+//! Sharding: object `i` of the full list belongs to shard `i % num_shards`.
+//!
+//! Frames: *source* = the mesh file in metres (file coordinates x the collection's scale);
+//! *normalised* = `(source - center) * scale` (see [`shapegrasp_geometry::Normalization`]), the
+//! frame of `mesh.ply`, `queries.npz` and `surface.npz`; *world* = table plane z = 0, z up, the
+//! frame of the cameras. Each view stores `world_from_normalized`, which includes its scale
+//! augmentation, so labels move with the object.
+#![warn(missing_docs)]
+
+pub mod error;
+pub mod read;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use rand::RngExt;
+use rand::seq::SliceRandom;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use shapegrasp_geometry::io::npy::NpzBuilder;
+use shapegrasp_geometry::io::{atomic_write, load_mesh, save_mesh};
+use shapegrasp_geometry::math::{Mat4, Vec3};
+use shapegrasp_geometry::queries::{QueryConfig, QuerySet, sample_queries};
+use shapegrasp_geometry::{Mesh, Normalization, rng, topology};
+use shapegrasp_objects::collection::{Collection, MeshEntry};
+use shapegrasp_objects::{Category, MeshOptions, object_seed};
+use shapegrasp_sensor::Camera;
+use shapegrasp_sensor::depth::save_normals_png;
+use shapegrasp_sensor::kinect::{KinectConfig, SensorMode, simulate};
+use shapegrasp_sensor::render::{RenderOptions, Scene, render};
+use shapegrasp_sensor::views::{ViewSampling, hemisphere_views, resting_pose};
+
+pub use error::{DatagenError, Result};
+
+/// Folder (inside the dataset root) holding objects being written.
+pub const PARTIAL_DIR: &str = ".partial";
+/// Version of the on-disk layout, stored in every `meta.json`.
+pub const FORMAT_VERSION: u32 = 1;
+/// Largest relative scale change of the up axis with `scale_aug` (+-20 %).
+pub const SCALE_AUG: f32 = 0.2;
+
+/// How to generate each object.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Config {
+    /// Views per object.
+    pub views: usize,
+    /// Scale each view's object along its up axis (world z) by a factor in 1 +- [`SCALE_AUG`].
+    pub scale_aug: bool,
+    /// Run seed: everything random derives from it and the object index.
+    pub seed: u64,
+    /// Query sets (normalised frame).
+    pub queries: QueryConfig,
+    /// The depth camera (its pose is replaced per view).
+    pub camera: Camera,
+    /// Camera positions.
+    pub sampling: ViewSampling,
+    /// Meshing of procedural objects.
+    pub mesh_options: MeshOptions,
+}
+
+impl Config {
+    /// The paper's setting: 100 views, full query sets, a Kinect v1 at 640x480.
+    pub fn full(seed: u64) -> Self {
+        Self {
+            views: 100,
+            scale_aug: false,
+            seed,
+            queries: QueryConfig::default(),
+            camera: Camera::kinect_v1(Mat4::IDENTITY),
+            sampling: ViewSampling::default(),
+            mesh_options: MeshOptions::default(),
+        }
+    }
+
+    /// Small settings for tests and previews: 3 views, [`QueryConfig::small`], a 160x120 camera
+    /// with the Kinect's field of view, coarser procedural meshes.
+    pub fn small(seed: u64) -> Self {
+        let mut camera = Camera::kinect_v1(Mat4::IDENTITY);
+        camera.width = 160;
+        camera.height = 120;
+        camera.fx /= 4.0;
+        camera.fy /= 4.0;
+        camera.cx = 79.5;
+        camera.cy = 59.5;
+        Self {
+            views: 3,
+            queries: QueryConfig::small(),
+            camera,
+            mesh_options: MeshOptions { voxel: 0.003, target_triangles: 1500, ..MeshOptions::default() },
+            ..Self::full(seed)
+        }
+    }
+}
+
+/// Where an object's mesh comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Source {
+    /// A procedural object (`shapegrasp_objects::generate(category, seed, ..)`).
+    Procedural {
+        /// Its family.
+        category: Category,
+        /// Its seed.
+        seed: u64,
+    },
+    /// A mesh file of a collection.
+    File(MeshEntry),
+}
+
+/// One object of the dataset.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Job {
+    /// Position in the full object list (decides the shard and the random streams).
+    pub index: usize,
+    /// Folder name, unique in the dataset.
+    pub id: String,
+    /// Category name (the split is per category).
+    pub category: String,
+    /// Where the mesh comes from.
+    pub source: Source,
+}
+
+/// The full list of `n` procedural objects: object `i` is of category `ALL[i % 13]` with seed
+/// `object_seed(seed, i)`.
+pub fn procedural_jobs(n: usize, seed: u64) -> Vec<Job> {
+    (0..n)
+        .map(|i| {
+            let category = Category::ALL[i % Category::ALL.len()];
+            Job {
+                index: i,
+                id: format!("{}_{i:06}", category.name()),
+                category: category.name().to_string(),
+                source: Source::Procedural { category, seed: object_seed(seed, i as u64) },
+            }
+        })
+        .collect()
+}
+
+/// The full list of a mesh collection (see `shapegrasp_objects::collection`), in its
+/// deterministic order; ids are `<category>_<id>` made file-name safe and unique.
+pub fn collection_jobs(dir: &Path) -> Result<Vec<Job>> {
+    let entries = Collection::scan(dir)?;
+    let mut seen = BTreeMap::<String, usize>::new();
+    Ok(entries
+        .into_iter()
+        .enumerate()
+        .map(|(i, e)| {
+            let base = format!("{}_{}", safe_name(&e.category), safe_name(&e.id));
+            let k = seen.entry(base.clone()).or_insert(0);
+            let id = if *k == 0 { base } else { format!("{base}_{k}") };
+            *k += 1;
+            Job { index: i, id, category: e.category.clone(), source: Source::File(e) }
+        })
+        .collect())
+}
+
+fn safe_name(s: &str) -> String {
+    let t: String =
+        s.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect();
+    if t.is_empty() { "_".into() } else { t }
+}
+
+/// Which shard of `num_shards` object `index` belongs to.
+pub fn shard_of(index: usize, num_shards: usize) -> usize {
+    index % num_shards.max(1)
+}
+
+/// The objects of shard `shard` of `num_shards`. Fails for `shard >= num_shards` or 0 shards.
+pub fn shard(jobs: &[Job], shard: usize, num_shards: usize) -> Result<Vec<Job>> {
+    if num_shards == 0 || shard >= num_shards {
+        return Err(DatagenError::Invalid {
+            context: "shard".into(),
+            message: format!("shard {shard} of {num_shards}: need 0 <= shard < num_shards"),
+        });
+    }
+    Ok(jobs.iter().filter(|j| shard_of(j.index, num_shards) == shard).cloned().collect())
+}
+
+/// The train/val split (`split.json`).
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Split {
+    /// Training object ids, sorted.
+    pub train: Vec<String>,
+    /// Validation object ids, sorted.
+    pub val: Vec<String>,
+}
+
+/// Splits 90/10 per category, deterministically from `seed` and the full list (every shard
+/// computes the same split). Each category gets `round(n / 10)` validation objects.
+pub fn split(jobs: &[Job], seed: u64) -> Split {
+    let mut by_cat = BTreeMap::<&str, Vec<&str>>::new();
+    for j in jobs {
+        by_cat.entry(&j.category).or_default().push(&j.id);
+    }
+    let mut out = Split::default();
+    for (k, (_, mut ids)) in by_cat.into_iter().enumerate() {
+        ids.sort_unstable();
+        ids.shuffle(&mut rng::stream(seed ^ 0x5b11_7000, k as u64));
+        let n_val = (ids.len() as f64 * 0.1).round() as usize;
+        out.val.extend(ids[..n_val].iter().map(|s| s.to_string()));
+        out.train.extend(ids[n_val..].iter().map(|s| s.to_string()));
+    }
+    out.train.sort();
+    out.val.sort();
+    out
+}
+
+/// What `meta.json` holds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Meta {
+    /// Layout version ([`FORMAT_VERSION`]).
+    pub format_version: u32,
+    /// The object id (folder name).
+    pub id: String,
+    /// Category name.
+    pub category: String,
+    /// `procedural:<category>:<seed>` or the mesh file's path.
+    pub source: String,
+    /// Per-axis factor applied to the file's coordinates to get metres (1 for procedural).
+    pub scale: [f32; 3],
+    /// Source (metres) -> normalised frame.
+    pub normalization: Normalization,
+    /// The same as a row-major 4x4 matrix.
+    pub normalized_from_source: [[f32; 4]; 4],
+    /// Bounding-box sides in metres.
+    pub size_m: [f32; 3],
+    /// Enclosed volume, m^3.
+    pub volume_m3: f64,
+    /// Triangles of `mesh.ply`.
+    pub triangles: usize,
+    /// Number of views.
+    pub views: usize,
+    /// Seed of this object's random streams.
+    pub seed: u64,
+    /// Whether views are scale-augmented.
+    pub scale_aug: bool,
+}
+
+/// The per-view record added to `camera.json` beside the camera fields.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ViewInfo {
+    /// View number.
+    pub view: usize,
+    /// Scale of the object along world z in this view (1 without augmentation).
+    pub scale_z: f32,
+    /// Normalised frame -> world (row-major; includes `scale_z`): where the query points lie.
+    pub world_from_normalized: [[f32; 4]; 4],
+    /// Table height (world z, metres).
+    pub table_z: f32,
+}
+
+/// How one object ended.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Outcome {
+    /// Written now, with this many views.
+    Done {
+        /// Views written.
+        views: usize,
+    },
+    /// Already complete on disk: skipped.
+    Skipped,
+    /// Could not be generated; the reason.
+    Failed(String),
+}
+
+/// The result of a run over some objects.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Summary {
+    /// Objects written now.
+    pub done: usize,
+    /// Objects found complete and skipped.
+    pub skipped: usize,
+    /// Views written now.
+    pub views: usize,
+    /// `(id, reason)` of each failed object, in list order.
+    pub failures: Vec<(String, String)>,
+    /// Leftover partial folders removed.
+    pub cleaned: usize,
+}
+
+fn rows(m: &Mat4) -> [[f32; 4]; 4] {
+    [0, 1, 2, 3].map(|r| m.row(r).to_array())
+}
+
+/// Parses a row-major 4x4 matrix.
+pub fn from_rows(r: &[[f32; 4]; 4]) -> Mat4 {
+    Mat4::from_cols_array_2d(r).transpose()
+}
+
+fn io<T>(path: &Path, r: std::io::Result<T>) -> Result<T> {
+    r.map_err(|e| DatagenError::io(path, e))
+}
+
+fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+    let text = serde_json::to_string_pretty(value).expect("plain data serialises");
+    atomic_write(path, |w| {
+        w.write_all(text.as_bytes())?;
+        w.write_all(b"\n")
+    })?;
+    Ok(())
+}
+
+/// Whether `DATA/<id>` is a complete object (it exists only after the final rename).
+pub fn is_complete(out: &Path, id: &str) -> bool {
+    out.join(id).join("meta.json").is_file()
+}
+
+/// Removes leftover partial folders of the given objects (from a killed run). Only these ids'
+/// folders are touched, so shards running at the same time in one root do not disturb each other.
+pub fn clean_partials(out: &Path, jobs: &[Job]) -> Result<usize> {
+    let dir = out.join(PARTIAL_DIR);
+    let Ok(read) = std::fs::read_dir(&dir) else { return Ok(0) };
+    let ids: std::collections::HashSet<&str> = jobs.iter().map(|j| j.id.as_str()).collect();
+    let mut n = 0;
+    for entry in read {
+        let entry = io(&dir, entry)?;
+        let name = entry.file_name().to_string_lossy().to_string();
+        let id = name.rsplit_once('.').map_or(name.as_str(), |(a, _)| a);
+        if ids.contains(id) {
+            io(&entry.path(), std::fs::remove_dir_all(entry.path()))?;
+            n += 1;
+        }
+    }
+    Ok(n)
+}
+
+/// Generates `jobs` (in parallel) into `out`, skipping complete objects; `on_done` is called
+/// after each object (for a progress bar). Writes `split.json` of `all_jobs` too.
+pub fn run(
+    all_jobs: &[Job],
+    jobs: &[Job],
+    out: &Path,
+    config: &Config,
+    on_done: &(dyn Fn(&Job, &Outcome) + Sync),
+) -> Result<Summary> {
+    io(out, std::fs::create_dir_all(out.join(PARTIAL_DIR)))?;
+    write_json(&out.join("split.json"), &split(all_jobs, config.seed))?;
+    let cleaned = clean_partials(out, jobs)?;
+    let views = AtomicUsize::new(0);
+    let outcomes: Vec<Outcome> = jobs
+        .par_iter()
+        .map(|job| {
+            let outcome = if is_complete(out, &job.id) {
+                Outcome::Skipped
+            } else {
+                match make_object(job, out, config) {
+                    Ok(n) => {
+                        views.fetch_add(n, Ordering::Relaxed);
+                        Outcome::Done { views: n }
+                    }
+                    Err(e) => {
+                        tracing::warn!("{e}");
+                        Outcome::Failed(e.to_string())
+                    }
+                }
+            };
+            on_done(job, &outcome);
+            outcome
+        })
+        .collect();
+    let mut s = Summary { cleaned, views: views.into_inner(), ..Summary::default() };
+    for (job, o) in jobs.iter().zip(outcomes) {
+        match o {
+            Outcome::Done { .. } => s.done += 1,
+            Outcome::Skipped => s.skipped += 1,
+            Outcome::Failed(r) => s.failures.push((job.id.clone(), r)),
+        }
+    }
+    Ok(s)
+}
+
+/// The object's mesh in metres, its source description and file scale.
+fn load_object(job: &Job, config: &Config) -> Result<(Mesh, String, Vec3, u64)> {
+    let obj_seed = object_seed(config.seed, job.index as u64);
+    match &job.source {
+        Source::Procedural { category, seed } => {
+            let g = shapegrasp_objects::generate(*category, *seed, &config.mesh_options)?;
+            Ok((g.mesh, format!("procedural:{}:{seed}", category.name()), Vec3::ONE, *seed))
+        }
+        Source::File(e) => {
+            let mut mesh = load_mesh(&e.path)?;
+            if e.scale != Vec3::ONE {
+                mesh.transform(&Mat4::from_scale(e.scale));
+            }
+            Ok((mesh, e.path.display().to_string(), e.scale, obj_seed))
+        }
+    }
+}
+
+/// Generates one object into `out/<id>` (via a partial folder and a rename); returns the views
+/// written.
+pub fn make_object(job: &Job, out: &Path, config: &Config) -> Result<usize> {
+    let (mesh, source, scale, seed) = load_object(job, config)?;
+    let report = topology::edge_report(&mesh);
+    if !report.is_closed_volume() {
+        tracing::warn!(
+            object = %job.id,
+            "mesh is not closed ({} boundary edges): watertight conversion is not implemented yet, skipped",
+            report.boundary_edges
+        );
+        return Err(DatagenError::object(
+            &job.id,
+            format!(
+                "{source}: mesh is not closed ({} boundary, {} unbalanced edges); watertight conversion \
+                 is not implemented yet",
+                report.boundary_edges, report.unbalanced_edges
+            ),
+        ));
+    }
+    let volume = mesh.signed_volume();
+    if !(volume > 0.0) {
+        return Err(DatagenError::object(
+            &job.id,
+            format!("{source}: enclosed volume {volume} is not positive"),
+        ));
+    }
+    let norm = mesh.normalization()?;
+    let mut normalized = mesh.clone();
+    normalized.normalize()?;
+
+    let tmp = out.join(PARTIAL_DIR).join(format!("{}.{}", job.id, std::process::id()));
+    if tmp.exists() {
+        io(&tmp, std::fs::remove_dir_all(&tmp))?;
+    }
+    io(&tmp, std::fs::create_dir_all(tmp.join("views")))?;
+    let result = write_object(job, &tmp, config, &mesh, &normalized, norm, seed).and_then(|views| {
+        let meta = Meta {
+            format_version: FORMAT_VERSION,
+            id: job.id.clone(),
+            category: job.category.clone(),
+            source: source.clone(),
+            scale: scale.to_array(),
+            normalization: norm,
+            normalized_from_source: rows(&norm.matrix()),
+            size_m: mesh.aabb().map(|b| b.extent().to_array()).unwrap_or_default(),
+            volume_m3: volume,
+            triangles: normalized.faces.len(),
+            views,
+            seed,
+            scale_aug: config.scale_aug,
+        };
+        // meta.json last: its presence marks a complete object.
+        write_json(&tmp.join("meta.json"), &meta)?;
+        let dest = out.join(&job.id);
+        match std::fs::rename(&tmp, &dest) {
+            Ok(()) => Ok(views),
+            // Another process finished the same object first: keep its copy.
+            Err(_) if is_complete(out, &job.id) => Ok(views),
+            Err(e) => Err(DatagenError::io(&dest, e)),
+        }
+    });
+    if result.is_err() || tmp.exists() {
+        let _ = std::fs::remove_dir_all(&tmp);
+    }
+    result
+}
+
+fn write_queries(dir: &Path, q: &QuerySet) -> Result<()> {
+    let occ = |o: &[bool]| o.iter().map(|&b| b as u8).collect::<Vec<u8>>();
+    let mut b = NpzBuilder::new();
+    b.add_points("uniform_points", &q.uniform.points)?;
+    b.add("uniform_occupancies", &[q.uniform.points.len()], &occ(&q.uniform.occupancies))?;
+    b.add_points("noisy_points", &q.noisy.points)?;
+    b.add("noisy_occupancies", &[q.noisy.points.len()], &occ(&q.noisy.occupancies))?;
+    b.add("noise_sigmas", &[q.noise_sigmas.len()], &q.noise_sigmas)?;
+    b.add_points("ball_points", &q.balls.points)?;
+    b.add("ball_occupancies", &[q.balls.points.len()], &occ(&q.balls.occupancies))?;
+    b.add("ball_radii", &[q.ball_radii.len()], &q.ball_radii)?;
+    b.write(&dir.join("queries.npz"))?;
+    let mut s = NpzBuilder::new();
+    s.add_points("points", &q.surface_points)?;
+    s.add_points("normals", &q.surface_normals)?;
+    s.write(&dir.join("surface.npz"))?;
+    Ok(())
+}
+
+/// The per-view scale factor along z: `1 + SCALE_AUG * u`, u uniform in [-1, 1].
+pub fn view_scale(seed: u64, view: usize, scale_aug: bool) -> f32 {
+    if !scale_aug {
+        return 1.0;
+    }
+    let mut r = rng::stream(seed ^ 0x5ca1e, view as u64);
+    1.0 + SCALE_AUG * r.random_range(-1.0f32..=1.0)
+}
+
+fn write_object(
+    job: &Job,
+    dir: &Path,
+    config: &Config,
+    mesh: &Mesh,
+    normalized: &Mesh,
+    norm: Normalization,
+    seed: u64,
+) -> Result<usize> {
+    save_mesh(&dir.join("mesh.ply"), normalized)?;
+    let q = sample_queries(normalized, &config.queries, seed)?;
+    write_queries(dir, &q)?;
+
+    let table_z = 0.0;
+    let rest = resting_pose(mesh, table_z)?;
+    let target = mesh.aabb().map(|b| rest.transform_point3(b.center())).unwrap_or(Vec3::ZERO);
+    let poses = hemisphere_views(target, config.views, seed, &config.sampling)?;
+    let source_from_normalized = norm.matrix().inverse();
+    let kinect = KinectConfig::default();
+    let mut base_scene: Option<Scene> = None;
+    for (i, pose) in poses.iter().enumerate() {
+        let s = view_scale(seed, i, config.scale_aug);
+        let stretch = Mat4::from_scale(Vec3::new(1.0, 1.0, s));
+        let scaled = mesh.transformed(&stretch);
+        let world_from_source = resting_pose(&scaled, table_z)? * stretch;
+        let own_scene;
+        let scene = if s == 1.0 {
+            if base_scene.is_none() {
+                let mut sc = Scene::new().with_table(table_z);
+                sc.add_mesh(mesh, &world_from_source)?;
+                base_scene = Some(sc);
+            }
+            base_scene.as_ref().expect("just built")
+        } else {
+            let mut sc = Scene::new().with_table(table_z);
+            sc.add_mesh(mesh, &world_from_source)?;
+            own_scene = sc;
+            &own_scene
+        };
+        let cam = config.camera.with_pose(*pose);
+        let r = render(scene, &cam, &RenderOptions::default());
+        let noise_seed = rng::stream(seed ^ 0x4b1, i as u64).random::<u64>();
+        let depth = simulate(SensorMode::Kinect, &r, scene, &cam, &kinect, noise_seed)?;
+        let vdir = dir.join("views").join(format!("{i:04}"));
+        io(&vdir, std::fs::create_dir_all(&vdir))?;
+        let info = ViewInfo {
+            view: i,
+            scale_z: s,
+            world_from_normalized: rows(&(world_from_source * source_from_normalized)),
+            table_z,
+        };
+        let mut json = cam.to_json();
+        if let (Some(obj), serde_json::Value::Object(extra)) =
+            (json.as_object_mut(), serde_json::to_value(&info).expect("plain data"))
+        {
+            obj.extend(extra);
+        }
+        write_json(&vdir.join("camera.json"), &json)?;
+        r.depth.save_png(&vdir.join("depth.png"), cam.depth_scale)?;
+        save_normals_png(&vdir.join("normals.png"), cam.width, cam.height, &r.normals)?;
+        depth.save_png(&vdir.join("kinect.png"), cam.depth_scale)?;
+        tracing::trace!(object = %job.id, view = i, "view written");
+    }
+    Ok(poses.len())
+}
+
+/// Reads a dataset's `split.json`.
+pub fn read_split(root: &Path) -> Result<Split> {
+    let path = root.join("split.json");
+    let text = io(&path, std::fs::read_to_string(&path))?;
+    serde_json::from_str(&text).map_err(|e| DatagenError::format(&path, format!("bad split.json: {e}")))
+}
+
+/// Reads an object's `meta.json`.
+pub fn read_meta(object_dir: &Path) -> Result<Meta> {
+    let path = object_dir.join("meta.json");
+    let text = io(&path, std::fs::read_to_string(&path))?;
+    serde_json::from_str(&text).map_err(|e| DatagenError::format(&path, format!("bad meta.json: {e}")))
+}
+
+/// Reads the [`ViewInfo`] part of a view's `camera.json`.
+pub fn read_view_info(view_dir: &Path) -> Result<ViewInfo> {
+    let path = view_dir.join("camera.json");
+    let text = io(&path, std::fs::read_to_string(&path))?;
+    serde_json::from_str(&text).map_err(|e| DatagenError::format(&path, format!("bad view record: {e}")))
+}
+
+/// The folder of view `view` of an object.
+pub fn view_dir(object_dir: &Path, view: usize) -> PathBuf {
+    object_dir.join("views").join(format!("{view:04}"))
+}

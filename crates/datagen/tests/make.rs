@@ -1,0 +1,223 @@
+//! End-to-end tests of dataset generation with small settings.
+
+use std::collections::BTreeSet;
+use std::path::Path;
+
+use shapegrasp_datagen::{
+    Config, Outcome, PARTIAL_DIR, Source, is_complete, make_object, procedural_jobs, read_meta, read_split,
+    read_view_info, run, shard, split, view_dir,
+};
+use shapegrasp_geometry::io::load_mesh;
+use shapegrasp_geometry::io::npy::{NpyData, npz_names, read_npz_array};
+use shapegrasp_geometry::math::Vec3;
+use shapegrasp_geometry::{Occupancy, primitives};
+use shapegrasp_objects::collection::MeshEntry;
+use shapegrasp_sensor::{Camera, DepthImage};
+
+fn tiny(seed: u64) -> Config {
+    let mut c = Config::small(seed);
+    c.views = 2;
+    c
+}
+
+fn no_progress(_: &shapegrasp_datagen::Job, _: &Outcome) {}
+
+#[test]
+fn shards_are_disjoint_and_cover_everything() {
+    let jobs = procedural_jobs(37, 5);
+    let mut seen = BTreeSet::new();
+    for s in 0..4 {
+        let part = shard(&jobs, s, 4).unwrap();
+        assert!(part.iter().all(|j| j.index % 4 == s));
+        for j in part {
+            assert!(seen.insert(j.id.clone()), "{} in two shards", j.id);
+        }
+    }
+    assert_eq!(seen.len(), 37);
+    assert!(shard(&jobs, 4, 4).is_err() && shard(&jobs, 0, 0).is_err());
+}
+
+#[test]
+fn split_is_deterministic_90_10_per_category() {
+    let jobs = procedural_jobs(13 * 20, 9);
+    let s = split(&jobs, 3);
+    assert_eq!(s, split(&jobs, 3));
+    assert_ne!(s, split(&jobs, 4));
+    assert_eq!(s.val.len(), 13 * 2);
+    assert_eq!(s.train.len() + s.val.len(), jobs.len());
+    // Two validation objects per category.
+    for c in shapegrasp_objects::Category::ALL {
+        let n = s.val.iter().filter(|id| id.starts_with(&format!("{}_", c.name()))).count();
+        assert_eq!(n, 2, "{}", c.name());
+    }
+    // Every shard computes it from the full list: the shard's own list would give another split.
+    let part = shard(&jobs, 0, 2).unwrap();
+    assert_ne!(split(&part, 3), s);
+}
+
+/// A box as a collection file entry (category "boxes").
+fn box_job(dir: &Path, index: usize, closed: bool) -> shapegrasp_datagen::Job {
+    let mut mesh = primitives::cuboid(Vec3::new(0.08, 0.05, 0.12));
+    if !closed {
+        mesh.faces.pop();
+    }
+    let path = dir.join(format!("box{index}.ply"));
+    shapegrasp_geometry::io::save_mesh(&path, &mesh).unwrap();
+    let entry = MeshEntry { path, category: "boxes".into(), id: format!("b{index}"), scale: Vec3::ONE };
+    shapegrasp_datagen::Job {
+        index,
+        id: format!("boxes_b{index}"),
+        category: "boxes".into(),
+        source: Source::File(entry),
+    }
+}
+
+#[test]
+fn one_object_end_to_end_files_parse_and_labels_agree() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("data");
+    let mut cfg = tiny(1);
+    cfg.scale_aug = true;
+    let job = box_job(tmp.path(), 0, true);
+    let s = run(std::slice::from_ref(&job), std::slice::from_ref(&job), &out, &cfg, &no_progress).unwrap();
+    assert_eq!((s.done, s.views, s.failures.len()), (1, 2, 0));
+    let obj = out.join(&job.id);
+    let meta = read_meta(&obj).unwrap();
+    assert_eq!(meta.category, "boxes");
+    assert!((meta.size_m[2] - 0.12).abs() < 1e-5 && (meta.normalization.scale - 1.0 / 0.12).abs() < 1e-3);
+    assert!((meta.volume_m3 - 0.08 * 0.05 * 0.12).abs() < 1e-8);
+
+    // Queries: the normalised box is 2/3 x 5/12 x 1; labels agree with the analytic box and with
+    // the mesh.
+    let mesh = load_mesh(&obj.join("mesh.ply")).unwrap();
+    let occ = Occupancy::new(&mesh).unwrap();
+    let q = obj.join("queries.npz");
+    let names = npz_names(&q).unwrap();
+    assert!(names.iter().any(|n| n.starts_with("uniform_points")), "{names:?}");
+    let pts = read_npz_array(&q, "uniform_points").unwrap().to_points("u").unwrap();
+    let NpyData::U8(labels) = read_npz_array(&q, "uniform_occupancies").unwrap().data else { panic!() };
+    assert_eq!(pts.len(), cfg.queries.n_uniform);
+    let half = Vec3::new(0.08, 0.05, 0.12) / 0.12 / 2.0;
+    let mut inside = 0;
+    for (p, &l) in pts.iter().zip(&labels) {
+        let analytic = p.abs().cmplt(half).all();
+        let margin = (half - p.abs()).abs().min_element();
+        if margin > 1e-3 {
+            assert_eq!(analytic, l == 1, "{p}");
+        }
+        assert_eq!(occ.contains_point(*p), l == 1);
+        inside += l as usize;
+    }
+    // Inside fraction ~ volume of the box / volume of the padded cube (1.1^3).
+    let expect = (2.0 / 3.0) * (5.0 / 12.0) / 1.1f64.powi(3) * pts.len() as f64;
+    assert!((inside as f64 - expect).abs() < 0.2 * expect, "{inside} vs {expect}");
+    let surf = read_npz_array(&obj.join("surface.npz"), "normals").unwrap().to_points("n").unwrap();
+    assert!(surf.iter().all(|n| (n.length() - 1.0).abs() < 1e-4));
+
+    // Views: camera parses, depths load, and depth pixels on the object back-project onto the
+    // box surface transformed by world_from_normalized (scale augmentation included).
+    for v in 0..2 {
+        let vd = view_dir(&obj, v);
+        let cam = Camera::load(&vd.join("camera.json")).unwrap();
+        let info = read_view_info(&vd).unwrap();
+        assert!((0.8..=1.2).contains(&info.scale_z));
+        let to_world = shapegrasp_datagen::from_rows(&info.world_from_normalized);
+        let to_norm = to_world.inverse();
+        let depth = DepthImage::load_png(&vd.join("depth.png"), cam.depth_scale).unwrap();
+        let kinect = DepthImage::load_png(&vd.join("kinect.png"), cam.depth_scale).unwrap();
+        assert_eq!((depth.width, kinect.width), (cam.width, cam.width));
+        assert!(kinect.valid_count() > 0);
+        let mut on_object = 0;
+        for vv in 0..cam.height {
+            for u in 0..cam.width {
+                let z = depth.get(u, vv);
+                if z == 0.0 {
+                    continue;
+                }
+                let w = cam.world_from_camera.transform_point3(cam.backproject(u as f32, vv as f32, z));
+                if w.z > 0.003 {
+                    // Not the table: must lie on the (stretched) box surface within mm quantisation.
+                    let p = to_norm.transform_point3(w);
+                    let d = (p.abs() - half).max_element();
+                    assert!(d.abs() < 0.02, "view {v} pixel {u},{vv}: {p} off the box by {d}");
+                    on_object += 1;
+                } else {
+                    assert!(w.z.abs() < 0.003, "{w}");
+                }
+            }
+        }
+        assert!(on_object > 50, "{on_object}");
+        assert!(image_is_rgb(&vd.join("normals.png")));
+    }
+    assert_eq!(read_split(&out).unwrap().train.len() + read_split(&out).unwrap().val.len(), 1);
+
+    // The reading API: frames agree — query labels match the mesh occupancy after every transform.
+    let smp = shapegrasp_datagen::read::sample(&obj, 0, 512, 7).unwrap();
+    assert_eq!(smp.queries.len(), 512);
+    assert!(smp.queries.iter().all(|q| q.abs().max_element() <= 0.5));
+    let e = smp.cloud.iter().fold(Vec3::ZERO, |a, p| a.max(p.abs()));
+    assert!((e.max_element() - 0.5).abs() < 1e-4, "{e}");
+    let info = read_view_info(&view_dir(&obj, 0)).unwrap();
+    let to_norm = shapegrasp_datagen::from_rows(&info.world_from_normalized).inverse();
+    for (q, &l) in smp.queries.iter().zip(&smp.occupancies) {
+        let p = to_norm.transform_point3(smp.world_to_sample.invert(*q));
+        assert_eq!(occ.contains_point(p), l, "{q}");
+    }
+}
+
+fn image_is_rgb(path: &Path) -> bool {
+    let bytes = std::fs::read(path).unwrap();
+    // PNG IHDR colour type at byte 25: 2 = RGB.
+    bytes.len() > 26 && &bytes[1..4] == b"PNG" && bytes[25] == 2
+}
+
+#[test]
+fn resume_after_kill_skips_complete_and_cleans_partials() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("data");
+    let cfg = tiny(2);
+    let jobs =
+        vec![box_job(tmp.path(), 0, true), box_job(tmp.path(), 1, true), box_job(tmp.path(), 2, false)];
+    // Object 0 complete; object 1 "killed" half-way: a partial folder with some files.
+    make_object(&jobs[0], &out, &cfg).unwrap();
+    let stamp = std::fs::metadata(out.join("boxes_b0/meta.json")).unwrap().modified().unwrap();
+    let partial = out.join(PARTIAL_DIR).join("boxes_b1.99999");
+    std::fs::create_dir_all(partial.join("views/0000")).unwrap();
+    std::fs::write(partial.join("mesh.ply"), b"half").unwrap();
+    assert!(!is_complete(&out, "boxes_b1"));
+
+    let s = run(&jobs, &jobs, &out, &cfg, &no_progress).unwrap();
+    assert_eq!((s.done, s.skipped, s.cleaned), (1, 1, 1));
+    // The open mesh is reported and skipped.
+    assert_eq!(s.failures.len(), 1);
+    assert!(s.failures[0].0 == "boxes_b2" && s.failures[0].1.contains("not closed"), "{:?}", s.failures);
+    assert!(!out.join("boxes_b2").exists());
+    assert!(!partial.exists());
+    assert!(is_complete(&out, "boxes_b1"));
+    // The complete object was not rewritten.
+    assert_eq!(std::fs::metadata(out.join("boxes_b0/meta.json")).unwrap().modified().unwrap(), stamp);
+    assert_eq!(std::fs::read_dir(out.join(PARTIAL_DIR)).unwrap().count(), 0);
+
+    // A second run does nothing new.
+    let s2 = run(&jobs, &jobs, &out, &cfg, &no_progress).unwrap();
+    assert_eq!((s2.done, s2.skipped, s2.failures.len()), (0, 2, 1));
+}
+
+#[test]
+fn procedural_object_is_deterministic() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut cfg = tiny(4);
+    cfg.views = 1;
+    let job = procedural_jobs(1, 4).remove(0);
+    for k in 0..2 {
+        make_object(&job, &tmp.path().join(format!("d{k}")), &cfg).unwrap();
+    }
+    for f in ["queries.npz", "surface.npz", "mesh.ply", "views/0000/kinect.png", "views/0000/camera.json"] {
+        let a = std::fs::read(tmp.path().join("d0").join(&job.id).join(f)).unwrap();
+        let b = std::fs::read(tmp.path().join("d1").join(&job.id).join(f)).unwrap();
+        assert!(a == b, "{f} differs between runs");
+    }
+    let meta = read_meta(&tmp.path().join("d0").join(&job.id)).unwrap();
+    assert!(meta.source.starts_with("procedural:"));
+    assert!(meta.size_m.iter().all(|&s| s > 0.01 && s < 0.5), "{:?}", meta.size_m);
+}
