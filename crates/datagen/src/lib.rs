@@ -418,7 +418,7 @@ pub fn make_object(job: &Job, out: &Path, config: &Config) -> Result<usize> {
         ));
     }
     let volume = mesh.signed_volume();
-    if !(volume > 0.0) {
+    if volume.is_nan() || volume <= 0.0 {
         return Err(DatagenError::object(
             &job.id,
             format!("{source}: enclosed volume {volume} is not positive"),
