@@ -49,6 +49,9 @@ enum Command {
     /// Procedural household objects (PLY + index.json + preview PNG); `objects scan` lists a mesh
     /// collection.
     Objects(cmd::objects::ObjectsArgs),
+    /// Training data: `data make` generates a dataset (queries, views; resumable, shardable).
+    #[command(subcommand)]
+    Data(cmd::data::DataCmd),
 }
 
 fn main() -> ExitCode {
@@ -64,6 +67,7 @@ fn main() -> ExitCode {
         Command::Views(a) => cmd::sensor::run_views(a),
         Command::Cloud(a) => cmd::sensor::run_cloud(a),
         Command::Objects(a) => cmd::objects::run(a),
+        Command::Data(c) => cmd::data::run_cmd(c),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

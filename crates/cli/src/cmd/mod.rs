@@ -1,6 +1,7 @@
 //! One module per subcommand group.
 
+pub mod data;
 pub mod mesh;
-pub mod sensor;
 pub mod mesh_labels;
 pub mod objects;
+pub mod sensor;
