@@ -54,6 +54,9 @@ enum Command {
     Eval(cmd::eval::EvalCmd),
     /// Plan grasps on a mesh (annealing, finger closing, epsilon, robustness check) -> grasp JSON.
     Plan(cmd::plan::PlanArgs),
+    /// Training data: `data make` generates a dataset (queries, views; resumable, shardable).
+    #[command(subcommand)]
+    Data(cmd::data::DataCmd),
 }
 
 fn main() -> ExitCode {
@@ -71,6 +74,7 @@ fn main() -> ExitCode {
         Command::Objects(a) => cmd::objects::run(a),
         Command::Eval(c) => cmd::eval::run(c),
         Command::Plan(a) => cmd::plan::run(a),
+        Command::Data(c) => cmd::data::run_cmd(c),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

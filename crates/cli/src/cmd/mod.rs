@@ -5,4 +5,8 @@ pub mod mesh;
 pub mod mesh_labels;
 pub mod objects;
 pub mod plan;
+pub mod data;
+pub mod mesh;
+pub mod mesh_labels;
+pub mod objects;
 pub mod sensor;
