@@ -6,12 +6,12 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum CompletionError {
     /// A file could not be read or written.
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Io {
         /// The file.
         path: PathBuf,
         /// The underlying error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// A file exists but its content is unusable (malformed JSON, corrupt weights, ...).
     #[error("{path}: {message}")]
@@ -46,7 +46,7 @@ pub type Result<T> = std::result::Result<T, CompletionError>;
 impl CompletionError {
     /// An [`CompletionError::Io`] for `path`.
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        Self::Io { path: path.into(), source }
+        Self::Io { path: path.into(), error: source }
     }
 
     /// A [`CompletionError::Corrupt`] for `path`.

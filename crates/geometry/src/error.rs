@@ -13,12 +13,12 @@ pub type Result<T, E = GeometryError> = std::result::Result<T, E>;
 #[non_exhaustive]
 pub enum GeometryError {
     /// The file could not be opened, read or written.
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Io {
         /// The file.
         path: PathBuf,
         /// The underlying error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// The file's contents do not follow its format.
     #[error("{path}: {message}")]
@@ -75,7 +75,7 @@ pub enum GeometryError {
 impl GeometryError {
     /// An [`GeometryError::Io`] for `path`.
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        Self::Io { path: path.into(), source }
+        Self::Io { path: path.into(), error: source }
     }
 
     /// A [`GeometryError::Parse`] for `path`.

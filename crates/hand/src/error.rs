@@ -13,12 +13,12 @@ pub type Result<T, E = HandError> = std::result::Result<T, E>;
 #[non_exhaustive]
 pub enum HandError {
     /// A file could not be read.
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Io {
         /// The file.
         path: PathBuf,
         /// The underlying error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// The URDF is not valid XML / URDF as urdf-rs parses it.
     #[error("{path}: cannot parse URDF: {message}")]

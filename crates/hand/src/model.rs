@@ -310,14 +310,14 @@ impl Hand {
     /// root subtree closing every joint towards its upper limit).
     pub fn load(path: &Path) -> Result<Self> {
         let read =
-            |p: &Path| std::fs::read_to_string(p).map_err(|e| HandError::Io { path: p.into(), source: e });
+            |p: &Path| std::fs::read_to_string(p).map_err(|e| HandError::Io { path: p.into(), error: e });
         let (urdf_path, sidecar_path) = if path.is_dir() {
             let sc = path.join("hand.json");
             if sc.exists() {
                 (None, Some(sc))
             } else {
                 let mut urdfs: Vec<PathBuf> = std::fs::read_dir(path)
-                    .map_err(|e| HandError::Io { path: path.into(), source: e })?
+                    .map_err(|e| HandError::Io { path: path.into(), error: e })?
                     .filter_map(|e| e.ok().map(|e| e.path()))
                     .filter(|p| p.extension().is_some_and(|x| x == "urdf"))
                     .collect();

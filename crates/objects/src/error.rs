@@ -13,12 +13,12 @@ pub enum ObjectsError {
     #[error(transparent)]
     Geometry(#[from] shapegrasp_geometry::GeometryError),
     /// A file or folder could not be read or written.
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Io {
         /// The file or folder.
         path: PathBuf,
         /// The underlying error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// A URDF could not be read or names no usable mesh scale.
     #[error("{path}: {message}")]
@@ -60,6 +60,6 @@ pub enum ObjectsError {
 impl ObjectsError {
     /// An [`ObjectsError::Io`] for `path`.
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        Self::Io { path: path.into(), source }
+        Self::Io { path: path.into(), error: source }
     }
 }

@@ -44,6 +44,13 @@ where
         w.flush().map_err(io_err)?;
     }
     tmp.as_file().sync_all().map_err(io_err)?;
+    // tempfile creates 0600 files; outputs are ordinary files, readable like any other (0644,
+    // as `File::create` gives under the usual umask).
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        tmp.as_file().set_permissions(std::fs::Permissions::from_mode(0o644)).map_err(io_err)?;
+    }
     tmp.persist(path).map_err(|e| GeometryError::io(path, e.error))?;
     Ok(())
 }
