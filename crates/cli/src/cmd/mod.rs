@@ -3,10 +3,7 @@
 pub mod data;
 pub mod eval;
 pub mod mesh;
-pub mod mesh;
 pub mod mesh_labels;
-pub mod mesh_labels;
-pub mod objects;
 pub mod objects;
 pub mod plan;
 pub mod sensor;
