@@ -31,27 +31,7 @@ pub struct SurfaceSamples {
 ///
 /// Fails for a mesh whose total area is zero or not finite.
 pub fn sample_surface(mesh: &Mesh, n: usize, seed: u64) -> Result<SurfaceSamples> {
-    // Cumulative face areas (twice the area, f64) for inverse-CDF face selection.
-    let doubled: Vec<f64> = (0..mesh.faces.len())
-        .into_par_iter()
-        .map(|f| {
-            let [a, b, c] = mesh.triangle(f).map(to_f64);
-            (b - a).cross(c - a).length()
-        })
-        .collect();
-    let mut cdf = Vec::with_capacity(doubled.len());
-    let mut total = 0.0;
-    for a in doubled {
-        total += a;
-        cdf.push(total);
-    }
-    if !(total.is_finite() && total > 0.0) {
-        return Err(GeometryError::invalid(
-            "mesh",
-            format!("cannot sample a surface of area {}", 0.5 * total),
-        ));
-    }
-    let normals_f: Vec<Vec3> = (0..mesh.faces.len()).into_par_iter().map(|f| mesh.face_normal(f)).collect();
+    let sampler = SurfaceSampler::new(mesh)?;
     let mut out =
         SurfaceSamples { points: vec![Vec3::ZERO; n], normals: vec![Vec3::ZERO; n], faces: vec![0; n] };
     out.points
@@ -62,18 +42,60 @@ pub fn sample_surface(mesh: &Mesh, n: usize, seed: u64) -> Result<SurfaceSamples
         .for_each(|(chunk, ((pts, nrm), fcs))| {
             let mut rng = rng::stream(seed, chunk as u64);
             for ((p, nr), fi) in pts.iter_mut().zip(nrm.iter_mut()).zip(fcs.iter_mut()) {
-                let u = rng.random::<f64>() * total;
-                // First face whose cumulative area exceeds u (zero-area faces are never chosen).
-                let f = cdf.partition_point(|&c| c <= u).min(cdf.len() - 1);
-                let [a, b, c] = mesh.triangle(f).map(to_f64);
-                let (r1, r2) = (rng.random::<f64>().sqrt(), rng.random::<f64>());
-                let q: DVec3 = a * (1.0 - r1) + b * (r1 * (1.0 - r2)) + c * (r1 * r2);
-                *p = crate::math::to_f32(q);
-                *nr = normals_f[f];
-                *fi = f as u32;
+                (*p, *nr, *fi) = sampler.draw(mesh, &mut rng);
             }
         });
     Ok(out)
+}
+
+/// Area-weighted draws of single surface points from a caller's generator (for searches that
+/// interleave sampling with other random choices). Built once per mesh; [`sample_surface`] is
+/// the batched, seeded form of the same draw.
+pub struct SurfaceSampler {
+    /// Cumulative doubled face areas (f64) for inverse-CDF face selection.
+    cdf: Vec<f64>,
+    /// Unit face normals.
+    normals: Vec<Vec3>,
+}
+
+impl SurfaceSampler {
+    /// Prepares sampling of `mesh`; fails for a surface of zero or non-finite area.
+    pub fn new(mesh: &Mesh) -> Result<Self> {
+        let doubled: Vec<f64> = (0..mesh.faces.len())
+            .into_par_iter()
+            .map(|f| {
+                let [a, b, c] = mesh.triangle(f).map(to_f64);
+                (b - a).cross(c - a).length()
+            })
+            .collect();
+        let mut cdf = Vec::with_capacity(doubled.len());
+        let mut total = 0.0;
+        for a in doubled {
+            total += a;
+            cdf.push(total);
+        }
+        if !(total.is_finite() && total > 0.0) {
+            return Err(GeometryError::invalid(
+                "mesh",
+                format!("cannot sample a surface of area {}", 0.5 * total),
+            ));
+        }
+        let normals = (0..mesh.faces.len()).into_par_iter().map(|f| mesh.face_normal(f)).collect();
+        Ok(Self { cdf, normals })
+    }
+
+    /// One uniform point on the surface of `mesh` (the mesh this sampler was built for): the
+    /// point, its face's unit normal and the face index.
+    pub fn draw(&self, mesh: &Mesh, rng: &mut rng::Rng) -> (Vec3, Vec3, u32) {
+        let total = *self.cdf.last().expect("new() rejects meshes without area");
+        let u = rng.random::<f64>() * total;
+        // First face whose cumulative area exceeds u (zero-area faces are never chosen).
+        let f = self.cdf.partition_point(|&c| c <= u).min(self.cdf.len() - 1);
+        let [a, b, c] = mesh.triangle(f).map(to_f64);
+        let (r1, r2) = (rng.random::<f64>().sqrt(), rng.random::<f64>());
+        let q: DVec3 = a * (1.0 - r1) + b * (r1 * (1.0 - r2)) + c * (r1 * r2);
+        (crate::math::to_f32(q), self.normals[f], f as u32)
+    }
 }
 
 #[cfg(test)]

@@ -140,6 +140,23 @@ struct WorkFacet<const D: usize> {
     visible_stamp: u32,
 }
 
+impl<const D: usize> WorkFacet<D> {
+    /// A live facet with no outside points yet.
+    fn new(vertices: [u32; D], neighbors: [u32; D], normal: [f64; D], offset: f64) -> Self {
+        Self {
+            vertices,
+            neighbors,
+            normal,
+            offset,
+            alive: true,
+            outside: NONE,
+            furthest: NONE,
+            furthest_dist: 0.0,
+            visible_stamp: 0,
+        }
+    }
+}
+
 #[derive(Clone, Copy, Debug)]
 struct Horizon {
     /// The visible facet and the slot of its vertex that the new facet replaces by the apex.
@@ -256,17 +273,7 @@ impl<const D: usize> HullBuilder<D> {
                 }
             }
             let (normal, offset) = hyperplane(&self.pts, &vertices, &interior, tol).ok_or(())?;
-            self.facets.push(WorkFacet {
-                vertices,
-                neighbors,
-                normal,
-                offset,
-                alive: true,
-                outside: NONE,
-                furthest: NONE,
-                furthest_dist: 0.0,
-                visible_stamp: 0,
-            });
+            self.facets.push(WorkFacet::new(vertices, neighbors, normal, offset));
         }
         for p in 0..n as u32 {
             if simplex.contains(&p) {
@@ -384,17 +391,7 @@ impl<const D: usize> HullBuilder<D> {
             let other = &mut self.facets[h.other as usize];
             let back = other.neighbors.iter().position(|&g| g == h.visible).ok_or(())?;
             other.neighbors[back] = id;
-            self.facets.push(WorkFacet {
-                vertices,
-                neighbors,
-                normal,
-                offset,
-                alive: true,
-                outside: NONE,
-                furthest: NONE,
-                furthest_dist: 0.0,
-                visible_stamp: 0,
-            });
+            self.facets.push(WorkFacet::new(vertices, neighbors, normal, offset));
             self.new_facets.push(id);
             let total = vertices.iter().fold(0u64, |s, &v| s.wrapping_add(mix(v)));
             for (m, &v) in vertices.iter().enumerate() {

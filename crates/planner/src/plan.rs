@@ -30,6 +30,7 @@ use rayon::prelude::*;
 use shapegrasp_geometry::Mesh;
 use shapegrasp_geometry::math::{Pose, Quat, Vec3};
 use shapegrasp_geometry::rng;
+use shapegrasp_geometry::sample::SurfaceSampler;
 use shapegrasp_hand::{CloseParams, ClosedGrasp, Hand, Object, Scene};
 
 use crate::error::{PlannerError, Result};
@@ -184,40 +185,6 @@ pub fn pose_distance(a: &Pose, b: &Pose, rotation_weight: f32) -> f32 {
     (a.translation - b.translation).length() + rotation_weight * angle
 }
 
-/// Area-weighted surface sampling (points with outward face normals).
-struct Surface {
-    cdf: Vec<f64>,
-}
-
-impl Surface {
-    fn new(mesh: &Mesh) -> Result<Self> {
-        let mut acc = 0.0;
-        let cdf: Vec<f64> = (0..mesh.faces.len())
-            .map(|f| {
-                let [a, b, c] = mesh.triangle(f);
-                acc += 0.5 * (b - a).cross(c - a).length() as f64;
-                acc
-            })
-            .collect();
-        if acc.is_nan() || acc <= 0.0 {
-            return Err(PlannerError::invalid("object mesh", "has zero surface area"));
-        }
-        Ok(Self { cdf })
-    }
-
-    fn sample(&self, mesh: &Mesh, r: &mut rng::Rng) -> (Vec3, Vec3) {
-        let total = *self.cdf.last().expect("non-empty");
-        let x = r.random::<f64>() * total;
-        let f = self.cdf.partition_point(|&c| c < x).min(self.cdf.len() - 1);
-        let [a, b, c] = mesh.triangle(f);
-        let (mut u, mut v) = (r.random::<f32>(), r.random::<f32>());
-        if u + v > 1.0 {
-            (u, v) = (1.0 - u, 1.0 - v);
-        }
-        (a + u * (b - a) + v * (c - a), mesh.face_normal(f))
-    }
-}
-
 /// A standard normal sample (Box-Muller).
 fn gauss(r: &mut rng::Rng) -> f32 {
     let u1 = r.random::<f32>().max(1e-12);
@@ -250,7 +217,7 @@ pub struct Planner<'a> {
     object: Object,
     mass: MassProperties,
     table_z: Option<f32>,
-    surface: Surface,
+    surface: SurfaceSampler,
     /// The parameters.
     pub params: PlanParams,
 }
@@ -267,7 +234,8 @@ impl<'a> Planner<'a> {
         }
         let object = Object::new(mesh).map_err(|e| PlannerError::invalid("object mesh", e.to_string()))?;
         let mass = MassProperties::of_mesh(mesh, "object mesh")?;
-        let surface = Surface::new(mesh)?;
+        let surface =
+            SurfaceSampler::new(mesh).map_err(|e| PlannerError::invalid("object mesh", e.to_string()))?;
         Ok(Self { hand, mesh, object, mass, table_z, surface, params })
     }
 
@@ -331,7 +299,7 @@ impl<'a> Planner<'a> {
     }
 
     fn candidate(&self, r: &mut rng::Rng) -> Pose {
-        let (p, n) = self.surface.sample(self.mesh, r);
+        let (p, n, _) = self.surface.draw(self.mesh, r);
         let inward = -n;
         let tilt = self.params.approach_jitter * r.random::<f32>().sqrt();
         let axis = inward.any_orthonormal_vector();
