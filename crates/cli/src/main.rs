@@ -9,6 +9,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod cmd;
+mod pipeline;
 mod util;
 
 /// Grasp unknown objects with a multi-fingered hand from one depth image.
@@ -57,6 +58,11 @@ enum Command {
     /// Training data: `data make` generates a dataset (queries, views; resumable, shardable).
     #[command(subcommand)]
     Data(cmd::data::DataCmd),
+    /// Training: `train completion` (VQDIF; resumable, finetuning).
+    #[command(subcommand)]
+    Train(cmd::train::TrainCmd),
+    /// Depth image + camera -> completed mesh (world frame), occupancy grid, object cloud.
+    Complete(cmd::completion::CompleteArgs),
 }
 
 fn main() -> ExitCode {
@@ -75,6 +81,8 @@ fn main() -> ExitCode {
         Command::Eval(c) => cmd::eval::run(c),
         Command::Plan(a) => cmd::plan::run(a),
         Command::Data(c) => cmd::data::run_cmd(c),
+        Command::Train(c) => cmd::train::run(c),
+        Command::Complete(a) => cmd::completion::run_complete(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -347,7 +347,9 @@ fn kinect(
     DepthImage { width: camera.width, height: camera.height, data: out }
 }
 
-fn basic(depth: &DepthImage, cfg: &KinectConfig, seed: u64) -> DepthImage {
+/// The `basic` sensor model on a clean depth image: Gaussian depth noise and noisy, partly
+/// removed edge pixels (needs no scene, unlike the Kinect model).
+pub fn basic(depth: &DepthImage, cfg: &KinectConfig, seed: u64) -> DepthImage {
     let (w, h) = (depth.width as usize, depth.height as usize);
     let d = &depth.data;
     let mut out = vec![0f32; w * h];

@@ -14,6 +14,10 @@ pub enum EvalCmd {
     /// GT's normalised frame): iou, precision, recall, f1 (volumetric), chamfer_l1, accuracy,
     /// completeness, surface_f1, surface_precision, surface_recall, normal_consistency.
     Shape(ShapeArgs),
+    /// The paper's completion tables for a model: volumetric IoU, F1, precision, recall and
+    /// surface Chamfer-L1 (x10), F1, precision, recall (mean and std), on a dataset split or on a
+    /// folder of meshes seen by simulated Kinect views.
+    Completion(crate::cmd::completion::EvalCompletionArgs),
 }
 
 /// Arguments of `eval shape`.
@@ -45,6 +49,7 @@ pub struct ShapeArgs {
 /// Runs an eval subcommand.
 pub fn run(cmd: EvalCmd) -> Result<()> {
     match cmd {
+        EvalCmd::Completion(a) => crate::cmd::completion::run_eval(a),
         EvalCmd::Shape(a) => {
             let pred = load_mesh(&a.pred)?;
             let gt = load_mesh(&a.gt)?;

@@ -1,5 +1,6 @@
 //! One module per subcommand group.
 
+pub mod completion;
 pub mod data;
 pub mod eval;
 pub mod mesh;
@@ -7,3 +8,4 @@ pub mod mesh_labels;
 pub mod objects;
 pub mod plan;
 pub mod sensor;
+pub mod train;
