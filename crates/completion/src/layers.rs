@@ -31,7 +31,7 @@ fn zeros_param(n: usize, device: &Device) -> Param<Tensor<1>> {
 }
 
 /// A fully connected layer `d_in -> d_out` (weights `[d_in, d_out]`).
-pub(crate) fn linear(d_in: usize, d_out: usize, bias: bool, rng: &mut Rng, device: &Device) -> Linear {
+pub fn linear(d_in: usize, d_out: usize, bias: bool, rng: &mut Rng, device: &Device) -> Linear {
     let bound = 1.0 / (d_in as f32).sqrt();
     Linear {
         weight: uniform_param([d_in, d_out], bound, rng, device),
@@ -40,7 +40,7 @@ pub(crate) fn linear(d_in: usize, d_out: usize, bias: bool, rng: &mut Rng, devic
 }
 
 /// A Conv3d `c_in -> c_out` with a cubic kernel `k`, stride `s` and symmetric padding `p`.
-pub(crate) fn conv3d(
+pub fn conv3d(
     c_in: usize,
     c_out: usize,
     k: usize,
