@@ -47,11 +47,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         assert_eq!(g.len(), n);
     }
     times.sort_by(f64::total_cmp);
+    let mut t1 = Vec::new();
+    for i in 0..repeats {
+        let t = Instant::now();
+        predictor.sampler().sample_relative(&grid, n, i as u64)?;
+        t1.push(t.elapsed().as_secs_f64());
+    }
+    t1.sort_by(f64::total_cmp);
     println!(
         "preset {preset}: {params} parameters (stage 1 {p1}, stage 2 {p2}); predict N={n}: median {:.1} ms, min {:.1} ms, max {:.1} ms over {repeats} runs",
         times[times.len() / 2] * 1e3,
         times[0] * 1e3,
         times[times.len() - 1] * 1e3
+    );
+    println!(
+        "  of which stage 1 sampling: median {:.1} ms, min {:.1} ms",
+        t1[t1.len() / 2] * 1e3,
+        t1[0] * 1e3
     );
     Ok(())
 }

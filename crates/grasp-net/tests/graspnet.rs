@@ -404,3 +404,69 @@ fn presets_match_the_config_files() {
         assert_eq!(cfg, GraspTrainConfig::preset(name).unwrap(), "{name}.json differs from the preset");
     }
 }
+
+/// Ambiguous labels (the paper's butter-box case in miniature): the same top grasp is labelled
+/// half the time with one finger posture (joints 0.2) and half with another (0.8).
+fn write_ambiguous_gdata(root: &Path, views: usize, grasps: usize) {
+    GraspDataset::create(root, &meta(8)).unwrap();
+    let mut rng = rng::seeded(5);
+    for v in 0..views {
+        let center = [0.0, 0.01 * v as f32, 0.1];
+        let c = Vec3::from_array(center);
+        let mut ex = GraspExample {
+            grid: box_grid(8, center),
+            positions: Vec::new(),
+            orientations: Vec::new(),
+            joints: Vec::new(),
+            quality: Vec::new(),
+            kind: Vec::new(),
+        };
+        for _ in 0..grasps {
+            let mut n = || rng.random_range(-1.0f32..1.0);
+            ex.positions.push(c + MODE_A + Vec3::new(n(), n(), n()) * 0.005);
+            ex.orientations.push(mode_rotation(false));
+            let q = if rng.random::<bool>() { 0.8 } else { 0.2 };
+            ex.joints.extend([q; DOF]);
+            ex.quality.push(0.05);
+            ex.kind.push(GraspKind::Planner);
+        }
+        ex.write(&root.join("examples").join(format!("amb{v:03}.npz")), DOF).unwrap();
+    }
+}
+
+#[test]
+fn multi_head_keeps_ambiguous_postures_apart_where_one_head_averages() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("gdata");
+    write_ambiguous_gdata(&data, 5, 40);
+    let grid = box_grid(8, [0.0, 0.0, 0.1]);
+    let poses = vec![RelPose { position: MODE_A, orientation: mode_rotation(false) }; 50];
+    let mut near_mode = Vec::new();
+    for heads in [5, 1] {
+        let net = GraspNetConfig { heads, ..GraspNetConfig::tiny() };
+        let cfg = GraspTrainConfig { net, max_epochs: 5, ..tiny_config() };
+        let run = tmp.path().join(format!("run{heads}"));
+        // Stage 2 alone; the predictor needs some stage-1 weights, which play no part here.
+        train(&data, Stage::Two, &cfg, &run, false, &mut |_| {}).unwrap();
+        store_stage1(&cfg.net, &run);
+        let p = GraspPredictor::load(&run).unwrap();
+        let host = HostOutputs::from_tensors(p.joint_outputs(&grid, &poses).unwrap());
+        let g = decode(&cfg.net, grid.center_vec(), &poses, &host);
+        let near = g
+            .iter()
+            .filter(|g| g.joints.iter().all(|&q| (q - 0.2).abs() < 0.12 || (q - 0.8).abs() < 0.12))
+            .count();
+        eprintln!("{heads} head(s): {near}/50 near a posture, first joints {:?}", &g[0].joints);
+        near_mode.push(near);
+    }
+    let (multi, single) = (near_mode[0], near_mode[1]);
+    assert!(
+        multi >= 40 && single <= 10,
+        "predictions near a labelled posture: 5 heads {multi}/50, 1 head {single}/50"
+    );
+}
+
+fn store_stage1(cfg: &GraspNetConfig, run: &Path) {
+    let net = PoseModel::new(cfg, 0, &Device::flex());
+    shapegrasp_completion::store::save_module(&net, &run.join("stage1.bpk")).unwrap();
+}
