@@ -14,9 +14,9 @@ pub struct GraspNetConfig {
     pub resolution: usize,
     /// Input grid half extent `h` (m); the data must use the same.
     pub half_extent: f32,
-    /// 3-D CNN encoder: a stride-1 3x3x3 convolution with `encoder_channels[0]` channels, then
-    /// one stride-2 convolution per further entry (each halves the resolution), all with ReLU;
-    /// the result is flattened into a linear layer to the embedding.
+    /// 3-D CNN encoder: one stride-2 3x3x3 convolution (padding 1, ReLU) per entry with that many
+    /// output channels, each halving the resolution; the result is flattened into a linear layer
+    /// to the embedding.
     pub encoder_channels: Vec<usize>,
     /// Width of the grid embedding.
     pub embedding: usize,
@@ -50,7 +50,7 @@ impl GraspNetConfig {
         Self {
             resolution: 32,
             half_extent: 0.18,
-            encoder_channels: vec![16, 32, 64, 64],
+            encoder_channels: vec![16, 32, 64],
             embedding: 128,
             position_range: 0.3,
             bins: 64,
@@ -104,7 +104,7 @@ impl GraspNetConfig {
         if self.encoder_channels.is_empty() || self.encoder_channels.contains(&0) {
             return err("encoder_channels must be non-empty and > 0".into());
         }
-        let halvings = self.encoder_channels.len() - 1;
+        let halvings = self.encoder_channels.len();
         if !self.resolution.is_multiple_of(1 << halvings) {
             return err(format!(
                 "resolution {} must be divisible by 2^{halvings} ({} encoder_channels entries)",
@@ -128,7 +128,7 @@ impl GraspNetConfig {
 
     /// Resolution of the encoder's last feature grid.
     pub fn encoder_output_resolution(&self) -> usize {
-        self.resolution >> (self.encoder_channels.len() - 1)
+        self.resolution >> self.encoder_channels.len()
     }
 }
 

@@ -52,11 +52,22 @@ impl OccupancyGrid {
         center: [f32; 3],
         half_extent: f32,
         resolution: usize,
-        f: impl Fn(&[Vec3]) -> Vec<f32>,
+        f: impl FnOnce(&[Vec3]) -> Vec<f32>,
     ) -> Result<Self> {
+        Self::try_sample(center, half_extent, resolution, |p| Ok(f(p)))
+    }
+
+    /// As [`OccupancyGrid::sample`] with a fallible `f`; its error is passed through, this
+    /// crate's errors are converted into `E` (e.g. `anyhow::Error`).
+    pub fn try_sample<E: From<GraspNetError>>(
+        center: [f32; 3],
+        half_extent: f32,
+        resolution: usize,
+        f: impl FnOnce(&[Vec3]) -> std::result::Result<Vec<f32>, E>,
+    ) -> std::result::Result<Self, E> {
         check_frame(center, half_extent, resolution)?;
         let points = Self::cell_centers(center, half_extent, resolution);
-        let values = f(&points);
+        let values = f(&points)?;
         let grid = Self { resolution, center, half_extent, values };
         grid.validate("sampled occupancy grid")?;
         Ok(grid)
@@ -128,5 +139,9 @@ mod tests {
         assert!(OccupancyGrid::sample([0.0; 3], -0.2, 4, |p| vec![0.5; p.len()]).is_err());
         assert!(OccupancyGrid::sample([f32::INFINITY, 0.0, 0.0], 0.2, 4, |p| vec![0.5; p.len()]).is_err());
         assert!(OccupancyGrid::sample([0.0; 3], 0.2, 0, |p| vec![0.5; p.len()]).is_err());
+        let e = OccupancyGrid::try_sample([0.0; 3], 0.2, 4, |_| {
+            Err(GraspNetError::Input("decoder failed".into()))
+        });
+        assert!(e.unwrap_err().to_string().contains("decoder failed"));
     }
 }

@@ -13,8 +13,8 @@ use crate::config::GraspNetConfig;
 use crate::grid::OccupancyGrid;
 use crate::pose::{self, COMPONENTS, RelPose};
 
-/// 3-D CNN encoder of occupancy grids: stride-1 convolution, stride-2 convolutions, flatten,
-/// linear to the embedding (all with ReLU).
+/// 3-D CNN encoder of occupancy grids: stride-2 3x3x3 convolutions, flatten, linear to the
+/// embedding (all with ReLU).
 #[derive(Module, Debug)]
 pub struct GridEncoder {
     convs: Vec<Conv3d>,
@@ -25,9 +25,8 @@ impl GridEncoder {
     fn new(cfg: &GraspNetConfig, rng: &mut rng::Rng, device: &Device) -> Self {
         let mut convs = Vec::new();
         let mut prev = 1;
-        for (i, &c) in cfg.encoder_channels.iter().enumerate() {
-            let stride = if i == 0 { 1 } else { 2 };
-            convs.push(conv3d(prev, c, 3, stride, 1, rng, device));
+        for &c in &cfg.encoder_channels {
+            convs.push(conv3d(prev, c, 3, 2, 1, rng, device));
             prev = c;
         }
         let g = cfg.encoder_output_resolution();
