@@ -98,6 +98,10 @@ impl ClosedGrasp {
     }
 }
 
+/// Links proven (by the distance grid) to be farther than this many touch tolerances advance
+/// on the grid's bound alone; nearer ones are measured exactly.
+const NEAR_TOLERANCES: f32 = 3.0;
+
 /// Per-link scratch of [`Hand::close`] (allocated once per call, not per step).
 struct Scratch {
     lb: Vec<f32>,
@@ -157,15 +161,15 @@ impl Hand {
     }
 
     /// Smallest signed gap of any link to the object (not the table); `f32::INFINITY` when all
-    /// are farther than 0 (only penetrations are measured exactly).
+    /// are farther than 0 (only penetrations are measured exactly), a tiny negative value when
+    /// the distance grid proves a penetration without measuring it.
     fn min_object_gap(&self, poses: &[Pose], scene: &Scene) -> f32 {
         let mut g = f32::INFINITY;
         for (l, pose) in poses.iter().enumerate() {
-            if let Some(p) = self.link_proximity(l, pose, scene, 0.0) {
-                g = g.min(p.gap);
-                if g < 0.0 {
-                    return g;
-                }
+            let (gap, _) = self.link_object_gap(l, pose, scene, 0.0, 0.0, true);
+            g = g.min(gap);
+            if g < 0.0 {
+                return g;
             }
         }
         g
@@ -297,10 +301,10 @@ impl Hand {
                 }
                 scratch.speed[l] = speed;
                 let gap = if scratch.lb[l] < 0.5 * scratch.exact[l] || scratch.lb[l] < 4.0 * tol {
-                    let mut gap = self.link_table_gap(l, &poses[l], scene).min(params.far);
-                    if let Some(p) = self.link_proximity(l, &poses[l], scene, gap) {
-                        gap = gap.min(p.gap);
-                    }
+                    let table = self.link_table_gap(l, &poses[l], scene).min(params.far);
+                    // The grid as broad phase: exact only below `near` (contact decisions).
+                    let near = NEAR_TOLERANCES * tol;
+                    let gap = table.min(self.link_object_gap(l, &poses[l], scene, near, table, false).0);
                     scratch.lb[l] = gap;
                     scratch.exact[l] = gap;
                     gap
@@ -358,7 +362,14 @@ impl Hand {
         let tol = params.touch_tolerance;
         let mut out = Vec::new();
         for (l, link) in self.links.iter().enumerate() {
-            let Some(p) = self.link_proximity(l, &poses[l], scene, tol) else { continue };
+            let p = match self.link_object_gap(l, &poses[l], scene, tol, tol, false) {
+                (g, _) if g > tol => continue,
+                (_, Some(p)) => p,
+                (_, None) => match self.link_proximity(l, &poses[l], scene, tol) {
+                    Some(p) => p,
+                    None => continue,
+                },
+            };
             if p.gap > tol {
                 continue;
             }

@@ -14,6 +14,7 @@ use shapegrasp_geometry::math::{Pose, Vec3};
 use shapegrasp_geometry::mesh::Mesh;
 
 use crate::error::{HandError, Result};
+use crate::grid::{Bound, DistanceGrid};
 use crate::model::{Hand, Shape};
 
 /// An object to grasp: its mesh (object frame, metres, outward-oriented faces) with a BVH and
@@ -28,6 +29,9 @@ pub struct Object {
     pub center: Vec3,
     /// Largest distance from `center` to a vertex (object frame, metres).
     pub radius: f32,
+    /// The conservative distance grid (broad phase); `None` for meshes whose inside is not
+    /// well defined, which then use the exact queries only.
+    grid: Option<DistanceGrid>,
 }
 
 impl Object {
@@ -56,7 +60,22 @@ impl Object {
             .map_err(|e| HandError::invalid("object mesh", format!("cannot build BVH: {e}")))?;
         let center = mesh.vertices.iter().copied().sum::<Vec3>() / mesh.vertices.len() as f32;
         let radius = mesh.vertices.iter().map(|v| (*v - center).length()).fold(0.0, f32::max);
-        Ok(Self { trimesh, trimesh_mm, oriented, center, radius })
+        let mut object = Self { trimesh, trimesh_mm, oriented, center, radius, grid: None };
+        object.grid = DistanceGrid::build(mesh, |p, max| object.signed_distance_within(p, max).map(|r| r.0));
+        Ok(object)
+    }
+
+    /// [`Object::new`] without the distance grid: every query exact (for tests and timings of
+    /// the broad phase; results agree with the grid's up to the touch tolerance).
+    pub fn new_exact(mesh: &Mesh) -> Result<Self> {
+        let mut object = Self::new(mesh)?;
+        object.grid = None;
+        Ok(object)
+    }
+
+    /// The distance grid, if the mesh has one (see [`crate::grid`]).
+    pub fn grid(&self) -> Option<&DistanceGrid> {
+        self.grid.as_ref()
     }
 
     /// The parry3d mesh (object frame).
@@ -92,6 +111,9 @@ impl Object {
         let b = self.trimesh.local_aabb();
         if p.cmplt(b.mins).any() || p.cmpgt(b.maxs).any() {
             return false;
+        }
+        if let Some(inside) = self.grid.as_ref().and_then(|g| g.inside(p)) {
+            return inside;
         }
         self.signed_distance(p).0 < 0.0
     }
@@ -326,6 +348,137 @@ fn deepest_in_box(obj: &Object, pose: &Pose, h: Vec3) -> f32 {
     best
 }
 
+/// Bounds the gap between one proxy placed at `link_pose` (world) and the object against `cut`
+/// with the object's distance grid ([`DistanceGrid`]; refined towards `target`). Without a
+/// grid: [`Bound::Unknown`].
+pub fn shape_object_bound(shape: &Shape, link_pose: &Pose, scene: &Scene, cut: f32, target: f32) -> Bound {
+    let Some(grid) = scene.object.grid.as_ref() else { return Bound::Unknown };
+    let to_obj = scene.object_pose.inverse() * *link_pose;
+    match *shape {
+        Shape::Sphere { center, radius } => grid.ball_bound(to_obj.transform_point(center), radius, cut),
+        Shape::Capsule { a, b, radius } => {
+            grid.segment_bound(to_obj.transform_point(a), to_obj.transform_point(b), radius, cut, target)
+        }
+        Shape::Box { pose, half_extents } => grid.box_bound(&(to_obj * pose), half_extents, cut, target),
+    }
+}
+
+/// Half length of the capsule pieces and half diagonal of the box pieces that
+/// [`shape_object_gap`] measures exactly (metres).
+const EXACT_PIECE: f32 = 4e-3;
+const EXACT_BOX_PIECE: f32 = 3e-3;
+
+/// The gap between one proxy placed at `link_pose` (world) and the object, with the distance
+/// grid as broad phase ([`DistanceGrid::segment_gap`]): a lower bound that is exact, with the
+/// closest points, whenever the gap is below `cut`; refined towards `target` elsewhere. With
+/// `stop_below` it returns as soon as the gap is proven below `cut` (then an upper bound).
+/// Without a grid: the exact [`shape_object_proximity`] within `max(cut, target)`.
+pub fn shape_object_gap(
+    shape: &Shape,
+    link_pose: &Pose,
+    scene: &Scene,
+    cut: f32,
+    target: f32,
+    stop_below: bool,
+) -> (f32, Option<Proximity>) {
+    let obj = scene.object;
+    let Some(grid) = obj.grid.as_ref() else {
+        let reach = cut.max(target);
+        return match shape_object_proximity(shape, link_pose, scene, reach) {
+            Some(p) => (p.gap, Some(p)),
+            None => (reach, None),
+        };
+    };
+    let to_obj = scene.object_pose.inverse() * *link_pose;
+    let world = |p: Proximity| Proximity {
+        gap: p.gap,
+        on_link: scene.object_pose.transform_point(p.on_link),
+        on_object: scene.object_pose.transform_point(p.on_object),
+        normal: scene.object_pose.rotation * p.normal,
+    };
+    let (gap, w) = match *shape {
+        Shape::Sphere { .. } => {
+            return match shape_object_proximity(shape, link_pose, scene, cut.max(target)) {
+                Some(p) => (p.gap, Some(p)),
+                None => (cut.max(target), None),
+            };
+        }
+        Shape::Capsule { a, b, radius } => grid.segment_gap(
+            to_obj.transform_point(a),
+            to_obj.transform_point(b),
+            radius,
+            cut,
+            target,
+            EXACT_PIECE,
+            stop_below,
+            |p, q, limit| capsule_piece_gap(obj, p, q, radius, limit),
+        ),
+        Shape::Box { pose, half_extents } => grid.box_gap(
+            &(to_obj * pose),
+            half_extents,
+            cut,
+            target,
+            EXACT_BOX_PIECE,
+            stop_below,
+            |bp, he, limit| box_piece_gap(obj, bp, he, limit),
+        ),
+    };
+    (gap, w.map(world))
+}
+
+/// Exact gap (object frame) of the capsule piece `p`-`q` with `radius` when below `limit`, with
+/// its closest points; else `(limit, None)`.
+fn capsule_piece_gap(obj: &Object, p: Vec3, q: Vec3, radius: f32, limit: f32) -> (f32, Option<Proximity>) {
+    let Some((ps, po, _)) = crate::distance::segment_mesh_closest(&obj.trimesh, p, q, limit + radius) else {
+        return (limit, None);
+    };
+    let d = (ps - po).length();
+    let (s, _, n) =
+        obj.signed_distance_within(ps, d * 1.01 + 1e-5).unwrap_or_else(|| obj.signed_distance(ps));
+    if d > 1e-7 && s >= 0.0 {
+        let dir = (ps - po) / d;
+        let gap = d - radius;
+        (gap, Some(Proximity { gap, on_link: ps - dir * radius, on_object: po, normal: dir_or(n, dir) }))
+    } else {
+        // The core touches or crosses the surface: penetrating by at least the radius.
+        let gap = -d - radius;
+        (gap, Some(Proximity { gap, on_link: ps, on_object: po, normal: n }))
+    }
+}
+
+/// Exact gap (object frame) of the box piece at `bp` with half extents `he` when below `limit`
+/// (in millimetres for parry3d, see [`Object`]); else `(limit, None)`.
+fn box_piece_gap(obj: &Object, bp: &Pose, he: Vec3, limit: f32) -> (f32, Option<Proximity>) {
+    let cub = Cuboid::new(he * 1000.0);
+    let bp_mm = Pose::from_parts(bp.translation * 1000.0, bp.rotation);
+    let inside = |obj: &Object| obj.contains(bp.translation);
+    if limit <= 0.0 {
+        let hit = query::intersection_test(&bp_mm, &cub, &Pose::IDENTITY, &obj.trimesh_mm)
+            .is_ok_and(|i| i.intersecting);
+        return if hit || inside(obj) { (-1e-6, None) } else { (limit, None) };
+    }
+    match tight_closest_points(&bp_mm, &cub, &obj.trimesh_mm, limit * 1000.0) {
+        ClosestPoints::Disjoint => {
+            if inside(obj) {
+                (-1e-6, None)
+            } else {
+                (limit, None)
+            }
+        }
+        ClosestPoints::Intersecting => (-1e-6, None),
+        ClosestPoints::WithinMargin(pb, po) => {
+            let (pb, po) = (pb * 1e-3, po * 1e-3);
+            if inside(obj) {
+                return (-1e-6, None);
+            }
+            let d = (pb - po).length();
+            let (_, _, n) = obj.signed_distance_within(po, 1e-5).unwrap_or_else(|| obj.signed_distance(po));
+            let dir = if d > 1e-7 { (pb - po) / d } else { n };
+            (d, Some(Proximity { gap: d, on_link: pb, on_object: po, normal: dir_or(n, dir) }))
+        }
+    }
+}
+
 /// Signed gap of one proxy above the table plane `z = table_z` (world); negative = below.
 pub fn shape_table_gap(shape: &Shape, link_pose: &Pose, table_z: f32) -> f32 {
     match *shape {
@@ -378,6 +531,51 @@ impl Hand {
         best
     }
 
+    /// Bounds the gap between link `link` (at world pose `link_pose`) and the object against
+    /// `cut` (see [`shape_object_bound`]); a link without proxies is `Above(inf)`.
+    pub fn link_object_bound(
+        &self,
+        link: usize,
+        link_pose: &Pose,
+        scene: &Scene,
+        cut: f32,
+        target: f32,
+    ) -> Bound {
+        let mut b = Bound::Above(f32::INFINITY);
+        for s in &self.links[link].shapes {
+            b = b.min(shape_object_bound(s, link_pose, scene, cut, target));
+            if b == Bound::Below {
+                break;
+            }
+        }
+        b
+    }
+
+    /// The gap between link `link` (at world pose `link_pose`) and the object over all its
+    /// proxies (see [`shape_object_gap`]): exact with the closest points below `cut`, a lower
+    /// bound refined towards `target` above; `(inf, None)` for a link without proxies.
+    pub fn link_object_gap(
+        &self,
+        link: usize,
+        link_pose: &Pose,
+        scene: &Scene,
+        cut: f32,
+        target: f32,
+        stop_below: bool,
+    ) -> (f32, Option<Proximity>) {
+        let mut best = (f32::INFINITY, None);
+        for s in &self.links[link].shapes {
+            let g = shape_object_gap(s, link_pose, scene, cut, target.min(best.0), stop_below);
+            if g.0 < best.0 {
+                best = g;
+                if stop_below && best.0 < cut {
+                    break;
+                }
+            }
+        }
+        best
+    }
+
     /// Signed gap of link `link` above the table (`f32::INFINITY` without table or proxies).
     pub fn link_table_gap(&self, link: usize, link_pose: &Pose, scene: &Scene) -> f32 {
         match scene.table_z {
@@ -419,6 +617,9 @@ impl Hand {
         let mut pen = Penetration::default();
         for (l, pose) in poses.iter().enumerate() {
             pen.table = pen.table.max(-self.link_table_gap(l, pose, scene));
+            if self.link_object_gap(l, pose, scene, 0.0, 0.0, true).0 >= 0.0 {
+                continue;
+            }
             if let Some(p) = self.link_proximity(l, pose, scene, 0.0)
                 && -p.gap > pen.object
             {
