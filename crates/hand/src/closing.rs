@@ -364,6 +364,7 @@ impl Hand {
         for (l, link) in self.links.iter().enumerate() {
             let p = match self.link_object_gap(l, &poses[l], scene, tol, tol, false) {
                 (g, _) if g > tol => continue,
+                (g, None) if g >= tol => continue,
                 (_, Some(p)) => p,
                 (_, None) => match self.link_proximity(l, &poses[l], scene, tol) {
                     Some(p) => p,

@@ -10,7 +10,7 @@
 
 use parry3d::query::{self, ClosestPoints, PointQueryWithLocation};
 use parry3d::shape::{Cuboid, TriMesh, TriMeshFlags};
-use shapegrasp_geometry::math::{Pose, Vec3};
+use shapegrasp_geometry::math::{Mat3, Pose, Vec3};
 use shapegrasp_geometry::mesh::Mesh;
 
 use crate::error::{HandError, Result};
@@ -446,36 +446,51 @@ fn capsule_piece_gap(obj: &Object, p: Vec3, q: Vec3, radius: f32, limit: f32) ->
     }
 }
 
-/// Exact gap (object frame) of the box piece at `bp` with half extents `he` when below `limit`
-/// (in millimetres for parry3d, see [`Object`]); else `(limit, None)`.
+/// Exact gap (object frame) of the box piece at `bp` with half extents `he` when below `limit`;
+/// else `(limit, None)`. Triangles near the piece come from the BVH (box overlap), each tested
+/// with parry3d's cuboid-triangle queries in millimetres (see [`Object`]): a whole-mesh query
+/// measured ~18 us even for millimetre pieces, this a few.
 fn box_piece_gap(obj: &Object, bp: &Pose, he: Vec3, limit: f32) -> (f32, Option<Proximity>) {
+    let rot = Mat3::from_quat(bp.rotation);
+    let reach = rot.x_axis.abs() * he.x
+        + rot.y_axis.abs() * he.y
+        + rot.z_axis.abs() * he.z
+        + Vec3::splat(limit.max(0.0));
+    let aabb = parry3d::bounding_volume::Aabb::new(bp.translation - reach, bp.translation + reach);
     let cub = Cuboid::new(he * 1000.0);
     let bp_mm = Pose::from_parts(bp.translation * 1000.0, bp.rotation);
-    let inside = |obj: &Object| obj.contains(bp.translation);
-    if limit <= 0.0 {
-        let hit = query::intersection_test(&bp_mm, &cub, &Pose::IDENTITY, &obj.trimesh_mm)
-            .is_ok_and(|i| i.intersecting);
-        return if hit || inside(obj) { (-1e-6, None) } else { (limit, None) };
-    }
-    match tight_closest_points(&bp_mm, &cub, &obj.trimesh_mm, limit * 1000.0) {
-        ClosestPoints::Disjoint => {
-            if inside(obj) {
-                (-1e-6, None)
-            } else {
-                (limit, None)
-            }
-        }
-        ClosestPoints::Intersecting => (-1e-6, None),
-        ClosestPoints::WithinMargin(pb, po) => {
-            let (pb, po) = (pb * 1e-3, po * 1e-3);
-            if inside(obj) {
+    let mut best = limit.max(0.0);
+    let mut witness = None;
+    for tri in obj.trimesh.bvh().intersect_aabb(&aabb) {
+        let t = obj.trimesh.triangle(tri);
+        let t_mm = parry3d::shape::Triangle::new(t.a * 1000.0, t.b * 1000.0, t.c * 1000.0);
+        if limit <= 0.0 {
+            if query::intersection_test(&bp_mm, &cub, &Pose::IDENTITY, &t_mm).is_ok_and(|i| i.intersecting) {
                 return (-1e-6, None);
             }
-            let d = (pb - po).length();
-            let (_, _, n) = obj.signed_distance_within(po, 1e-5).unwrap_or_else(|| obj.signed_distance(po));
-            let dir = if d > 1e-7 { (pb - po) / d } else { n };
-            (d, Some(Proximity { gap: d, on_link: pb, on_object: po, normal: dir_or(n, dir) }))
+            continue;
         }
+        match query::closest_points(&bp_mm, &cub, &Pose::IDENTITY, &t_mm, best * 1000.0) {
+            Ok(ClosestPoints::Intersecting) => return (-1e-6, None),
+            Ok(ClosestPoints::WithinMargin(pb, po)) => {
+                let (pb, po) = (pb * 1e-3, po * 1e-3);
+                let d = (pb - po).length();
+                if d < best || witness.is_none() && d <= best {
+                    best = d;
+                    let face_n = (t.b - t.a).cross(t.c - t.a).normalize_or(Vec3::Z);
+                    let dir = if d > 1e-7 { (pb - po) / d } else { face_n };
+                    witness = Some(Proximity { gap: d, on_link: pb, on_object: po, normal: dir });
+                }
+            }
+            _ => {}
+        }
+    }
+    if witness.is_none() && obj.contains(bp.translation) {
+        return (-1e-6, None);
+    }
+    match witness {
+        Some(w) => (best, Some(w)),
+        None => (limit, None),
     }
 }
 

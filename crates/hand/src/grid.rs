@@ -108,7 +108,9 @@ impl DistanceGrid {
                 }
             }
         }
-        let reach = ((band + h) / h).ceil() as usize;
+        // A node within `band` of a triangle point x is within band / h nodes (per axis) of a
+        // corner of x's cell.
+        let reach = (band / h).ceil() as usize;
         for axis in 0..3 {
             near = dilate(&near, n, axis, reach);
         }
@@ -190,11 +192,23 @@ impl DistanceGrid {
             }
             values[id] = fill;
         }
+        // Far-field bounds from the distance transform of the exactly known nodes E: for a far
+        // node x with closest surface point s, the point y on [x, s] at distance t = band -
+        // h sqrt(3) from the surface has its cell's corners in E, so
+        // |sdf(x)| = t + |x - y| >= band - 2 h sqrt(3) + min_{c in E} |x - c|.
+        let known: Vec<bool> = values.iter().map(|v| v.abs() < band).collect();
+        let edt = distance_transform(&known, n);
+        let slack = band - 2.0 * 3f32.sqrt() * h;
+        for (v, e) in values.iter_mut().zip(&edt) {
+            if v.abs() >= band {
+                *v = v.signum() * band.max(slack + h * e.sqrt());
+            }
+        }
         for k in 0..n[2] {
             for j in 0..n[1] {
                 for i in 0..n[0] {
                     let v = values[idx(i, j, k)];
-                    if v.abs() < band {
+                    if v.abs() < band || v.is_nan() {
                         continue;
                     }
                     let nbrs = [
@@ -491,6 +505,74 @@ impl DistanceGrid {
     }
 }
 
+/// Squared Euclidean distance transform (in node units) of the set `inside` on the grid `n`
+/// (Felzenszwalb and Huttenlocher's lower envelope of parabolas, one axis at a time).
+fn distance_transform(inside: &[bool], n: [usize; 3]) -> Vec<f32> {
+    let big = 1e12f32;
+    let mut f: Vec<f32> = inside.iter().map(|&b| if b { 0.0 } else { big }).collect();
+    let longest = n[0].max(n[1]).max(n[2]);
+    let (mut line, mut out) = (vec![0.0f32; longest], vec![0.0f32; longest]);
+    let (mut v, mut z) = (vec![0usize; longest], vec![0.0f32; longest + 1]);
+    for axis in 0..3 {
+        let stride = [1, n[0], n[0] * n[1]][axis];
+        let len = n[axis];
+        for start in 0..f.len() {
+            if !(start / stride).is_multiple_of(len) {
+                continue;
+            }
+            for t in 0..len {
+                line[t] = f[start + t * stride];
+            }
+            envelope(&line[..len], &mut out[..len], &mut v, &mut z);
+            for t in 0..len {
+                f[start + t * stride] = out[t];
+            }
+        }
+    }
+    f
+}
+
+/// One-dimensional squared distance transform of the sampled function `g` into `d`.
+fn envelope(g: &[f32], d: &mut [f32], v: &mut [usize], z: &mut [f32]) {
+    let len = g.len();
+    let mut k = 0usize;
+    v[0] = 0;
+    z[0] = f32::NEG_INFINITY;
+    z[1] = f32::INFINITY;
+    let inter = |q: usize, p: usize| {
+        let (qf, pf) = (q as f32, p as f32);
+        ((g[q] + qf * qf) - (g[p] + pf * pf)) / (2.0 * (qf - pf))
+    };
+    for q in 1..len {
+        let mut s = inter(q, v[k]);
+        while s <= z[k] {
+            if k == 0 {
+                break;
+            }
+            k -= 1;
+            s = inter(q, v[k]);
+        }
+        if s <= z[k] {
+            // k == 0 and the new parabola dominates everywhere.
+            v[0] = q;
+            z[1] = f32::INFINITY;
+            continue;
+        }
+        k += 1;
+        v[k] = q;
+        z[k] = s;
+        z[k + 1] = f32::INFINITY;
+    }
+    let mut k = 0;
+    for (q, out) in d.iter_mut().enumerate() {
+        while z[k + 1] < q as f32 {
+            k += 1;
+        }
+        let dq = q as f32 - v[k] as f32;
+        *out = dq * dq + g[v[k]];
+    }
+}
+
 /// Dilation of a boolean grid by `r` nodes along `axis` (a running count per line).
 fn dilate(src: &[bool], n: [usize; 3], axis: usize, r: usize) -> Vec<bool> {
     let stride = [1, n[0], n[0] * n[1]][axis];
@@ -584,6 +666,27 @@ mod tests {
         }
         // A ball just touching: undecided or below, never "above".
         assert!(!matches!(g.ball_bound(Vec3::new(0.0, 0.0, 0.0505), 0.001, 0.001), Bound::Above(_)));
+    }
+
+    #[test]
+    fn distance_transform_matches_brute_force() {
+        let n = [7, 5, 6];
+        let total = n[0] * n[1] * n[2];
+        let mut inside = vec![false; total];
+        for &id in &[3usize, 40, 77, 150, 201] {
+            inside[id] = true;
+        }
+        let f = distance_transform(&inside, n);
+        let pos = |id: usize| {
+            Vec3::new((id % n[0]) as f32, ((id / n[0]) % n[1]) as f32, (id / (n[0] * n[1])) as f32)
+        };
+        for (id, &fi) in f.iter().enumerate() {
+            let brute = (0..total)
+                .filter(|&j| inside[j])
+                .map(|j| (pos(id) - pos(j)).length_squared())
+                .fold(f32::INFINITY, f32::min);
+            assert!((fi - brute).abs() < 1e-3, "{id}: {fi} vs {brute}");
+        }
     }
 
     #[test]
