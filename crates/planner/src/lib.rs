@@ -20,3 +20,4 @@ pub mod plan;
 pub mod quality;
 
 pub use error::{PlannerError, Result};
+pub use plan::{ObjectPlan, PlanParams, plan_object};

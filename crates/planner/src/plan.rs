@@ -493,3 +493,29 @@ impl<'a> Planner<'a> {
         }
     }
 }
+
+/// The result of [`plan_object`].
+#[derive(Clone, Debug)]
+pub struct ObjectPlan {
+    /// The grasps in the project's JSON format (world frame), best first.
+    pub file: GraspFile,
+    /// The grasps with their closing details, in the same order.
+    pub grasps: Vec<PlannedGrasp>,
+    /// Counters of the search.
+    pub stats: PlanStats,
+}
+
+/// Plans up to `params.num_grasps` grasps of `hand` on one object: `mesh` in the world frame
+/// (metres, outward faces; at real size, standing on the table), the table plane at world
+/// `z = table_z` (`None`: no table). Deterministic for a seed, independent of the thread count.
+pub fn plan_object(
+    mesh: &Mesh,
+    table_z: Option<f32>,
+    hand: &Hand,
+    params: &PlanParams,
+    seed: u64,
+) -> Result<ObjectPlan> {
+    let planner = Planner::new(hand, mesh, table_z, params.clone())?;
+    let (grasps, stats) = planner.plan(seed)?;
+    Ok(ObjectPlan { file: planner.to_file(&grasps), grasps, stats })
+}

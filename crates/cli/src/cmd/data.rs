@@ -12,6 +12,8 @@ use shapegrasp_datagen::{Config, Outcome, collection_jobs, procedural_jobs, run,
 pub enum DataCmd {
     /// Generate a dataset (one folder per object; resumable, shardable; see docs/DATASET.md).
     Make(MakeArgs),
+    /// Grasp labels for every object of a dataset (resumable, shardable; see docs/GRASPS.md).
+    Grasps(super::data_grasps::GraspsArgs),
 }
 
 /// Arguments of `data make`.
@@ -50,6 +52,7 @@ pub struct MakeArgs {
 pub fn run_cmd(c: DataCmd) -> Result<()> {
     match c {
         DataCmd::Make(a) => make(a),
+        DataCmd::Grasps(a) => super::data_grasps::run(a),
     }
 }
 

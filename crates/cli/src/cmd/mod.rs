@@ -1,6 +1,7 @@
 //! One module per subcommand group.
 
 pub mod data;
+pub mod data_grasps;
 pub mod eval;
 pub mod mesh;
 pub mod mesh_labels;
