@@ -20,7 +20,16 @@ fn main() {
     );
     let n: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(40);
     let hand = Hand::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../hands/dlr_hand2")).unwrap();
-    let mesh = load_mesh(&mesh_path).unwrap();
+    let mesh = if mesh_path.as_os_str() == "can" {
+        let mut m = shapegrasp_geometry::primitives::cylinder(0.033, 0.10, 48);
+        let b = m.aabb().unwrap();
+        m.transform(&shapegrasp_geometry::math::Mat4::from_translation(
+            -b.min.z * shapegrasp_geometry::math::Vec3::Z,
+        ));
+        m
+    } else {
+        load_mesh(&mesh_path).unwrap()
+    };
     let t = Instant::now();
     let object = Object::new(&mesh).unwrap();
     println!(
@@ -47,6 +56,15 @@ fn main() {
         tb.push(t.elapsed().as_secs_f64());
         let t = Instant::now();
         if let Some(g) = hand.close_pregrasp(&scene, &palm, &params).unwrap() {
+            if std::env::var_os("VERBOSE").is_some() {
+                println!(
+                    "fingers {:?} backoff {:.3} pen {:?} contacts {}",
+                    g.finger_contact,
+                    g.backoff,
+                    g.penetration,
+                    g.contacts.len()
+                );
+            }
             steps += g.steps;
             contacts += g.contacts.len();
         }

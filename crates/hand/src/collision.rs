@@ -196,7 +196,8 @@ pub fn shape_object_proximity(
         }
         Shape::Capsule { a, b, radius } => {
             let (a, b) = (to_obj.transform_point(a), to_obj.transform_point(b));
-            let res = match crate::distance::segment_mesh_closest(&obj.trimesh, a, b, max_dist + radius) {
+            let closest = crate::distance::segment_mesh_closest(&obj.trimesh, a, b, max_dist + radius);
+            let res = match closest {
                 None => ClosestPoints::Disjoint,
                 Some((ps, po, _)) if (ps - po).length_squared() < 1e-14 => ClosestPoints::Intersecting,
                 Some((ps, po, _)) => ClosestPoints::WithinMargin(ps, po),
@@ -227,10 +228,14 @@ pub fn shape_object_proximity(
                     }
                 }
                 ClosestPoints::Intersecting => {
+                    // The core crosses the surface at `x`: the contact is on the crossed face
+                    // (not at the surface point nearest the core's midpoint, which can lie on
+                    // another face: a fingertip near a box's bottom edge got the bottom's normal).
                     let depth = deepest_on_segment(obj, a, b);
-                    let mid = 0.5 * (a + b);
-                    let (_, p, n) = obj.signed_distance(mid);
-                    Some(out(-depth - radius, mid, p, n))
+                    let (x, tri) = closest.map(|(ps, _, t)| (ps, t)).expect("intersecting");
+                    let t = obj.trimesh.triangle(tri);
+                    let n = (t.b - t.a).cross(t.c - t.a).normalize_or(Vec3::Z);
+                    Some(out(-depth - radius, x, x, n))
                 }
             }
         }
@@ -429,7 +434,8 @@ pub fn shape_object_gap(
 /// Exact gap (object frame) of the capsule piece `p`-`q` with `radius` when below `limit`, with
 /// its closest points; else `(limit, None)`.
 fn capsule_piece_gap(obj: &Object, p: Vec3, q: Vec3, radius: f32, limit: f32) -> (f32, Option<Proximity>) {
-    let Some((ps, po, _)) = crate::distance::segment_mesh_closest(&obj.trimesh, p, q, limit + radius) else {
+    let Some((ps, po, tri)) = crate::distance::segment_mesh_closest(&obj.trimesh, p, q, limit + radius)
+    else {
         return (limit, None);
     };
     let d = (ps - po).length();
@@ -439,10 +445,17 @@ fn capsule_piece_gap(obj: &Object, p: Vec3, q: Vec3, radius: f32, limit: f32) ->
         let dir = (ps - po) / d;
         let gap = d - radius;
         (gap, Some(Proximity { gap, on_link: ps - dir * radius, on_object: po, normal: dir_or(n, dir) }))
+    } else if d <= 1e-7 {
+        // The core crosses the surface (penetrating by at least the radius): the crossed face's
+        // normal (see shape_object_proximity).
+        let t = obj.trimesh.triangle(tri);
+        let normal = (t.b - t.a).cross(t.c - t.a).normalize_or(n);
+        (-radius, Some(Proximity { gap: -radius, on_link: ps, on_object: po, normal }))
     } else {
-        // The core touches or crosses the surface: penetrating by at least the radius.
-        let gap = -d - radius;
-        (gap, Some(Proximity { gap, on_link: ps, on_object: po, normal: n }))
+        // The core piece lies inside: a penetration depth, without a contact witness (its
+        // nearest surface point may be on another face than the contact; callers that need
+        // one use the whole-link query, see shape_object_proximity).
+        (-d - radius, None)
     }
 }
 

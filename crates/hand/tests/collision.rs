@@ -94,3 +94,33 @@ fn box_proxy_gap_and_table() {
     let s = Shape::Sphere { center: Vec3::X, radius: 0.01 };
     assert!((shape_table_gap(&s, &Pose::IDENTITY, -0.1) - 0.09).abs() < 1e-6);
 }
+
+/// Regression: a fingertip capsule whose core crosses a box's side face near its bottom edge got
+/// the *bottom* face's normal (the normal was taken at the surface point nearest the core's
+/// midpoint, which lies deeper and nearer the bottom). The contact is on the side face.
+#[test]
+fn crossing_capsule_near_an_edge_gets_the_crossed_face_normal() {
+    let mut mesh = primitives::cuboid(Vec3::new(0.06, 0.06, 0.12));
+    mesh.transform(&shapegrasp_geometry::math::Mat4::from_translation(Vec3::new(0.0, 0.0, 0.06)));
+    // Core from outside the +x face (x = 0.03) at 4 mm height to inside at 2 mm height: its
+    // midpoint (x = 0.025, z = 3 mm) is 3 mm from the bottom face and 5 mm from the side face.
+    let capsule =
+        Shape::Capsule { a: Vec3::new(0.035, 0.0, 0.004), b: Vec3::new(0.015, 0.0, 0.002), radius: 0.002 };
+    for (name, obj) in [("grid", Object::new(&mesh).unwrap()), ("exact", Object::new_exact(&mesh).unwrap())] {
+        let scene = Scene::new(&obj);
+        let p = shape_object_proximity(&capsule, &Pose::IDENTITY, &scene, 0.01).unwrap();
+        assert!(p.gap < 0.0, "{name}: crossing core penetrates: {p:?}");
+        assert!(p.normal.dot(Vec3::X) > 0.99, "{name}: normal {:?} is not the side face's", p.normal);
+        let (g, w) = shapegrasp_hand::collision::shape_object_gap(
+            &capsule,
+            &Pose::IDENTITY,
+            &scene,
+            0.01,
+            0.01,
+            false,
+        );
+        // A witness, when given, has the crossed face's normal.
+        assert!(g < 0.0, "{name}: gap {g}");
+        assert!(w.is_none_or(|w| w.normal.dot(Vec3::X) > 0.99), "{name}: {w:?}");
+    }
+}

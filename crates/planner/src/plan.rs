@@ -36,7 +36,7 @@ use shapegrasp_hand::{CloseParams, ClosedGrasp, Hand, Object, Scene};
 use crate::error::{PlannerError, Result};
 use crate::format::{ContactRecord, GraspFile, GraspRecord};
 use crate::object::MassProperties;
-use crate::quality::{Contact, Friction, QualityEvaluator};
+use crate::quality::{Contact, Friction, Quality, QualityEvaluator};
 
 /// Parameters of the pose-uncertainty devaluation.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -166,6 +166,30 @@ pub struct PlannedGrasp {
     pub failed_shifts: Vec<bool>,
 }
 
+/// One shift of the robustness check.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ShiftCheck {
+    /// The object shift (world, m).
+    pub shift: Vec3,
+    /// Whether the hand could be freed and closed again.
+    pub freed: bool,
+    /// Largest change of any joint from the original configuration (radians).
+    pub max_joint_change: f32,
+    /// The dof with that change.
+    pub worst_dof: Option<usize>,
+    /// Fingers that touched before but no longer touch at a central contact point.
+    pub lost_fingers: Vec<usize>,
+    /// Per finger: whether it touches the object after the shift (at any point).
+    pub touching: Vec<bool>,
+}
+
+impl ShiftCheck {
+    /// Whether the shift passes the check.
+    pub fn passed(&self, rp: &RobustnessParams) -> bool {
+        self.freed && self.max_joint_change < rp.max_joint_change && self.lost_fingers.is_empty()
+    }
+}
+
 /// Counters of one planner run.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PlanStats {
@@ -183,6 +207,18 @@ pub fn pose_distance(a: &Pose, b: &Pose, rotation_weight: f32) -> f32 {
     let dq = (a.rotation.inverse() * b.rotation).normalize();
     let angle = 2.0 * dq.w.abs().min(1.0).acos();
     (a.translation - b.translation).length() + rotation_weight * angle
+}
+
+/// The quality of a contact set, with a wrench hull that rounding breaks even on joggled input
+/// (rare: nearly degenerate wrench sets) scored as no force closure instead of ending the plan.
+fn quality_or_zero(q: Result<Quality>) -> Result<Quality> {
+    match q {
+        Err(PlannerError::Hull(e)) => {
+            tracing::debug!(%e, "wrench hull failed: scored as no force closure");
+            Ok(Quality::default())
+        }
+        other => other,
+    }
 }
 
 /// A standard normal sample (Box-Muller).
@@ -290,7 +326,7 @@ impl<'a> Planner<'a> {
         let mut score = 0.1 * (touching as f64 / nf as f64 - 1.0) - 0.01;
         if touching >= 2 {
             Self::contacts(&closed, buf);
-            let q = eval.evaluate(buf, &self.mass)?;
+            let q = quality_or_zero(eval.evaluate(buf, &self.mass))?;
             if q.force_closure() {
                 score = q.epsilon;
             }
@@ -298,16 +334,35 @@ impl<'a> Planner<'a> {
         Ok(State { pose, score, closed: Some(closed) })
     }
 
+    /// A candidate palm pose (see the module docs). With a table, up to 16 draws are made until
+    /// the open hand clears the table both at the pose and with its grasp centre at the surface
+    /// point (closing backs it off between the two): approaches from below the table or whose
+    /// thumb would dig into it are not worth a closing.
     fn candidate(&self, r: &mut rng::Rng) -> Pose {
-        let (p, n, _) = self.surface.draw(self.mesh, r);
-        let inward = -n;
-        let tilt = self.params.approach_jitter * r.random::<f32>().sqrt();
-        let axis = inward.any_orthonormal_vector();
-        let axis = Quat::from_axis_angle(inward, std::f32::consts::TAU * r.random::<f32>()) * axis;
-        let dir = Quat::from_axis_angle(axis, tilt) * inward;
-        let roll = std::f32::consts::TAU * r.random::<f32>();
-        let depth = self.params.max_depth * self.mass.radius as f32 * r.random::<f32>();
-        self.hand.pose_facing(p, dir, roll, -depth)
+        let mut poses = vec![Pose::IDENTITY; self.hand.links.len()];
+        let mut pose = Pose::IDENTITY;
+        for _ in 0..16 {
+            let (p, n, _) = self.surface.draw(self.mesh, r);
+            let inward = -n;
+            let tilt = self.params.approach_jitter * r.random::<f32>().sqrt();
+            let axis = inward.any_orthonormal_vector();
+            let axis = Quat::from_axis_angle(inward, std::f32::consts::TAU * r.random::<f32>()) * axis;
+            let dir = Quat::from_axis_angle(axis, tilt) * inward;
+            let roll = std::f32::consts::TAU * r.random::<f32>();
+            let depth = self.params.max_depth * self.mass.radius as f32 * r.random::<f32>();
+            pose = self.hand.pose_facing(p, dir, roll, -depth);
+            let Some(z) = self.table_z else { return pose };
+            let clear = |pose: &Pose, poses: &mut [Pose]| {
+                self.hand.forward_into(&self.hand.pregrasp, pose, poses);
+                let scene = Scene::new(&self.object).with_table(z);
+                (0..poses.len())
+                    .all(|l| self.hand.link_table_gap(l, &poses[l], &scene) >= -self.params.max_penetration)
+            };
+            if clear(&pose, &mut poses) && clear(&self.hand.pose_facing(p, dir, roll, 0.0), &mut poses) {
+                return pose;
+            }
+        }
+        pose
     }
 
     fn perturb(&self, pose: &Pose, scale: f32, r: &mut rng::Rng) -> Pose {
@@ -358,50 +413,74 @@ impl<'a> Planner<'a> {
 
     /// The robustness check of a closed grasp: per shift, whether it failed.
     pub fn robustness_failures(&self, closed: &ClosedGrasp, rp: &RobustnessParams) -> Result<Vec<bool>> {
-        let mut failed = Vec::with_capacity(6);
+        Ok(self.robustness_checks(closed, rp)?.iter().map(|c| !c.passed(rp)).collect())
+    }
+
+    /// The six shifts of the robustness check (`[+x, -x, +y, -y, +z, -z]`) with what each found.
+    pub fn robustness_checks(&self, closed: &ClosedGrasp, rp: &RobustnessParams) -> Result<Vec<ShiftCheck>> {
+        let mut out = Vec::with_capacity(6);
+        // The dofs of the fingers that hold the object: a finger that missed it may swing freely.
+        let mut held = vec![false; self.hand.dof()];
+        for (f, finger) in self.hand.fingers.iter().enumerate() {
+            if closed.finger_contact[f] {
+                for &(d, _) in &finger.closing {
+                    held[d] = true;
+                }
+            }
+        }
         for axis in 0..3 {
             for sign in [1.0f32, -1.0] {
                 let mut shift = Vec3::ZERO;
                 shift[axis] = sign * rp.shift;
                 let scene = self.scene(shift);
-                let ok = match self.close(&scene, &closed.palm_pose)? {
-                    None => false,
+                let check = match self.close(&scene, &closed.palm_pose)? {
+                    None => ShiftCheck {
+                        shift,
+                        freed: false,
+                        max_joint_change: 0.0,
+                        worst_dof: None,
+                        lost_fingers: vec![],
+                        touching: vec![],
+                    },
                     Some(again) => {
-                        let joints_ok =
-                            again.q.iter().zip(&closed.q).all(|(a, b)| (a - b).abs() < rp.max_joint_change);
-                        let fingers_ok = closed
-                            .finger_contact
-                            .iter()
-                            .enumerate()
-                            .all(|(f, &touched)| !touched || again.finger_touches_central(f));
-                        tracing::debug!(
-                            axis,
-                            sign,
-                            max_dq = again
-                                .q
-                                .iter()
-                                .zip(&closed.q)
-                                .map(|(a, b)| (a - b).abs())
-                                .fold(0.0f32, f32::max),
-                            joints_ok,
-                            fingers_ok,
-                            backoff = again.backoff,
-                            "robustness shift"
-                        );
-                        joints_ok && fingers_ok
+                        let (mut worst, mut worst_dof) = (0.0f32, None);
+                        for (d, (a, b)) in again.q.iter().zip(&closed.q).enumerate() {
+                            if held[d] && (a - b).abs() > worst {
+                                worst = (a - b).abs();
+                                worst_dof = Some(d);
+                            }
+                        }
+                        let lost_fingers = (0..closed.finger_contact.len())
+                            .filter(|&f| {
+                                if closed.finger_touches_central(f) {
+                                    !again.finger_touches_central(f)
+                                } else {
+                                    closed.finger_contact[f] && !again.finger_contact[f]
+                                }
+                            })
+                            .collect();
+                        ShiftCheck {
+                            shift,
+                            freed: true,
+                            max_joint_change: worst,
+                            worst_dof,
+                            lost_fingers,
+                            touching: again.finger_contact.clone(),
+                        }
                     }
                 };
-                failed.push(!ok);
+                tracing::debug!(?check, "robustness shift");
+                out.push(check);
             }
         }
-        Ok(failed)
+        Ok(out)
     }
 
     /// Scores a closed grasp with the full friction model and the robustness check.
     pub fn score(&self, closed: ClosedGrasp, eval: &mut QualityEvaluator) -> Result<PlannedGrasp> {
         let mut buf = Vec::new();
         Self::contacts(&closed, &mut buf);
-        let q = eval.evaluate(&buf, &self.mass)?;
+        let q = quality_or_zero(eval.evaluate(&buf, &self.mass))?;
         let (robust, failed_shifts) = match &self.params.robustness {
             None => (None, Vec::new()),
             Some(rp) => {

@@ -84,3 +84,66 @@ fn fingertip_on_edge_grasp_of_a_thin_box_is_devalued() {
     let g = unchecked.score(closed, &mut eval).unwrap();
     assert_eq!((g.quality, g.robust), (g.epsilon, None));
 }
+
+fn dlr() -> Hand {
+    Hand::load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../hands/dlr_hand2")).unwrap()
+}
+
+/// A 6.6 cm x 10 cm can standing on the table: candidates that would put the open hand through
+/// the table are redrawn (before, every chain of the DLR hand started below the table and the can
+/// got no force-closure grasp at all), and no contact lies on the face resting on the table.
+#[test]
+fn dlr_plans_force_closure_grasps_of_a_can_on_the_table() {
+    let hand = dlr();
+    let mesh = primitives::cylinder(0.033, 0.10, 48);
+    let b = mesh.aabb().unwrap();
+    let mesh = mesh.transformed(&Mat4::from_translation(Vec3::new(0.0, 0.0, -b.min.z)));
+    let params = PlanParams { num_grasps: 3, chains: 8, robustness: None, ..PlanParams::default() };
+    let planner = Planner::new(&hand, &mesh, Some(0.0), params).unwrap();
+    let (grasps, stats) = planner.plan(1).unwrap();
+    assert!(!grasps.is_empty() && grasps[0].epsilon > 0.0, "{stats:?}");
+    for g in &grasps {
+        assert!(g.closed.penetration.table <= 1e-3 && g.closed.penetration.object <= 1e-3);
+        for c in &g.closed.contacts {
+            assert!(!(c.point.z < 1e-3 && c.normal.z < -0.5), "contact through the table: {c:?}");
+        }
+    }
+}
+
+/// The robustness rules on one grasp: a finger that touched only away from its central contact
+/// points must still touch after a shift (not suddenly centrally), and joints of fingers that
+/// did not touch the object do not count.
+#[test]
+fn robustness_rules_follow_the_touching_fingers() {
+    let hand = dlr();
+    let mesh = primitives::cylinder(0.033, 0.10, 48);
+    let b = mesh.aabb().unwrap();
+    let mesh = mesh.transformed(&Mat4::from_translation(Vec3::new(0.0, 0.0, -b.min.z)));
+    let params = PlanParams { num_grasps: 4, chains: 10, ..PlanParams::default() };
+    let planner = Planner::new(&hand, &mesh, Some(0.0), params).unwrap();
+    let (grasps, _) = planner.plan(2).unwrap();
+    let rp = shapegrasp_planner::plan::RobustnessParams::default();
+    let mut checked = 0;
+    for g in &grasps {
+        let checks = planner.robustness_checks(&g.closed, &rp).unwrap();
+        assert_eq!(checks.len(), 6);
+        assert_eq!(g.robust, Some(checks.iter().all(|c| c.passed(&rp))));
+        for c in checks.iter().filter(|c| c.freed) {
+            for f in 0..hand.fingers.len() {
+                let lost = c.lost_fingers.contains(&f);
+                if !g.closed.finger_contact[f] {
+                    assert!(!lost, "a finger that never touched cannot be lost");
+                } else if !g.closed.finger_touches_central(f) {
+                    assert_eq!(lost, !c.touching[f], "non-central finger: lost iff it no longer touches");
+                }
+            }
+            if let Some(d) = c.worst_dof {
+                let finger =
+                    hand.fingers.iter().position(|fi| fi.closing.iter().any(|&(x, _)| x == d)).unwrap();
+                assert!(g.closed.finger_contact[finger], "joint change counted on a free finger");
+            }
+            checked += 1;
+        }
+    }
+    assert!(checked > 0);
+}
