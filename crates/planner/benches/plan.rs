@@ -1,20 +1,31 @@
 //! Speed of the planner: robustness-checked grasps per second on a 16k-triangle YCB mesh with the
-//! DLR hand (../shared/assets/ycb_16k_ply beside the repository; a sphere of 20k triangles when
-//! it is absent). One iteration plans 10 grasps (24 chains x 13 closings, then 10 x 6 re-closings).
+//! DLR hand (005_tomato_soup_can from ../shared/assets/ycb_16k_ply beside the repository, or
+//! $SHAPEGRASP_SHARED; a sphere of 20k triangles when it is absent), on one thread.
+//!
+//! - `plan_10_grasps_1_thread`: one plan of 10 grasps (24 chains x 13 closings, then 10 x 6
+//!   re-closings of the robustness check); grasps/s = 10 / time.
+//! - `close_32_candidates_1_thread`: 32 finger closings from planner-like candidate poses
+//!   (surface point, inward approach, random roll, grasp centre up to one radius inside).
+//!
+//! Run: `cargo bench -p shapegrasp-planner --bench plan -- --warm-up-time 1 --measurement-time 3`.
 
 use std::path::PathBuf;
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use rand::RngExt;
 use shapegrasp_geometry::io::load_mesh;
 use shapegrasp_geometry::math::{Mat4, Vec3};
-use shapegrasp_geometry::primitives;
+use shapegrasp_geometry::sample::SurfaceSampler;
+use shapegrasp_geometry::{primitives, rng};
 use shapegrasp_hand::Hand;
 use shapegrasp_planner::plan::{PlanParams, Planner};
 
 fn bench(c: &mut Criterion) {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
     let hand = Hand::load(&root.join("hands/dlr_hand2")).expect("hands/dlr_hand2");
-    let ycb = root.join("../shared/assets/ycb_16k_ply/005_tomato_soup_can.ply");
+    let shared =
+        std::env::var_os("SHAPEGRASP_SHARED").map(PathBuf::from).unwrap_or_else(|| root.join("../shared"));
+    let ycb = shared.join("assets/ycb_16k_ply/005_tomato_soup_can.ply");
     let mesh = match load_mesh(&ycb) {
         Ok(m) => m,
         Err(e) => {
@@ -33,6 +44,19 @@ fn bench(c: &mut Criterion) {
             seed += 1;
             pool.install(|| planner.plan(seed).unwrap())
         })
+    });
+    let sampler = SurfaceSampler::new(&mesh).unwrap();
+    let mut r = rng::seeded(1);
+    let radius = mesh.aabb().unwrap().extent().length() * 0.5;
+    let poses: Vec<_> = (0..32)
+        .map(|_| {
+            let (p, n, _) = sampler.draw(&mesh, &mut r);
+            let roll = std::f32::consts::TAU * r.random::<f32>();
+            hand.pose_facing(p, -n, roll, -radius * r.random::<f32>())
+        })
+        .collect();
+    c.bench_function("close_32_candidates_1_thread", |b| {
+        b.iter(|| pool.install(|| poses.iter().filter(|p| planner.close_at(p).unwrap().is_some()).count()))
     });
 }
 

@@ -306,6 +306,19 @@ impl<'a> Planner<'a> {
         out.extend(closed.contacts.iter().map(|c| Contact { point: c.point, normal: c.normal }));
     }
 
+    /// The search's cheaper contact set: each link's closest contact only (the hand crate lists
+    /// it first, before the link's extra contact-point contacts), about a third of the wrenches.
+    fn primary_contacts(closed: &ClosedGrasp, out: &mut Vec<Contact>) {
+        out.clear();
+        let mut last = None;
+        for c in &closed.contacts {
+            if last != Some(c.link) {
+                out.push(Contact { point: c.point, normal: c.normal });
+                last = Some(c.link);
+            }
+        }
+    }
+
     /// Within the penetration limits.
     fn admissible(&self, closed: &ClosedGrasp) -> bool {
         closed.penetration.object <= self.params.max_penetration
@@ -325,8 +338,14 @@ impl<'a> Planner<'a> {
         let nf = closed.finger_contact.len().max(1);
         let mut score = 0.1 * (touching as f64 / nf as f64 - 1.0) - 0.01;
         if touching >= 2 {
-            Self::contacts(&closed, buf);
-            let q = quality_or_zero(eval.evaluate(buf, &self.mass))?;
+            // The links' closest contacts first (a third of the hull work); all contacts when
+            // those alone are not in force closure (few links touching, e.g. fingertip grasps).
+            Self::primary_contacts(&closed, buf);
+            let mut q = quality_or_zero(eval.evaluate(buf, &self.mass))?;
+            if !q.force_closure() && buf.len() < closed.contacts.len() {
+                Self::contacts(&closed, buf);
+                q = quality_or_zero(eval.evaluate(buf, &self.mass))?;
+            }
             if q.force_closure() {
                 score = q.epsilon;
             }
