@@ -2,6 +2,7 @@
 
 pub mod completion;
 pub mod data;
+pub mod data_grasps;
 pub mod eval;
 pub mod mesh;
 pub mod mesh_labels;
