@@ -58,11 +58,18 @@ enum Command {
     /// Training data: `data make` generates a dataset (queries, views; resumable, shardable).
     #[command(subcommand)]
     Data(cmd::data::DataCmd),
-    /// Training: `train completion` (VQDIF; resumable, finetuning).
+    /// Training: `train completion` (VQDIF; resumable, finetuning), `train grasp` (stage 1 or 2).
     #[command(subcommand)]
     Train(cmd::train::TrainCmd),
     /// Depth image + camera -> completed mesh (world frame), occupancy grid, object cloud.
     Complete(cmd::completion::CompleteArgs),
+    /// Depth image + camera -> completion -> grasp network -> ranked grasps (grasp JSON, world
+    /// frame), optionally verified with the analytical model.
+    Grasp(cmd::grasp::GraspArgs),
+    /// The whole pipeline on an embedded scene (a procedural object on a table, a Kinect view from
+    /// a robot head) with the shipped weights: depth, cloud, completed mesh, grasps, a picture
+    /// and a report (timings, completion IoU/Chamfer, verified grasp quality).
+    Demo(cmd::demo::DemoArgs),
 }
 
 fn main() -> ExitCode {
@@ -83,6 +90,8 @@ fn main() -> ExitCode {
         Command::Data(c) => cmd::data::run_cmd(c),
         Command::Train(c) => cmd::train::run(c),
         Command::Complete(a) => cmd::completion::run_complete(a),
+        Command::Grasp(a) => cmd::grasp::run_grasp(a),
+        Command::Demo(a) => cmd::demo::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -57,8 +57,15 @@ impl Default for CompleteOptions {
     }
 }
 
-/// The segmented object cloud of a depth image, world frame. `name` names the image in errors.
-pub fn object_cloud(depth: &DepthImage, camera: &Camera, name: &str, seed: u64) -> Result<Vec<Vec3>> {
+/// The segmented object cloud of a depth image (world frame) and the table height under it
+/// (the RANSAC plane's world z at the cloud's centre; `None` when the plane is not horizontal).
+/// `name` names the image in errors.
+pub fn object_cloud(
+    depth: &DepthImage,
+    camera: &Camera,
+    name: &str,
+    seed: u64,
+) -> Result<(Vec<Vec3>, Option<f32>)> {
     let mut cloud = backproject(depth, camera, name)?;
     if cloud.points.is_empty() {
         bail!("{name}: the depth image has no valid pixel");
@@ -69,7 +76,11 @@ pub fn object_cloud(depth: &DepthImage, camera: &Camera, name: &str, seed: u64) 
     if seg.object.points.len() < 10 {
         bail!("{name}: only {} object points left after table removal", seg.object.points.len());
     }
-    Ok(seg.object.points)
+    let c = Aabb::from_points(&seg.object.points).map(|b| b.center()).unwrap_or(Vec3::ZERO);
+    let n = seg.plane.normal;
+    // On the plane n . p + offset = 0, at (c.x, c.y, z).
+    let table_z = (n.z.abs() > 0.7).then(|| -(seg.plane.offset + n.x * c.x + n.y * c.y) / n.z);
+    Ok((seg.object.points, table_z))
 }
 
 /// Splits `resolution` into MISE's coarse resolution and number of upsampling steps (coarse grid

@@ -352,7 +352,7 @@ pub fn run_complete(a: CompleteArgs) -> Result<()> {
     let load_s = t0.elapsed().as_secs_f64();
     let t = Instant::now();
     let (depth, camera) = pipeline::load_view(&a.depth, &a.camera)?;
-    let cloud = pipeline::object_cloud(&depth, &camera, &a.depth.display().to_string(), a.seed)?;
+    let (cloud, _) = pipeline::object_cloud(&depth, &camera, &a.depth.display().to_string(), a.seed)?;
     let cloud_s = t.elapsed().as_secs_f64();
     let opts = CompleteOptions { resolution: a.resolution, threshold: a.threshold };
     let mut c = pipeline::complete_cloud(&model, cloud, &opts)?;
@@ -520,7 +520,7 @@ pub fn run_eval(a: EvalCompletionArgs) -> Result<()> {
                     let camera = Camera::kinect_v1(cam_pose);
                     let (depth, world) =
                         pipeline::simulate_on_table(&mesh, &camera, SensorMode::Kinect, obj_seed ^ v as u64)?;
-                    let cloud = pipeline::object_cloud(
+                    let (cloud, _) = pipeline::object_cloud(
                         &depth,
                         &camera,
                         &format!("{} view {v}", f.display()),

@@ -14,6 +14,10 @@ pub enum DataCmd {
     Make(MakeArgs),
     /// Grasp labels for every object of a dataset (resumable, shardable; see docs/GRASPS.md).
     Grasps(super::data_grasps::GraspsArgs),
+    /// Training data of the grasp network (GDATA): planner labels on each training object's GT
+    /// mesh with the completion network's occupancy grid of its Kinect views as input; with
+    /// --sampler, stage-2 extra poses from a trained stage 1 (resumable, shardable).
+    GraspTrain(super::grasp::GraspTrainDataArgs),
 }
 
 /// Arguments of `data make`.
@@ -53,6 +57,7 @@ pub fn run_cmd(c: DataCmd) -> Result<()> {
     match c {
         DataCmd::Make(a) => make(a),
         DataCmd::Grasps(a) => super::data_grasps::run(a),
+        DataCmd::GraspTrain(a) => super::grasp::run_data(a),
     }
 }
 

@@ -3,7 +3,9 @@
 pub mod completion;
 pub mod data;
 pub mod data_grasps;
+pub mod demo;
 pub mod eval;
+pub mod grasp;
 pub mod mesh;
 pub mod mesh_labels;
 pub mod objects;

@@ -10,11 +10,16 @@ pub enum TrainCmd {
     /// epoch; `--resume` continues exactly; `--finetune RUN` continues a trained model with
     /// hard-example mining).
     Completion(crate::cmd::completion::TrainCompletionArgs),
+    /// Train one stage of the grasp network on GDATA made by `data grasp-train` (stage 1: pose
+    /// likelihood; stage 2: multi-head joints, pose correction, quality). Both stages train into
+    /// the same run directory, which then is the model directory.
+    Grasp(crate::cmd::grasp::TrainGraspArgs),
 }
 
 /// Runs a train subcommand.
 pub fn run(c: TrainCmd) -> Result<()> {
     match c {
         TrainCmd::Completion(a) => crate::cmd::completion::run_train(a),
+        TrainCmd::Grasp(a) => crate::cmd::grasp::run_train(a),
     }
 }

@@ -1,0 +1,601 @@
+//! Grasp prediction commands: `data grasp-train` (training data for the grasp network),
+//! `train grasp`, `grasp` (depth image -> ranked grasps) and `eval grasp`.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use serde::Serialize;
+use shapegrasp_completion::CompletionModel;
+use shapegrasp_datagen::read::{Dataset, InputDepth};
+use shapegrasp_geometry::math::{Pose, Vec3};
+use shapegrasp_geometry::{Mesh, rng};
+use shapegrasp_grasp_net::data::EXAMPLES_DIR;
+use shapegrasp_grasp_net::{
+    GraspDataset, GraspExample, GraspKind, GraspMeta, GraspPredictor, GraspTrainConfig, OccupancyGrid,
+    PoseSampler, PredictedGrasp, Stage,
+};
+use shapegrasp_hand::{Hand, Object, Scene};
+use shapegrasp_planner::format::{ContactRecord, GraspFile, GraspRecord};
+use shapegrasp_planner::plan::{PlanParams, Planner, plan_object};
+use shapegrasp_planner::quality::QualityEvaluator;
+
+use crate::cmd::completion::DEFAULT_MODEL as DEFAULT_COMPLETION;
+use crate::pipeline::{self, CompleteOptions, Completion};
+use crate::util;
+
+/// The shipped grasp model, used when `--model` is not given.
+pub const DEFAULT_GRASP_MODEL: &str = "models/grasp-cpu";
+/// The default hand.
+pub const DEFAULT_HAND: &str = "hands/dlr_hand2";
+
+/// The grasp network's input: the completion's probabilities on a gravity-aligned metric cube
+/// centred on the input cloud's bounding box. Cells outside the completion's unit cube (where it
+/// was never trained) are empty.
+pub fn occupancy_grid(
+    model: &CompletionModel,
+    c: &Completion,
+    resolution: usize,
+    half_extent: f32,
+) -> Result<OccupancyGrid> {
+    let center = c.norm.invert(Vec3::ZERO).to_array();
+    let grid = OccupancyGrid::try_sample(center, half_extent, resolution, |world: &[Vec3]| {
+        let local: Vec<Vec3> = world.iter().map(|&p| c.norm.apply(p)).collect();
+        let inside: Vec<usize> = (0..local.len()).filter(|&i| local[i].abs().max_element() <= 0.5).collect();
+        let pts: Vec<Vec3> = inside.iter().map(|&i| local[i]).collect();
+        let probs = model.decode(&c.latent, &pts)?;
+        let mut out = vec![0.0f32; world.len()];
+        for (&i, p) in inside.iter().zip(probs) {
+            out[i] = p;
+        }
+        Ok::<_, anyhow::Error>(out)
+    })?;
+    Ok(grid)
+}
+
+/// Arguments of `data grasp-train`.
+#[derive(Args, Debug)]
+pub struct GraspTrainDataArgs {
+    /// Dataset made by `data make` (its train split is used).
+    #[arg(long, value_name = "DATA")]
+    data: PathBuf,
+    /// Completion model whose predictions on each view's Kinect cloud form the network inputs.
+    #[arg(long, value_name = "MODEL", default_value = DEFAULT_COMPLETION)]
+    completion: PathBuf,
+    /// Output GDATA folder (meta.json, examples/*.npz).
+    #[arg(long, value_name = "GDATA")]
+    out: PathBuf,
+    /// The hand.
+    #[arg(long, default_value = DEFAULT_HAND)]
+    hand: PathBuf,
+    /// Views per object (the first V of the dataset's views).
+    #[arg(long, default_value_t = 2)]
+    views: usize,
+    /// Grasps the planner keeps per object.
+    #[arg(long, default_value_t = 10)]
+    grasps: usize,
+    /// Annealing chains of the planner.
+    #[arg(long, default_value_t = 24)]
+    chains: usize,
+    /// Use at most this many objects.
+    #[arg(long)]
+    limit: Option<usize>,
+    /// Stage-2 extra data: a trained grasp model (or stage-1 run) whose pose samples on each view
+    /// are labelled by the planner at that pose (kind 1 grasps).
+    #[arg(long, value_name = "MODEL")]
+    sampler: Option<PathBuf>,
+    /// Stage-2 extra poses per view (with --sampler).
+    #[arg(long, default_value_t = 32)]
+    extra: usize,
+    /// Grid resolution and half extent (m) of the network input.
+    #[arg(long, default_value_t = 32)]
+    resolution: usize,
+    /// Half edge of the input cube (m).
+    #[arg(long, default_value_t = 0.18)]
+    half_extent: f32,
+    /// Run seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// This process's shard (0-based); object i belongs to shard i % num-shards.
+    #[arg(long, default_value_t = 0)]
+    shard: usize,
+    /// Number of shards.
+    #[arg(long, default_value_t = 1)]
+    num_shards: usize,
+}
+
+fn example_path(out: &Path, id: &str, view: usize, extra: bool) -> PathBuf {
+    let suffix = if extra { "_s2" } else { "" };
+    out.join(EXAMPLES_DIR).join(format!("{id}_v{view:04}{suffix}.npz"))
+}
+
+/// Runs `data grasp-train`.
+pub fn run_data(a: GraspTrainDataArgs) -> Result<()> {
+    if a.num_shards == 0 || a.shard >= a.num_shards {
+        bail!("--shard {} of --num-shards {}: need 0 <= shard < num-shards", a.shard, a.num_shards);
+    }
+    let hand = Hand::load(&a.hand).with_context(|| format!("loading hand {}", a.hand.display()))?;
+    let model = CompletionModel::load(&a.completion)
+        .with_context(|| format!("loading completion model {}", a.completion.display()))?;
+    let sampler = match &a.sampler {
+        Some(p) => {
+            Some(PoseSampler::load(p).with_context(|| format!("loading pose sampler {}", p.display()))?)
+        }
+        None => None,
+    };
+    let ds = Dataset::open(&a.data, "train", InputDepth::Kinect, Some(a.views))?;
+    let meta = GraspMeta {
+        hand: hand.name.clone(),
+        dof: hand.dof(),
+        joint_names: hand.dofs.iter().map(|d| d.name.clone()).collect(),
+        resolution: a.resolution,
+        half_extent: a.half_extent,
+    };
+    GraspDataset::create(&a.out, &meta)?;
+    let n = a.limit.map_or(ds.objects.len(), |l| l.min(ds.objects.len()));
+    let mine: Vec<usize> = (0..n).filter(|i| i % a.num_shards == a.shard).collect();
+    let params = PlanParams { num_grasps: a.grasps, chains: a.chains, ..PlanParams::default() };
+    let pb = util::progress(mine.len() as u64, "objects");
+    let t0 = Instant::now();
+    let (mut written, mut skipped, mut failed, mut grasps_total) = (0usize, 0usize, 0usize, 0usize);
+    for &o in &mine {
+        let obj = &ds.objects[o];
+        let views = obj.views.len();
+        let done = (0..views).all(|v| {
+            example_path(&a.out, &obj.id, v, false).exists()
+                && (sampler.is_none() || example_path(&a.out, &obj.id, v, true).exists())
+        });
+        if done {
+            skipped += 1;
+            pb.inc(1);
+            continue;
+        }
+        let oseed = rand::Rng::next_u64(&mut rng::stream(a.seed, o as u64));
+        match label_object(&ds, o, &hand, &model, sampler.as_ref(), &params, &meta, &a, oseed) {
+            Ok(k) => {
+                written += 1;
+                grasps_total += k;
+            }
+            Err(e) => {
+                failed += 1;
+                tracing::warn!(object = %obj.id, "skipped: {e:#}");
+            }
+        }
+        pb.inc(1);
+    }
+    pb.finish_and_clear();
+    println!(
+        "shard {}/{}: {written} objects labelled ({grasps_total} planner grasps), {skipped} already done, \
+         {failed} failed; {:.1} s",
+        a.shard,
+        a.num_shards,
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn label_object(
+    ds: &Dataset,
+    o: usize,
+    hand: &Hand,
+    model: &CompletionModel,
+    sampler: Option<&PoseSampler>,
+    params: &PlanParams,
+    meta: &GraspMeta,
+    a: &GraspTrainDataArgs,
+    seed: u64,
+) -> Result<usize> {
+    let obj = &ds.objects[o];
+    // Views of one object share its pose unless the dataset is scale-augmented: plan once per
+    // distinct world mesh.
+    let mut plans: Vec<(f32, Mesh, Vec<(Pose, Vec<f32>, f32)>)> = Vec::new();
+    let mut planner_grasps = 0;
+    for v in 0..obj.views.len() {
+        let scale = obj.views[v].scale_z;
+        if !plans.iter().any(|(s, _, _)| *s == scale) {
+            let mesh = ds.world_mesh(o, v)?;
+            let plan = plan_object(&mesh, Some(obj.views[v].table_z), hand, params, seed)?;
+            let labels: Vec<(Pose, Vec<f32>, f32)> = plan
+                .grasps
+                .iter()
+                .map(|g| (g.closed.palm_pose, g.closed.q.clone(), g.quality as f32))
+                .collect();
+            tracing::debug!(object = %obj.id, grasps = labels.len(), "planned");
+            planner_grasps += labels.len();
+            plans.push((scale, mesh, labels));
+        }
+        let (_, mesh, labels) = plans.iter().find(|(s, _, _)| *s == scale).expect("just planned");
+        if labels.is_empty() {
+            bail!("the planner found no force-closure grasp");
+        }
+        let cloud = ds.cloud(o, v)?.as_ref().clone();
+        let c = pipeline::complete_cloud(model, cloud, &CompleteOptions { resolution: 16, threshold: 0.5 })?;
+        let grid = occupancy_grid(model, &c, meta.resolution, meta.half_extent)?;
+        let ex =
+            example_of(grid.clone(), labels.iter().map(|(p, q, s)| (*p, q.clone(), *s, GraspKind::Planner)));
+        ex.write(&example_path(&a.out, &obj.id, v, false), meta.dof)?;
+        if let Some(sampler) = sampler {
+            let planner = Planner::new(hand, mesh, Some(obj.views[v].table_z), params.clone())?;
+            let poses = sampler.sample(&grid, a.extra, seed ^ (v as u64) << 32)?;
+            let mut eval = QualityEvaluator::new(params.friction);
+            let mut extra = Vec::new();
+            for pose in poses {
+                if let Some(closed) = planner.close_at(&pose)? {
+                    let g = planner.score(closed, &mut eval)?;
+                    extra.push((
+                        g.closed.palm_pose,
+                        g.closed.q.clone(),
+                        g.quality as f32,
+                        GraspKind::Sampled,
+                    ));
+                }
+            }
+            example_of(grid, extra.into_iter()).write(&example_path(&a.out, &obj.id, v, true), meta.dof)?;
+        }
+    }
+    Ok(planner_grasps)
+}
+
+fn example_of(
+    grid: OccupancyGrid,
+    grasps: impl Iterator<Item = (Pose, Vec<f32>, f32, GraspKind)>,
+) -> GraspExample {
+    let mut ex = GraspExample {
+        grid,
+        positions: Vec::new(),
+        orientations: Vec::new(),
+        joints: Vec::new(),
+        quality: Vec::new(),
+        kind: Vec::new(),
+    };
+    for (p, q, s, k) in grasps {
+        ex.positions.push(p.translation);
+        ex.orientations.push(p.rotation.normalize());
+        ex.joints.extend(q);
+        ex.quality.push(s.max(0.0));
+        ex.kind.push(k);
+    }
+    ex
+}
+
+/// Arguments of `train grasp`.
+#[derive(Args, Debug)]
+pub struct TrainGraspArgs {
+    /// GDATA folder made by `data grasp-train`.
+    #[arg(long, value_name = "GDATA")]
+    data: PathBuf,
+    /// Which stage to train: 1 (pose likelihood) or 2 (joints, correction, quality; multi-head).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=2))]
+    stage: u32,
+    /// Training configuration: a preset (cpu, tiny) or a JSON file (configs/grasp/*.json).
+    #[arg(long, default_value = "cpu")]
+    config: String,
+    /// Run directory; both stages train into the same one, which then is the model directory.
+    #[arg(long, value_name = "RUN")]
+    out: PathBuf,
+    /// Continue the stage from its latest checkpoint.
+    #[arg(long)]
+    resume: bool,
+    /// Maximum number of epochs (overrides the configuration).
+    #[arg(long)]
+    epochs: Option<usize>,
+    /// Steps per epoch (overrides the configuration).
+    #[arg(long)]
+    steps_per_epoch: Option<usize>,
+    /// Stage-2 heads (overrides the configuration; 1 for the single-head ablation).
+    #[arg(long)]
+    heads: Option<usize>,
+    /// Seed (overrides the configuration).
+    #[arg(long)]
+    seed: Option<u64>,
+}
+
+/// Runs `train grasp`.
+pub fn run_train(a: TrainGraspArgs) -> Result<()> {
+    let stage = Stage::from_number(a.stage).context("--stage must be 1 or 2")?;
+    let mut cfg = match GraspTrainConfig::preset(&a.config) {
+        Some(c) => c,
+        None => GraspTrainConfig::load(Path::new(&a.config)).with_context(|| {
+            format!("--config {}: neither a preset (cpu, tiny) nor a readable file", a.config)
+        })?,
+    };
+    if let Some(e) = a.epochs {
+        cfg.max_epochs = e;
+    }
+    if let Some(s) = a.steps_per_epoch {
+        cfg.steps_per_epoch = Some(s);
+    }
+    if let Some(h) = a.heads {
+        cfg.net.heads = h;
+    }
+    if let Some(s) = a.seed {
+        cfg.seed = s;
+    }
+    let pb = util::progress(0, "epoch");
+    let mut last = 0;
+    let outcome = shapegrasp_grasp_net::train(&a.data, stage, &cfg, &a.out, a.resume, &mut |p| {
+        if p.epoch != last {
+            last = p.epoch;
+            pb.reset();
+            pb.set_length(p.steps as u64);
+            pb.set_message(format!("stage {} epoch {}", a.stage, p.epoch));
+        }
+        pb.set_position(p.step as u64);
+    })?;
+    pb.finish_and_clear();
+    if let Some(m) = outcome.state.history.last() {
+        tracing::info!(stage = a.stage, epochs = outcome.state.epoch, metrics = ?m, "training finished");
+    }
+    Ok(())
+}
+
+/// A predicted grasp checked by the analytical model.
+#[derive(Clone, Debug, Serialize)]
+pub struct Verified {
+    /// Epsilon of the re-closed hand (0 without force closure).
+    pub epsilon: f64,
+    /// Robust quality (epsilon, devalued when the +-2 cm check fails).
+    pub quality: f64,
+    /// Whether the predicted configuration is free of the object and the table (penetration
+    /// at most 2 mm).
+    pub collision_free: bool,
+    /// Deepest penetration of the predicted configuration (m).
+    pub penetration: f32,
+}
+
+/// Checks predicted grasps on a mesh (world frame, above the table z = `table_z`, if any): the predicted
+/// configuration's penetration, then the fingers closed from the predicted palm pose, epsilon and
+/// the robustness check. Returns the re-closed grasp records (same order).
+pub fn verify(
+    hand: &Hand,
+    mesh: &Mesh,
+    table_z: Option<f32>,
+    grasps: &[PredictedGrasp],
+) -> Result<Vec<(Verified, Option<GraspRecord>)>> {
+    use rayon::prelude::*;
+    let planner = Planner::new(hand, mesh, table_z, PlanParams::default())?;
+    let object = Object::new(mesh)?;
+    let scene = match table_z {
+        Some(z) => Scene::new(&object).with_table(z),
+        None => Scene::new(&object),
+    };
+    grasps
+        .par_iter()
+        .map_init(
+            || QualityEvaluator::new(PlanParams::default().friction),
+            |eval, g| -> Result<(Verified, Option<GraspRecord>)> {
+                let pose = g.pose();
+                let mut q = g.joints.clone();
+                hand.clamp(&mut q);
+                let links = hand.forward(&q, &pose)?;
+                let pen = hand.penetration(&links, &scene);
+                let penetration = pen.object.max(pen.table);
+                let (epsilon, quality, record) = match planner.close_at(&pose)? {
+                    Some(closed) => {
+                        let pg = planner.score(closed, eval)?;
+                        let rec = planner.to_file(std::slice::from_ref(&pg)).grasps.pop();
+                        (pg.epsilon, pg.quality, rec)
+                    }
+                    None => (0.0, 0.0, None),
+                };
+                Ok((Verified { epsilon, quality, collision_free: penetration <= 2e-3, penetration }, record))
+            },
+        )
+        .collect()
+}
+
+/// A predicted grasp as a grasp-file record (predicted joints and quality; `epsilon` 0 and no
+/// contacts until verified).
+fn record_of(hand: &Hand, meta: &GraspMeta, g: &PredictedGrasp) -> Result<GraspRecord> {
+    let mut q = hand.pregrasp.clone();
+    for (name, v) in meta.joint_names.iter().zip(&g.joints) {
+        if let Some(i) = hand.dof_index(name) {
+            q[i] = *v;
+        }
+    }
+    hand.clamp(&mut q);
+    Ok(GraspRecord {
+        position: g.position.to_array(),
+        orientation: g.orientation.normalize().to_array(),
+        joints: hand.joint_map(&q).into_iter().collect(),
+        epsilon: 0.0,
+        quality: g.quality as f64,
+        volume: None,
+        robust: None,
+        contacts: Vec::<ContactRecord>::new(),
+    })
+}
+
+/// Everything the `grasp` pipeline produced.
+pub struct GraspRun {
+    /// The completion.
+    pub completion: Completion,
+    /// The predictions, best first.
+    pub predicted: Vec<PredictedGrasp>,
+    /// The grasp file (world frame).
+    pub file: GraspFile,
+    /// Verification of the top grasps on the completed mesh, when asked.
+    pub verified: Vec<Verified>,
+    /// Stage timings (s).
+    pub timings: BTreeMap<String, f64>,
+}
+
+/// Options of [`run_pipeline`].
+pub struct PipelineOptions {
+    /// Poses sampled from stage 1.
+    pub n: usize,
+    /// Grasps kept (best predicted quality first).
+    pub top: usize,
+    /// Verify the kept grasps on the completed mesh.
+    pub verify: bool,
+    /// Mesh extraction resolution.
+    pub resolution: usize,
+    /// Seed of sampling and RANSAC.
+    pub seed: u64,
+}
+
+/// Depth image -> cloud -> completion -> grid -> stage 1 -> stage 2 -> ranked grasps.
+pub fn run_pipeline(
+    depth: &shapegrasp_sensor::DepthImage,
+    camera: &shapegrasp_sensor::Camera,
+    name: &str,
+    completion_model: &CompletionModel,
+    predictor: &GraspPredictor,
+    hand: &Hand,
+    opts: &PipelineOptions,
+) -> Result<GraspRun> {
+    let mut timings = BTreeMap::new();
+    let t = Instant::now();
+    let (cloud, table_z) = pipeline::object_cloud(depth, camera, name, opts.seed)?;
+    timings.insert("cloud_s".to_string(), t.elapsed().as_secs_f64());
+    let mut c = pipeline::complete_cloud(
+        completion_model,
+        cloud,
+        &CompleteOptions { resolution: opts.resolution, threshold: 0.5 },
+    )?;
+    c.timings.cloud_s = timings["cloud_s"];
+    timings.insert("encode_s".to_string(), c.timings.encode_s);
+    timings.insert("mesh_s".to_string(), c.timings.mesh_s);
+    let t = Instant::now();
+    let cfg = predictor.config();
+    let grid = occupancy_grid(completion_model, &c, cfg.resolution, cfg.half_extent)?;
+    timings.insert("grid_s".to_string(), t.elapsed().as_secs_f64());
+    let t = Instant::now();
+    let mut predicted = predictor.predict(&grid, opts.n, opts.seed)?;
+    timings.insert("grasp_network_s".to_string(), t.elapsed().as_secs_f64());
+    predicted.truncate(opts.top);
+    let total: f64 = timings.values().sum();
+    timings.insert("depth_to_grasps_s".to_string(), total);
+    let meta = predictor.meta();
+    let mut records =
+        predicted.iter().map(|g| record_of(hand, meta, g)).collect::<Result<Vec<GraspRecord>>>()?;
+    let mut verified = Vec::new();
+    if opts.verify && !c.mesh.faces.is_empty() {
+        let t = Instant::now();
+        let v = verify(hand, &c.mesh, table_z, &predicted)?;
+        for (rec, (ver, closed)) in records.iter_mut().zip(&v) {
+            rec.epsilon = ver.epsilon;
+            rec.robust = closed.as_ref().and_then(|c| c.robust);
+            if let Some(cl) = closed {
+                rec.contacts = cl.contacts.clone();
+            }
+        }
+        verified = v.into_iter().map(|(v, _)| v).collect();
+        timings.insert("verify_s".to_string(), t.elapsed().as_secs_f64());
+    }
+    let file = GraspFile { hand: hand.name.clone(), frame: "world".into(), grasps: records };
+    Ok(GraspRun { completion: c, predicted, file, verified, timings })
+}
+
+/// Arguments of `grasp`.
+#[derive(Args, Debug)]
+pub struct GraspArgs {
+    /// Depth image (16-bit PNG with the camera's depth_scale, or float32 .npy in metres).
+    #[arg(long)]
+    depth: PathBuf,
+    /// Camera JSON (intrinsics and world_from_camera pose).
+    #[arg(long)]
+    camera: PathBuf,
+    /// The hand.
+    #[arg(long, default_value = DEFAULT_HAND)]
+    hand: PathBuf,
+    /// Completion model directory.
+    #[arg(long, default_value = DEFAULT_COMPLETION)]
+    completion: PathBuf,
+    /// Grasp model directory (config.json, meta.json, stage1.bpk, stage2.bpk).
+    #[arg(long, default_value = DEFAULT_GRASP_MODEL)]
+    model: PathBuf,
+    /// Hand poses sampled from stage 1.
+    #[arg(long, default_value_t = 1000)]
+    n: usize,
+    /// Grasps written (best predicted quality first).
+    #[arg(long, default_value_t = 100)]
+    top: usize,
+    /// Re-score the written grasps with the analytical model on the completed mesh (finger
+    /// closing from the predicted pose, collision of the predicted configuration, epsilon,
+    /// +-2 cm robustness).
+    #[arg(long)]
+    verify: bool,
+    /// Mesh extraction resolution.
+    #[arg(long, default_value_t = 64)]
+    resolution: usize,
+    /// Seed of pose sampling and table RANSAC.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output grasp JSON (world frame).
+    #[arg(long)]
+    out: PathBuf,
+    /// Also write the completed mesh (world frame) here.
+    #[arg(long)]
+    mesh_out: Option<PathBuf>,
+}
+
+/// The grasp file plus the pipeline's timings (what `grasp` writes).
+#[derive(Serialize)]
+pub struct GraspOutput<'a> {
+    /// The grasp file fields.
+    #[serde(flatten)]
+    pub file: &'a GraspFile,
+    /// Stage timings in seconds.
+    pub timings: &'a BTreeMap<String, f64>,
+}
+
+/// Loads the models of the grasp pipeline; errors name the directory.
+pub fn load_models(
+    completion: &Path,
+    grasp: &Path,
+    hand: &Path,
+) -> Result<(CompletionModel, GraspPredictor, Hand)> {
+    let c = CompletionModel::load(completion)
+        .with_context(|| format!("loading completion model {}", completion.display()))?;
+    let g =
+        GraspPredictor::load(grasp).with_context(|| format!("loading grasp model {}", grasp.display()))?;
+    let h = Hand::load(hand).with_context(|| format!("loading hand {}", hand.display()))?;
+    if g.meta().dof != h.dof() || g.meta().hand != h.name {
+        bail!(
+            "grasp model {} was trained for hand {} ({} dof), not {} ({} dof)",
+            grasp.display(),
+            g.meta().hand,
+            g.meta().dof,
+            h.name,
+            h.dof()
+        );
+    }
+    Ok((c, g, h))
+}
+
+/// Runs `grasp`.
+pub fn run_grasp(a: GraspArgs) -> Result<()> {
+    let t = Instant::now();
+    let (cm, gm, hand) = load_models(&a.completion, &a.model, &a.hand)?;
+    let load_s = t.elapsed().as_secs_f64();
+    let (depth, camera) = pipeline::load_view(&a.depth, &a.camera)?;
+    let opts =
+        PipelineOptions { n: a.n, top: a.top, verify: a.verify, resolution: a.resolution, seed: a.seed };
+    let mut run = run_pipeline(&depth, &camera, &a.depth.display().to_string(), &cm, &gm, &hand, &opts)?;
+    run.timings.insert("model_load_s".into(), load_s);
+    util::write_json(&GraspOutput { file: &run.file, timings: &run.timings }, Some(&a.out))?;
+    if let Some(m) = &a.mesh_out {
+        if run.completion.mesh.faces.is_empty() {
+            tracing::warn!("the completion is empty: {} not written", m.display());
+        } else {
+            shapegrasp_geometry::io::save_mesh(m, &run.completion.mesh)?;
+        }
+    }
+    let line: Vec<String> = run.timings.iter().map(|(k, v)| format!("{k} {v:.3}")).collect();
+    println!("{} grasps -> {}; {}", run.file.grasps.len(), a.out.display(), line.join(", "));
+    if !run.verified.is_empty() {
+        let n = run.verified.len() as f64;
+        let fc = run.verified.iter().filter(|v| v.epsilon > 0.0).count() as f64 / n;
+        let free = run.verified.iter().filter(|v| v.collision_free).count() as f64 / n;
+        println!(
+            "verified on the completed mesh: force closure {:.0} %, collision-free {:.0} %",
+            100.0 * fc,
+            100.0 * free
+        );
+    }
+    Ok(())
+}
