@@ -436,8 +436,22 @@ pub struct EvalCompletionArgs {
     out: Option<PathBuf>,
 }
 
-/// One evaluation case, loaded on demand: (object name, view, world cloud, world GT mesh).
-type Case = Box<dyn Fn() -> Result<(String, usize, Vec<Vec3>, Mesh)>>;
+/// One evaluation view: the object's segmented cloud and its true mesh (world frame).
+pub struct EvalCase {
+    /// Object name.
+    pub name: String,
+    /// View number.
+    pub view: usize,
+    /// Segmented object cloud (world, m).
+    pub cloud: Vec<Vec3>,
+    /// Table height under the object (world z), if known.
+    pub table_z: Option<f32>,
+    /// True mesh (world, m).
+    pub gt: Mesh,
+}
+
+/// An evaluation case, loaded on demand.
+pub type Case = Box<dyn Fn() -> Result<EvalCase>>;
 
 #[derive(Serialize)]
 struct EvalRow {
@@ -466,27 +480,37 @@ fn stat(v: impl Iterator<Item = f64>) -> Stat {
     Stat { mean: m, std: var.sqrt() }
 }
 
-/// Runs `eval completion`.
-pub fn run_eval(a: EvalCompletionArgs) -> Result<()> {
-    let model =
-        CompletionModel::load(&a.model).with_context(|| format!("loading model {}", a.model.display()))?;
-    let opts = CompleteOptions { resolution: a.resolution, ..Default::default() };
-    let metric_opts =
-        ShapeEvalOptions { n_points: a.n_points, n_volume: a.n_volume, seed: a.seed, ..Default::default() };
+/// Builds the evaluation cases of a dataset split (its first `views` Kinect views per object) or
+/// of a folder of meshes in metres (each on a table, `views` random upper-hemisphere Kinect
+/// views).
+pub fn eval_cases(
+    data: Option<&Path>,
+    split: &str,
+    meshes: Option<&Path>,
+    views: usize,
+    limit: Option<usize>,
+    seed: u64,
+) -> Result<Vec<Case>> {
     let mut cases: Vec<Case> = Vec::new();
-    if let Some(data) = &a.data {
-        let ds = std::sync::Arc::new(Dataset::open(data, &a.split, InputDepth::Kinect, Some(a.views))?);
-        let n = a.limit.map_or(ds.objects.len(), |l| l.min(ds.objects.len()));
+    if let Some(data) = data {
+        let ds = std::sync::Arc::new(Dataset::open(data, split, InputDepth::Kinect, Some(views))?);
+        let n = limit.map_or(ds.objects.len(), |l| l.min(ds.objects.len()));
         for o in 0..n {
             for v in 0..ds.objects[o].views.len() {
                 let ds = ds.clone();
                 cases.push(Box::new(move || {
                     let cloud = ds.cloud(o, v)?.as_ref().clone();
-                    Ok((ds.objects[o].id.clone(), v, cloud, ds.world_mesh(o, v)?))
+                    Ok(EvalCase {
+                        name: ds.objects[o].id.clone(),
+                        view: v,
+                        cloud,
+                        table_z: Some(ds.objects[o].views[v].table_z),
+                        gt: ds.world_mesh(o, v)?,
+                    })
                 }));
             }
         }
-    } else if let Some(dir) = &a.meshes {
+    } else if let Some(dir) = meshes {
         let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
             .with_context(|| format!("{}: cannot list", dir.display()))?
             .flatten()
@@ -499,14 +523,12 @@ pub fn run_eval(a: EvalCompletionArgs) -> Result<()> {
             })
             .collect();
         files.sort();
-        if let Some(l) = a.limit {
+        if let Some(l) = limit {
             files.truncate(l);
         }
         if files.is_empty() {
             bail!("{}: no mesh files (ply, obj, stl, off)", dir.display());
         }
-        let views = a.views;
-        let seed = a.seed;
         for (oi, f) in files.into_iter().enumerate() {
             for v in 0..views {
                 let f = f.clone();
@@ -520,22 +542,33 @@ pub fn run_eval(a: EvalCompletionArgs) -> Result<()> {
                     let camera = Camera::kinect_v1(cam_pose);
                     let (depth, world) =
                         pipeline::simulate_on_table(&mesh, &camera, SensorMode::Kinect, obj_seed ^ v as u64)?;
-                    let (cloud, _) = pipeline::object_cloud(
+                    let (cloud, table_z) = pipeline::object_cloud(
                         &depth,
                         &camera,
                         &format!("{} view {v}", f.display()),
                         v as u64,
                     )?;
-                    Ok((name, v, cloud, world))
+                    Ok(EvalCase { name, view: v, cloud, table_z, gt: world })
                 }));
             }
         }
     }
+    Ok(cases)
+}
+
+/// Runs `eval completion`.
+pub fn run_eval(a: EvalCompletionArgs) -> Result<()> {
+    let model =
+        CompletionModel::load(&a.model).with_context(|| format!("loading model {}", a.model.display()))?;
+    let opts = CompleteOptions { resolution: a.resolution, ..Default::default() };
+    let metric_opts =
+        ShapeEvalOptions { n_points: a.n_points, n_volume: a.n_volume, seed: a.seed, ..Default::default() };
+    let cases = eval_cases(a.data.as_deref(), &a.split, a.meshes.as_deref(), a.views, a.limit, a.seed)?;
     let pb = util::progress(cases.len() as u64, "evaluating");
     let mut rows = Vec::new();
     let mut failures = 0usize;
     for case in &cases {
-        let (name, view, cloud, gt) = match case() {
+        let EvalCase { name, view, cloud, gt, .. } = match case() {
             Ok(c) => c,
             Err(e) => {
                 tracing::warn!("skipped: {e:#}");

@@ -18,6 +18,10 @@ pub enum EvalCmd {
     /// surface Chamfer-L1 (x10), F1, precision, recall (mean and std), on a dataset split or on a
     /// folder of meshes seen by simulated Kinect views.
     Completion(crate::cmd::completion::EvalCompletionArgs),
+    /// Grasp success of a grasp model on held-out objects: the top-K predicted grasps per view
+    /// checked on the true mesh (force closure after finger closing, collision of the predicted
+    /// configuration, robust quality), and the time per view.
+    Grasp(crate::cmd::grasp::EvalGraspArgs),
 }
 
 /// Arguments of `eval shape`.
@@ -50,6 +54,7 @@ pub struct ShapeArgs {
 pub fn run(cmd: EvalCmd) -> Result<()> {
     match cmd {
         EvalCmd::Completion(a) => crate::cmd::completion::run_eval(a),
+        EvalCmd::Grasp(a) => crate::cmd::grasp::run_eval(a),
         EvalCmd::Shape(a) => {
             let pred = load_mesh(&a.pred)?;
             let gt = load_mesh(&a.gt)?;

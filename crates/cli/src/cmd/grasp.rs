@@ -447,16 +447,33 @@ pub fn run_pipeline(
     hand: &Hand,
     opts: &PipelineOptions,
 ) -> Result<GraspRun> {
-    let mut timings = BTreeMap::new();
     let t = Instant::now();
     let (cloud, table_z) = pipeline::object_cloud(depth, camera, name, opts.seed)?;
-    timings.insert("cloud_s".to_string(), t.elapsed().as_secs_f64());
-    let mut c = pipeline::complete_cloud(
+    let cloud_s = t.elapsed().as_secs_f64();
+    let mut run = run_on_cloud(cloud, table_z, completion_model, predictor, hand, opts)?;
+    run.timings.insert("cloud_s".to_string(), cloud_s);
+    let total =
+        run.timings.iter().filter(|(k, _)| k.as_str() != "verify_s" && k.as_str() != "depth_to_grasps_s");
+    let total: f64 = total.map(|(_, v)| v).sum();
+    run.timings.insert("depth_to_grasps_s".to_string(), total);
+    Ok(run)
+}
+
+/// The pipeline from a segmented object cloud (world frame) and the table height under it.
+pub fn run_on_cloud(
+    cloud: Vec<Vec3>,
+    table_z: Option<f32>,
+    completion_model: &CompletionModel,
+    predictor: &GraspPredictor,
+    hand: &Hand,
+    opts: &PipelineOptions,
+) -> Result<GraspRun> {
+    let mut timings = BTreeMap::new();
+    let c = pipeline::complete_cloud(
         completion_model,
         cloud,
         &CompleteOptions { resolution: opts.resolution, threshold: 0.5 },
     )?;
-    c.timings.cloud_s = timings["cloud_s"];
     timings.insert("encode_s".to_string(), c.timings.encode_s);
     timings.insert("mesh_s".to_string(), c.timings.mesh_s);
     let t = Instant::now();
@@ -467,8 +484,6 @@ pub fn run_pipeline(
     let mut predicted = predictor.predict(&grid, opts.n, opts.seed)?;
     timings.insert("grasp_network_s".to_string(), t.elapsed().as_secs_f64());
     predicted.truncate(opts.top);
-    let total: f64 = timings.values().sum();
-    timings.insert("depth_to_grasps_s".to_string(), total);
     let meta = predictor.meta();
     let mut records =
         predicted.iter().map(|g| record_of(hand, meta, g)).collect::<Result<Vec<GraspRecord>>>()?;
@@ -596,6 +611,144 @@ pub fn run_grasp(a: GraspArgs) -> Result<()> {
             100.0 * fc,
             100.0 * free
         );
+    }
+    Ok(())
+}
+
+/// Arguments of `eval grasp`.
+#[derive(Args, Debug)]
+pub struct EvalGraspArgs {
+    /// Grasp model directory.
+    #[arg(long, default_value = DEFAULT_GRASP_MODEL)]
+    model: PathBuf,
+    /// Completion model directory.
+    #[arg(long, default_value = DEFAULT_COMPLETION)]
+    completion: PathBuf,
+    /// The hand.
+    #[arg(long, default_value = DEFAULT_HAND)]
+    hand: PathBuf,
+    /// A dataset made by `data make` (evaluates --split of it, on its Kinect views).
+    #[arg(long, conflicts_with = "meshes", required_unless_present = "meshes")]
+    data: Option<PathBuf>,
+    /// Dataset split.
+    #[arg(long, default_value = "val")]
+    split: String,
+    /// A folder of meshes in metres (e.g. YCB): each on a table, seen from --views Kinect views.
+    #[arg(long)]
+    meshes: Option<PathBuf>,
+    /// Views per object.
+    #[arg(long, default_value_t = 1)]
+    views: usize,
+    /// Evaluate at most this many objects.
+    #[arg(long)]
+    limit: Option<usize>,
+    /// Poses sampled from stage 1 per view.
+    #[arg(long, default_value_t = 1000)]
+    n: usize,
+    /// Best predicted grasps checked on the true mesh per view.
+    #[arg(long, default_value_t = 10)]
+    top: usize,
+    /// Mesh extraction resolution of the completion.
+    #[arg(long, default_value_t = 64)]
+    resolution: usize,
+    /// Seed of views, noise and sampling.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Write the report (summary and per-view rows) as JSON here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(Serialize)]
+struct GraspEvalRow {
+    object: String,
+    view: usize,
+    checked: usize,
+    force_closure: f64,
+    collision_free: f64,
+    force_closure_and_free: f64,
+    mean_robust_quality: f64,
+    best_robust_quality: f64,
+    seconds: f64,
+}
+
+/// Runs `eval grasp`: for the top-K predicted grasps of each view, the fraction in force closure
+/// (epsilon > 0 after closing the fingers from the predicted pose on the TRUE mesh), the fraction
+/// whose predicted configuration is collision-free, both, and the mean robust quality.
+pub fn run_eval(a: EvalGraspArgs) -> Result<()> {
+    let (cm, gm, hand) = load_models(&a.completion, &a.model, &a.hand)?;
+    let cases = crate::cmd::completion::eval_cases(
+        a.data.as_deref(),
+        &a.split,
+        a.meshes.as_deref(),
+        a.views,
+        a.limit,
+        a.seed,
+    )?;
+    let opts = PipelineOptions { n: a.n, top: a.top, verify: false, resolution: a.resolution, seed: a.seed };
+    let pb = util::progress(cases.len() as u64, "evaluating");
+    let mut rows = Vec::new();
+    let mut skipped = 0;
+    for case in &cases {
+        let c = match case() {
+            Ok(c) => c,
+            Err(e) => {
+                tracing::warn!("skipped: {e:#}");
+                skipped += 1;
+                pb.inc(1);
+                continue;
+            }
+        };
+        let t = Instant::now();
+        let run = run_on_cloud(c.cloud, c.table_z, &cm, &gm, &hand, &opts)?;
+        let seconds = t.elapsed().as_secs_f64();
+        let checks = verify(&hand, &c.gt, c.table_z, &run.predicted)?;
+        let k = checks.len().max(1) as f64;
+        let frac = |f: &dyn Fn(&Verified) -> bool| checks.iter().filter(|(v, _)| f(v)).count() as f64 / k;
+        rows.push(GraspEvalRow {
+            object: c.name,
+            view: c.view,
+            checked: checks.len(),
+            force_closure: frac(&|v| v.epsilon > 0.0),
+            collision_free: frac(&|v| v.collision_free),
+            force_closure_and_free: frac(&|v| v.epsilon > 0.0 && v.collision_free),
+            mean_robust_quality: checks.iter().map(|(v, _)| v.quality).sum::<f64>() / k,
+            best_robust_quality: checks.iter().map(|(v, _)| v.quality).fold(0.0, f64::max),
+            seconds,
+        });
+        pb.inc(1);
+    }
+    pb.finish_and_clear();
+    if rows.is_empty() {
+        bail!("no view could be evaluated ({skipped} skipped)");
+    }
+    let n = rows.len() as f64;
+    let mean = |f: fn(&GraspEvalRow) -> f64| rows.iter().map(f).sum::<f64>() / n;
+    let summary = serde_json::json!({
+        "views": rows.len(), "skipped": skipped, "top": a.top, "poses": a.n,
+        "force_closure": mean(|r| r.force_closure), "collision_free": mean(|r| r.collision_free),
+        "force_closure_and_collision_free": mean(|r| r.force_closure_and_free),
+        "mean_robust_quality": mean(|r| r.mean_robust_quality),
+        "best_robust_quality": mean(|r| r.best_robust_quality),
+        "seconds_per_view": mean(|r| r.seconds),
+    });
+    println!(
+        "{} views ({} skipped), top {} of {} poses each, checked on the true meshes:\n\
+         | force closure % | collision-free % | both % | mean robust quality | best robust quality | s / view |\n\
+         |---|---|---|---|---|---|\n| {:.1} | {:.1} | {:.1} | {:.4} | {:.4} | {:.2} |",
+        rows.len(),
+        skipped,
+        a.top,
+        a.n,
+        100.0 * mean(|r| r.force_closure),
+        100.0 * mean(|r| r.collision_free),
+        100.0 * mean(|r| r.force_closure_and_free),
+        mean(|r| r.mean_robust_quality),
+        mean(|r| r.best_robust_quality),
+        mean(|r| r.seconds)
+    );
+    if let Some(out) = &a.out {
+        util::write_json(&serde_json::json!({"summary": summary, "rows": rows}), Some(out))?;
     }
     Ok(())
 }
