@@ -29,6 +29,10 @@ pub struct GraspFile {
     pub frame: String,
     /// The grasps, best first.
     pub grasps: Vec<GraspRecord>,
+    /// Wall time of each stage of the run that made the file, in seconds (optional; the `grasp`
+    /// command writes it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timings: Option<BTreeMap<String, f64>>,
 }
 
 /// One grasp.

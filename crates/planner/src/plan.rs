@@ -560,6 +560,7 @@ impl<'a> Planner<'a> {
     /// The grasps as the project's JSON format.
     pub fn to_file(&self, grasps: &[PlannedGrasp]) -> GraspFile {
         GraspFile {
+            timings: None,
             hand: self.hand.name.clone(),
             frame: "world".into(),
             grasps: grasps

@@ -247,7 +247,15 @@ pub fn run_train(a: TrainCompletionArgs) -> Result<()> {
     let t = Instant::now();
     let train_src =
         DatasetSource::open(&info.data, "train", info.variant.input(), info.max_views, info.queries)?;
-    let val_src = DatasetSource::open(&info.data, "val", info.variant.input(), info.max_views, info.queries)?;
+    let val_src =
+        match DatasetSource::open(&info.data, "val", info.variant.input(), info.max_views, info.queries) {
+            Ok(v) => v,
+            Err(e) => {
+                // Tiny datasets (fewer than 5 objects per category) have an empty val split.
+                tracing::warn!("{e:#}: validating on the training split");
+                DatasetSource::open(&info.data, "train", info.variant.input(), info.max_views, info.queries)?
+            }
+        };
     tracing::info!(
         train_views = train_src.len(),
         val_views = val_src.len(),

@@ -26,7 +26,7 @@ use shapegrasp_sensor::kinect::SensorMode;
 
 use crate::cmd::completion::DEFAULT_MODEL as DEFAULT_COMPLETION;
 use crate::cmd::grasp::{
-    DEFAULT_GRASP_MODEL, DEFAULT_HAND, GraspOutput, PipelineOptions, load_models, run_pipeline, verify,
+    DEFAULT_GRASP_MODEL, DEFAULT_HAND, PipelineOptions, load_models, run_pipeline, verify,
 };
 use crate::{pipeline, util};
 
@@ -126,15 +126,13 @@ pub fn run(a: DemoArgs) -> Result<()> {
     let opts = PipelineOptions { n, top: a.top.max(1), verify: false, resolution, seed: a.seed };
     let mut run = run_pipeline(&depth, &camera, "demo depth", &cm, &gm, &hand, &opts)?;
     run.timings.insert("model_load_s".into(), load_s);
+    run.file.timings = Some(run.timings.clone());
     let c = &run.completion;
     save_point_cloud_ply(&a.out.join("cloud.ply"), &c.cloud)?;
     if !c.mesh.faces.is_empty() {
         save_mesh(&a.out.join("mesh.ply"), &c.mesh)?;
     }
-    util::write_json(
-        &GraspOutput { file: &run.file, timings: &run.timings },
-        Some(&a.out.join("grasps.json")),
-    )?;
+    util::write_json(&run.file, Some(&a.out.join("grasps.json")))?;
 
     let t = Instant::now();
     let eval = if a.small {

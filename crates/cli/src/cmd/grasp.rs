@@ -501,7 +501,7 @@ pub fn run_on_cloud(
         verified = v.into_iter().map(|(v, _)| v).collect();
         timings.insert("verify_s".to_string(), t.elapsed().as_secs_f64());
     }
-    let file = GraspFile { hand: hand.name.clone(), frame: "world".into(), grasps: records };
+    let file = GraspFile { hand: hand.name.clone(), frame: "world".into(), grasps: records, timings: None };
     Ok(GraspRun { completion: c, predicted, file, verified, timings })
 }
 
@@ -548,16 +548,6 @@ pub struct GraspArgs {
     mesh_out: Option<PathBuf>,
 }
 
-/// The grasp file plus the pipeline's timings (what `grasp` writes).
-#[derive(Serialize)]
-pub struct GraspOutput<'a> {
-    /// The grasp file fields.
-    #[serde(flatten)]
-    pub file: &'a GraspFile,
-    /// Stage timings in seconds.
-    pub timings: &'a BTreeMap<String, f64>,
-}
-
 /// Loads the models of the grasp pipeline; errors name the directory.
 pub fn load_models(
     completion: &Path,
@@ -592,7 +582,9 @@ pub fn run_grasp(a: GraspArgs) -> Result<()> {
         PipelineOptions { n: a.n, top: a.top, verify: a.verify, resolution: a.resolution, seed: a.seed };
     let mut run = run_pipeline(&depth, &camera, &a.depth.display().to_string(), &cm, &gm, &hand, &opts)?;
     run.timings.insert("model_load_s".into(), load_s);
-    util::write_json(&GraspOutput { file: &run.file, timings: &run.timings }, Some(&a.out))?;
+    run.file.timings = Some(run.timings.clone());
+    run.file.validate(&a.out.display().to_string())?;
+    util::write_json(&run.file, Some(&a.out))?;
     if let Some(m) = &a.mesh_out {
         if run.completion.mesh.faces.is_empty() {
             tracing::warn!("the completion is empty: {} not written", m.display());

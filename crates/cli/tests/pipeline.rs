@@ -1,0 +1,229 @@
+//! The learned pipeline end to end on a tiny dataset: `data make` -> `train completion` (with
+//! resume) -> `complete` -> `data grasp-train` -> `train grasp` (both stages) -> `grasp`, and
+//! `demo` with the shipped weights. Small settings throughout; the numbers checked are the file
+//! contents (shapes, frames, counts), not learning quality (the crates' tests cover that).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use shapegrasp_geometry::io::npy::read_npy;
+use shapegrasp_planner::format::GraspFile;
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn shapegrasp() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_shapegrasp"));
+    c.current_dir(repo());
+    c
+}
+
+fn ok(c: &mut Command) -> String {
+    let o = c.output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(o.status.success(), "{err}");
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn fails(c: &mut Command) -> String {
+    let o = c.output().unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(err.trim().lines().count(), 1, "one error line expected: {err}");
+    err
+}
+
+#[test]
+fn train_complete_and_grasp_on_a_tiny_dataset() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
+    let (data, run, gdata, grun) = (p("data"), p("run"), p("gdata"), p("grun"));
+    ok(shapegrasp().args([
+        "-q",
+        "data",
+        "make",
+        "--procedural",
+        "3",
+        "--small",
+        "--views",
+        "2",
+        "--out",
+        &data,
+    ]));
+
+    // Completion: two epochs, then resume for a third; the log holds exactly three epochs.
+    let train = |extra: &[&str]| {
+        let mut c = shapegrasp();
+        c.args(["-q", "train", "completion", "--out", &run, "--steps-per-epoch", "2", "--batch-size", "2"]);
+        c.args(extra);
+        ok(&mut c);
+    };
+    train(&["--data", &data, "--config", "tiny", "--epochs", "2", "--queries", "256"]);
+    train(&["--resume", "--epochs", "3"]);
+    let log = std::fs::read_to_string(dir.path().join("run/metrics.jsonl")).unwrap();
+    let epochs: Vec<u64> = log
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["epoch"].as_u64().unwrap())
+        .collect();
+    assert_eq!(epochs, [1, 2, 3]);
+
+    // complete: files, grid shape, probabilities, bounds around the cloud.
+    let view =
+        dir.path().join("data").read_dir().unwrap().map(|e| e.unwrap().path()).find(|p| p.is_dir()).unwrap();
+    let depth = view.join("views/0000/kinect.png");
+    let camera = view.join("views/0000/camera.json");
+    let (d, c) = (depth.to_str().unwrap(), camera.to_str().unwrap());
+    let out = p("complete");
+    let stdout = ok(shapegrasp().args([
+        "-q",
+        "complete",
+        "--depth",
+        d,
+        "--camera",
+        c,
+        "--model",
+        &run,
+        "--resolution",
+        "16",
+        "--grid-resolution",
+        "8",
+        "--out",
+        &out,
+    ]));
+    assert!(stdout.contains("depth -> mesh"), "{stdout}");
+    let occ = read_npy(&dir.path().join("complete/occupancy.npy")).unwrap();
+    assert_eq!(occ.shape, vec![8, 8, 8]);
+    assert!(occ.to_f32("occ").unwrap().iter().all(|v| (0.0..=1.0).contains(v)));
+    let grid: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("complete/grid.json")).unwrap())
+            .unwrap();
+    assert_eq!(grid["frame"], "world");
+    assert!(dir.path().join("complete/cloud.ply").is_file());
+
+    // Grasp data and both stages (tiny network: 8^3 grids).
+    ok(shapegrasp().args([
+        "-q",
+        "data",
+        "grasp-train",
+        "--data",
+        &data,
+        "--completion",
+        &run,
+        "--out",
+        &gdata,
+        "--views",
+        "1",
+        "--grasps",
+        "3",
+        "--chains",
+        "6",
+        "--resolution",
+        "8",
+    ]));
+    let examples = std::fs::read_dir(dir.path().join("gdata/examples")).unwrap().count();
+    assert!(examples >= 1, "no grasp example written");
+    for stage in ["1", "2"] {
+        ok(shapegrasp().args([
+            "-q",
+            "train",
+            "grasp",
+            "--data",
+            &gdata,
+            "--stage",
+            stage,
+            "--config",
+            "tiny",
+            "--out",
+            &grun,
+            "--epochs",
+            "1",
+            "--steps-per-epoch",
+            "2",
+        ]));
+    }
+    let gout = p("grasps.json");
+    ok(shapegrasp().args([
+        "-q",
+        "grasp",
+        "--depth",
+        d,
+        "--camera",
+        c,
+        "--completion",
+        &run,
+        "--model",
+        &grun,
+        "--n",
+        "40",
+        "--top",
+        "5",
+        "--resolution",
+        "16",
+        "--verify",
+        "--out",
+        &gout,
+    ]));
+    let g = GraspFile::read(Path::new(&gout)).unwrap();
+    assert_eq!(g.grasps.len(), 5);
+    assert_eq!(g.hand, "dlr_hand2");
+    let t = g.timings.as_ref().unwrap();
+    for k in ["cloud_s", "encode_s", "mesh_s", "grasp_network_s", "depth_to_grasps_s"] {
+        assert!(t[k] >= 0.0, "{k} missing");
+    }
+    for r in &g.grasps {
+        assert_eq!(r.joints.len(), 16, "12 actuated + 4 coupled joints");
+        let n: f32 = r.orientation.iter().map(|x| x * x).sum();
+        assert!((n - 1.0).abs() < 1e-4);
+    }
+
+    // Bad inputs: one error line, no output.
+    let bad = p("bad.json");
+    let e = fails(shapegrasp().args([
+        "grasp",
+        "--depth",
+        d,
+        "--camera",
+        c,
+        "--completion",
+        &run,
+        "--model",
+        &p("nothing"),
+        "--out",
+        &bad,
+    ]));
+    assert!(e.contains("nothing"), "{e}");
+    std::fs::write(dir.path().join("cam.json"), "{not json").unwrap();
+    let e = fails(shapegrasp().args([
+        "complete",
+        "--depth",
+        d,
+        "--camera",
+        &p("cam.json"),
+        "--model",
+        &run,
+        "--out",
+        &out,
+    ]));
+    assert!(e.contains("cam.json"), "{e}");
+    assert!(!Path::new(&bad).exists());
+}
+
+#[test]
+fn demo_runs_with_the_shipped_weights() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    let stdout = ok(shapegrasp().args(["-q", "demo", "--small", "--out", out.to_str().unwrap()]));
+    assert!(stdout.contains("completion vs truth"), "{stdout}");
+    for f in ["depth.png", "depth_preview.png", "camera.json", "cloud.ply", "gt_mesh.ply", "scene.png"] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let g = GraspFile::read(&out.join("grasps.json")).unwrap();
+    assert_eq!(g.grasps.len(), 10);
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let iou = r["completion"]["iou"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&iou));
+    let fc = r["grasps"]["force_closure_rate"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&fc));
+}
