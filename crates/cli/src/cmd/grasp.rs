@@ -73,6 +73,11 @@ pub struct GraspTrainDataArgs {
     /// Views per object (the first V of the dataset's views).
     #[arg(long, default_value_t = 2)]
     views: usize,
+    /// Planner labels made by `data grasps` (one `<id>.json` per object, in the dataset's world
+    /// frame): used instead of planning again, so that inputs from a new completion model are
+    /// cheap to remake. Objects without a file are planned.
+    #[arg(long, value_name = "GRASPS")]
+    labels: Option<PathBuf>,
     /// Grasps the planner keeps per object.
     #[arg(long, default_value_t = 10)]
     grasps: usize,
@@ -197,12 +202,28 @@ fn label_object(
         let scale = obj.views[v].scale_z;
         if !plans.iter().any(|(s, _, _)| *s == scale) {
             let mesh = ds.world_mesh(o, v)?;
-            let plan = plan_object(&mesh, Some(obj.views[v].table_z), hand, params, seed)?;
-            let labels: Vec<(Pose, Vec<f32>, f32)> = plan
-                .grasps
-                .iter()
-                .map(|g| (g.closed.palm_pose, g.closed.q.clone(), g.quality as f32))
-                .collect();
+            let file = a.labels.as_ref().map(|d| d.join(format!("{}.json", obj.id))).filter(|f| f.is_file());
+            let labels: Vec<(Pose, Vec<f32>, f32)> = match file {
+                // `data grasps` labels the unaugmented pose only.
+                Some(f) if scale == 1.0 => {
+                    let g = GraspFile::read(&f)?;
+                    g.grasps
+                        .iter()
+                        .map(|r| {
+                            let q = hand.config_from_map(&r.joints)?;
+                            let pose = Pose::from_parts(
+                                Vec3::from_array(r.position),
+                                shapegrasp_geometry::math::Quat::from_array(r.orientation).normalize(),
+                            );
+                            Ok((pose, q, r.quality as f32))
+                        })
+                        .collect::<Result<_>>()?
+                }
+                _ => {
+                    let plan = plan_object(&mesh, Some(obj.views[v].table_z), hand, params, seed)?;
+                    plan.grasps.iter().map(|g| (g.closed.palm_pose, g.closed.q.clone(), g.quality as f32)).collect()
+                }
+            };
             tracing::debug!(object = %obj.id, grasps = labels.len(), "planned");
             planner_grasps += labels.len();
             plans.push((scale, mesh, labels));
