@@ -295,9 +295,52 @@ impl<'a> Planner<'a> {
     }
 
     fn close(&self, scene: &Scene, pose: &Pose) -> Result<Option<ClosedGrasp>> {
+        let q = self.preshape(pose);
         self.hand
-            .close(scene, pose, &self.hand.pregrasp, &self.params.close)
+            .close(scene, pose, &q, &self.params.close)
             .map_err(|e| PlannerError::invalid("finger closing", e.to_string()))
+    }
+
+    /// The start posture at palm pose `pose`: the pre-grasp posture, with every finger that
+    /// would reach through the table pre-closed along its closing motion (steps of 0.05 rad of
+    /// the fastest joint) until it clears the table. The DLR hand's opened thumb points 16 cm
+    /// along the approach: from above, every object lower than that had the thumb through the
+    /// table. Depends on the palm pose and the table only (not on the object), so the robustness
+    /// check re-closes from the same posture.
+    pub fn preshape(&self, pose: &Pose) -> Vec<f32> {
+        let mut q = self.hand.pregrasp.clone();
+        let Some(z) = self.table_z else { return q };
+        let scene = Scene::new(&self.object).with_table(z);
+        let mut poses = vec![Pose::IDENTITY; self.hand.links.len()];
+        let clearance = 2.0 * self.params.close.touch_tolerance;
+        for finger in &self.hand.fingers {
+            let vmax = finger.closing.iter().map(|&(_, v)| v.abs()).fold(0.0f32, f32::max);
+            if vmax <= 0.0 {
+                continue;
+            }
+            for _ in 0..64 {
+                self.hand.forward_into(&q, pose, &mut poses);
+                let low = finger
+                    .links
+                    .iter()
+                    .map(|&l| self.hand.link_table_gap(l, &poses[l], &scene))
+                    .fold(f32::INFINITY, f32::min);
+                if low >= clearance {
+                    break;
+                }
+                let mut moved = false;
+                for &(d, v) in &finger.closing {
+                    let dof = &self.hand.dofs[d];
+                    let next = (q[d] + 0.05 * v / vmax).clamp(dof.lower, dof.upper);
+                    moved |= next != q[d];
+                    q[d] = next;
+                }
+                if !moved {
+                    break;
+                }
+            }
+        }
+        q
     }
 
     /// Contacts of a closed grasp in the object frame (= world; the object is not moved).
@@ -372,7 +415,7 @@ impl<'a> Planner<'a> {
             pose = self.hand.pose_facing(p, dir, roll, -depth);
             let Some(z) = self.table_z else { return pose };
             let clear = |pose: &Pose, poses: &mut [Pose]| {
-                self.hand.forward_into(&self.hand.pregrasp, pose, poses);
+                self.hand.forward_into(&self.preshape(pose), pose, poses);
                 let scene = Scene::new(&self.object).with_table(z);
                 (0..poses.len())
                     .all(|l| self.hand.link_table_gap(l, &poses[l], &scene) >= -self.params.max_penetration)
