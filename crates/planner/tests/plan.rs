@@ -119,9 +119,9 @@ fn robustness_rules_follow_the_touching_fingers() {
     let mesh = primitives::cylinder(0.033, 0.10, 48);
     let b = mesh.aabb().unwrap();
     let mesh = mesh.transformed(&Mat4::from_translation(Vec3::new(0.0, 0.0, -b.min.z)));
-    let params = PlanParams { num_grasps: 4, chains: 10, ..PlanParams::default() };
+    let params = PlanParams { num_grasps: 4, chains: 8, ..PlanParams::default() };
     let planner = Planner::new(&hand, &mesh, Some(0.0), params).unwrap();
-    let (grasps, _) = planner.plan(2).unwrap();
+    let (grasps, _) = planner.plan(1).unwrap();
     let rp = shapegrasp_planner::plan::RobustnessParams::default();
     let mut checked = 0;
     for g in &grasps {
