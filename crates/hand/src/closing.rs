@@ -12,6 +12,10 @@
 //!    extra contacts at its sidecar contact points that lie within `contact_point_tolerance` of
 //!    the surface.
 //!
+//! Every gap query goes through [`Hand::link_object_gap`]: the object's distance grid bounds it,
+//! and exact queries run only on link pieces that may be within a few millimetres, so decisions
+//! are those of the exact queries at a fraction of the cost.
+//!
 //! Self-collision between fingers is not checked (as the planner does not need it).
 
 use shapegrasp_geometry::math::{Pose, Vec3};

@@ -7,8 +7,10 @@
 //!   pre-grasp posture.
 //! - [`kinematics`]: [`Hand::forward`], [`Hand::forward_into`] (allocation-free) and
 //!   [`Hand::forward_batch`] (rayon).
-//! - [`collision`]: [`Object`] (mesh + BVH), [`Scene`] (object pose, table height), signed gaps
-//!   and penetration depth.
+//! - [`collision`]: [`Object`] (mesh + BVH + distance grid), [`Scene`] (object pose, table
+//!   height), signed gaps and penetration depth.
+//! - [`grid`]: [`DistanceGrid`], the conservative signed-distance grid that serves as the broad
+//!   phase: provable bounds, exact queries only near the surface.
 //! - [`closing`]: [`Hand::close`]: back off along the approach axis, close the fingers, return
 //!   joint angles and [`Contact`]s.
 //! - [`mesh`]: the hand as a triangle mesh at a configuration; [`render`]: PNG pictures.
