@@ -141,6 +141,7 @@ mod tests {
 
     fn sample() -> GraspFile {
         GraspFile {
+            timings: None,
             hand: "h".into(),
             frame: "world".into(),
             grasps: vec![GraspRecord {
