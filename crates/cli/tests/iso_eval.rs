@@ -98,6 +98,22 @@ fn iso_then_eval() {
     assert!((iou - expect).abs() < 0.01, "iou {iou} vs {expect}");
     let cd = shifted["chamfer_l1"].as_f64().unwrap();
     assert!(cd > 0.01 && cd < 0.04, "{shifted}");
+
+    // An empty prediction (a PLY without faces) scores the worst case, as in ONet.
+    let empty = dir.path().join("empty.ply");
+    std::fs::write(
+        &empty,
+        "ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\nproperty float z\n\
+         element face 0\nproperty list uchar int vertex_indices\nend_header\n",
+    )
+    .unwrap();
+    let e = eval(&empty);
+    for (k, v) in [("iou", 0.0), ("f1", 0.0), ("surface_f1", 0.0), ("normal_consistency", -1.0)] {
+        assert_eq!(e[k].as_f64(), Some(v), "{k}: {e}");
+    }
+    for k in ["chamfer_l1", "accuracy", "completeness"] {
+        assert!((e[k].as_f64().unwrap() - 3f64.sqrt()).abs() < 1e-12, "{k}: {e}");
+    }
 }
 
 #[test]

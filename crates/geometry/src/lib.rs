@@ -30,6 +30,7 @@ pub mod mc;
 pub mod mesh;
 pub mod metrics;
 pub mod mise;
+pub mod nn;
 pub mod occupancy;
 pub mod primitives;
 pub mod queries;

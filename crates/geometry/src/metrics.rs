@@ -7,10 +7,10 @@
 //!   accuracy (mean distance pred -> GT), completeness (mean GT -> pred), Chamfer-L1 (their
 //!   mean), precision / recall / F1 at a distance threshold tau, and normal consistency.
 //!
-//! Nearest neighbours come from kiddo's `ImmutableKdTree`, queried in parallel with rayon. Sums
-//! are accumulated in f64 over fixed chunks, so results do not depend on the thread count.
+//! Nearest neighbours come from [`crate::nn::PointGrid`] (a uniform grid sized to the point
+//! density, exact, with a kiddo KD-tree fallback for far queries), queried in parallel with rayon.
+//! Sums are accumulated in f64 over fixed chunks, so results do not depend on the thread count.
 
-use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use rand::RngExt;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -18,6 +18,7 @@ use serde::Serialize;
 use crate::error::{GeometryError, Result};
 use crate::math::Vec3;
 use crate::mesh::Mesh;
+use crate::nn::PointGrid;
 use crate::occupancy::Occupancy;
 use crate::{rng, sample};
 
@@ -205,21 +206,15 @@ pub fn surface_metrics(
     if !(tau.is_finite() && tau > 0.0) {
         return Err(GeometryError::invalid("tau", format!("{tau}: must be finite and positive")));
     }
-    let normals = match (pred_normals, gt_normals) {
-        (Some(a), Some(b)) => Some((a, b)),
-        _ => None,
-    };
-    // Both sets in Morton order: consecutive queries then visit the same tree leaves, which
-    // halves the query time (the sums do not depend on the order of the points).
-    let ((pred, pred_n), (gt, gt_n)) =
-        rayon::join(|| morton_sorted(pred, normals.map(|n| n.0)), || morton_sorted(gt, normals.map(|n| n.1)));
-    let (pred_n, gt_n) = (pred_n.as_deref(), gt_n.as_deref());
-    let (tree_pred, tree_gt) = rayon::join(|| build_tree(&pred), || build_tree(&gt));
+    // One grid per set; each set is queried in the other's grid in its own grid's storage order
+    // (sorted by cell), so consecutive queries read the same rows (the sums do not depend on the
+    // order of the points, and the order is fixed, so neither do the chunked f64 sums).
+    let (grid_pred, grid_gt) = rayon::join(|| PointGrid::new(pred), || PointGrid::new(gt));
+    let (grid_pred, grid_gt) = (grid_pred?, grid_gt?);
     let (acc, comp) = rayon::join(
-        || one_way(&pred, pred_n, &tree_gt?, gt_n, tau),
-        || one_way(&gt, gt_n, &tree_pred?, pred_n, tau),
+        || one_way(&grid_pred, pred_normals, &grid_gt, gt_normals, tau),
+        || one_way(&grid_gt, gt_normals, &grid_pred, pred_normals, tau),
     );
-    let (acc, comp) = (acc?, comp?);
     Ok(SurfaceMetrics {
         accuracy: acc.mean_dist,
         completeness: comp.mean_dist,
@@ -249,73 +244,46 @@ fn check_points(what: &str, p: &[Vec3], n: Option<&[Vec3]>) -> Result<()> {
     Ok(())
 }
 
-/// The points (and normals) sorted along a Morton (Z-order) curve over their bounding box.
-fn morton_sorted(p: &[Vec3], n: Option<&[Vec3]>) -> (Vec<Vec3>, Option<Vec<Vec3>>) {
-    let (lo, hi) = p.iter().fold((p[0], p[0]), |(a, b), &v| (a.min(v), b.max(v)));
-    let scale = 1023.0 / (hi - lo).max_element().max(f32::MIN_POSITIVE);
-    // Spreads the low 10 bits of x to every third bit.
-    let spread = |x: u32| {
-        let mut x = x & 0x3ff;
-        x = (x | (x << 16)) & 0x0300_00ff;
-        x = (x | (x << 8)) & 0x0300_f00f;
-        x = (x | (x << 4)) & 0x030c_30c3;
-        (x | (x << 2)) & 0x0924_9249
-    };
-    let mut keys: Vec<(u32, u32)> = p
-        .par_iter()
-        .enumerate()
-        .map(|(i, &v)| {
-            let q = ((v - lo) * scale).as_uvec3();
-            (spread(q.x) << 2 | spread(q.y) << 1 | spread(q.z), i as u32)
-        })
-        .collect();
-    keys.par_sort_unstable();
-    let pts = keys.iter().map(|&(_, i)| p[i as usize]).collect();
-    let nrm = n.map(|n| keys.iter().map(|&(_, i)| n[i as usize]).collect());
-    (pts, nrm)
-}
-
-type Tree = ImmutableKdTree<f32, 3>;
-
-fn build_tree(points: &[Vec3]) -> Result<Tree> {
-    let pts: Vec<[f32; 3]> = points.iter().map(|p| p.to_array()).collect();
-    Tree::new_from_slice(&pts)
-        .map_err(|e| GeometryError::invalid("kd-tree", format!("construction failed: {e:?}")))
-}
-
-/// Nearest neighbours of `from` in `tree` (built on `to`'s points): mean distance, fraction
-/// within `tau`, and mean |dot| of the normals of the neighbour pairs.
+/// Nearest neighbours of the points of `from` in `to`: mean distance, fraction within `tau`,
+/// and mean |dot| of the unit normals of the neighbour pairs (when both normals are given;
+/// indexed like the input points of the grids).
 fn one_way(
-    from: &[Vec3],
+    from: &PointGrid,
     from_normals: Option<&[Vec3]>,
-    tree: &Tree,
+    to: &PointGrid,
     to_normals: Option<&[Vec3]>,
     tau: f32,
-) -> Result<OneWay> {
+) -> OneWay {
     let tau2 = tau * tau;
     let normals = from_normals.zip(to_normals);
+    let (pts, ids) = from.sorted();
     // Per chunk: (sum of distances, count within tau, sum of |dot|).
-    let sums: Vec<(f64, u64, f64)> = from
+    let sums: Vec<(f64, u64, f64)> = pts
         .par_chunks(CHUNK)
-        .enumerate()
-        .map(|(k, chunk)| {
+        .zip(ids.par_chunks(CHUNK))
+        .map(|(chunk, chunk_ids)| {
             let (mut d, mut w, mut nd) = (0.0f64, 0u64, 0.0f64);
-            for (i, p) in chunk.iter().enumerate() {
-                let nn = tree.query(&p.to_array()).nearest_one::<SquaredEuclidean<f32>>().execute();
-                d += (nn.distance as f64).sqrt();
-                w += (nn.distance <= tau2) as u64;
+            // Consecutive queries are neighbours: each starts from the previous answer.
+            let mut hint = None;
+            for (p, &i) in chunk.iter().zip(chunk_ids) {
+                let (j, d2) = match hint {
+                    Some(h) => to.nearest_hinted(*p, h),
+                    None => to.nearest(*p),
+                };
+                hint = Some(j);
+                d += (d2 as f64).sqrt();
+                w += (d2 <= tau2) as u64;
                 if let Some((a, b)) = normals {
-                    let (na, nb) =
-                        (a[k * CHUNK + i].normalize_or_zero(), b[nn.item as usize].normalize_or_zero());
+                    let (na, nb) = (a[i as usize].normalize_or_zero(), b[j as usize].normalize_or_zero());
                     nd += na.dot(nb).abs().min(1.0) as f64;
                 }
             }
             (d, w, nd)
         })
         .collect();
-    let n = from.len() as f64;
+    let n = pts.len() as f64;
     let (d, w, nd) = sums.iter().fold((0.0, 0u64, 0.0), |a, s| (a.0 + s.0, a.1 + s.1, a.2 + s.2));
-    Ok(OneWay { mean_dist: d / n, within_tau: w as f64 / n, normal_dot: normals.map(|_| nd / n) })
+    OneWay { mean_dist: d / n, within_tau: w as f64 / n, normal_dot: normals.map(|_| nd / n) }
 }
 
 /// Options of [`evaluate_shape`] (defaults as in Occupancy Networks / ConvONet).
@@ -369,13 +337,50 @@ pub struct ShapeMetrics {
     pub normal_consistency: f64,
 }
 
+/// Worst-case distance of Occupancy Networks' evaluation for an empty prediction: `sqrt(3)`, the
+/// diagonal of the unit cube `[-0.5, 0.5]^3` (ONet `im2mesh/eval.py` and ConvONet `src/eval.py`,
+/// `EMPTY_PCL_DICT`: accuracy = completeness = sqrt(3)).
+pub const EMPTY_DISTANCE: f64 = 1.732_050_807_568_877_2;
+
+impl ShapeMetrics {
+    /// The scores of an empty prediction (no triangles, or no surface area), as Occupancy
+    /// Networks / ConvONet score it (`MeshEvaluator.eval_mesh` with an empty mesh): IoU 0;
+    /// accuracy = completeness = [`EMPTY_DISTANCE`]; normal consistency -1
+    /// (`EMPTY_PCL_DICT_NORMALS`). ONet's empty dictionary has no `chamfer-L1` entry (its
+    /// "chamfer" 6 is the squared-distance sum 3 + 3); Chamfer-L1 here is the mean of accuracy
+    /// and completeness as for any other prediction, hence also `sqrt(3)`. The volumetric
+    /// precision, recall and F1 and all surface F-score values are 0 (nothing predicted, nothing
+    /// matched), which is what ConvONet's F-score gives for no points within tau.
+    pub fn empty_prediction() -> Self {
+        Self {
+            iou: 0.0,
+            precision: 0.0,
+            recall: 0.0,
+            f1: 0.0,
+            chamfer_l1: EMPTY_DISTANCE,
+            accuracy: EMPTY_DISTANCE,
+            completeness: EMPTY_DISTANCE,
+            surface_f1: 0.0,
+            surface_precision: 0.0,
+            surface_recall: 0.0,
+            normal_consistency: -1.0,
+        }
+    }
+}
+
 /// Evaluates `pred` against `gt`: both are mapped into the GT's normalised frame; surfaces are
 /// sampled by area ([`crate::sample::sample_surface`]) and compared with [`surface_metrics`];
 /// occupancy comes from [`crate::occupancy::Occupancy`] (generalized winding number, inside
 /// above 0.5) on [`volume_points`].
 ///
+/// An empty prediction (no faces, or faces of zero total area: nothing can be sampled) is not an
+/// error: it scores [`ShapeMetrics::empty_prediction`], the worst case, as in ONet. A prediction
+/// with a surface but no volume (an open sheet, or a shape away from the GT) is evaluated
+/// normally and gets IoU 0 from the labels.
+///
 /// # Errors
-/// A mesh that cannot be normalised, sampled or labelled (no faces, zero area), or bad options.
+/// A GT mesh that cannot be normalised, sampled or labelled (no faces, zero area), a predicted
+/// mesh with non-finite vertices, or bad options.
 pub fn evaluate_shape(pred: &Mesh, gt: &Mesh, opts: &ShapeEvalOptions) -> Result<ShapeMetrics> {
     if opts.n_points == 0 || opts.n_volume == 0 {
         return Err(GeometryError::invalid(
@@ -390,6 +395,17 @@ pub fn evaluate_shape(pred: &Mesh, gt: &Mesh, opts: &ShapeEvalOptions) -> Result
     let m = norm.matrix();
     let (gt_n, pred_n) = (gt.transformed(&m), pred.transformed(&m));
     let gs = sample::sample_surface(&gt_n, opts.n_points, opts.seed)?;
+    if let Some(i) = pred.vertices.iter().position(|v| !v.is_finite()) {
+        return Err(GeometryError::invalid("predicted mesh", format!("vertex {i} is not finite")));
+    }
+    let area = pred_n.area();
+    if pred_n.faces.is_empty() || area.is_nan() || area <= 0.0 {
+        tracing::warn!(
+            "empty prediction ({} faces, area {area}): scored as the worst case",
+            pred.faces.len()
+        );
+        return Ok(ShapeMetrics::empty_prediction());
+    }
     let ps = sample::sample_surface(&pred_n, opts.n_points, opts.seed)?;
     let s = surface_metrics(&ps.points, Some(&ps.normals), &gs.points, Some(&gs.normals), opts.tau)?;
     let (occ_pred, occ_gt) = (Occupancy::new(&pred_n)?, Occupancy::new(&gt_n)?);
@@ -537,6 +553,93 @@ mod tests {
         // Faces 0.05 apart, so every pred point is >= 0.05 from the GT points except near edges.
         assert!(m.accuracy > 0.045 && m.accuracy < 0.07, "{m:?}");
         assert!(m.surface_f1 < 0.05, "{m:?}");
+    }
+
+    #[test]
+    fn empty_prediction_is_the_worst_case() {
+        let opts = ShapeEvalOptions { n_points: 5000, n_volume: 50_000, ..Default::default() };
+        let gt = crate::primitives::cuboid(Vec3::splat(0.2));
+        // No faces at all, and faces of zero area (all three corners equal).
+        let none = Mesh::default();
+        let flat = Mesh { vertices: vec![Vec3::ONE; 3], faces: vec![[0, 1, 2]] };
+        for pred in [&none, &flat] {
+            let m = evaluate_shape(pred, &gt, &opts).unwrap();
+            assert_eq!(m, ShapeMetrics::empty_prediction());
+            assert_eq!((m.iou, m.f1, m.surface_f1, m.normal_consistency), (0.0, 0.0, 0.0, -1.0));
+            assert_eq!(m.chamfer_l1, 3f64.sqrt());
+        }
+        // Worse than any real prediction inside the unit cube: the farthest two points of the
+        // cube are sqrt(3) apart.
+        let small = crate::primitives::cuboid(Vec3::splat(0.02))
+            .transformed(&crate::math::Mat4::from_translation(Vec3::splat(0.09)));
+        let m = evaluate_shape(&small, &gt, &opts).unwrap();
+        assert!(m.chamfer_l1 < EMPTY_DISTANCE && m.iou > 0.0 && m.iou < 0.01, "{m:?}");
+        // A prediction with a surface but no volume (one open square) has IoU 0 from the labels.
+        let sheet = Mesh {
+            vertices: vec![
+                Vec3::ZERO,
+                Vec3::new(0.1, 0.0, 0.0),
+                Vec3::new(0.1, 0.1, 0.0),
+                Vec3::new(0.0, 0.1, 0.0),
+            ],
+            faces: vec![[0, 1, 2], [0, 2, 3]],
+        };
+        let m = evaluate_shape(&sheet, &gt, &opts).unwrap();
+        assert_eq!((m.iou, m.precision, m.recall), (0.0, 0.0, 0.0), "{m:?}");
+        assert!(m.chamfer_l1 > 0.0 && m.chamfer_l1 < 0.5, "{m:?}");
+        // The GT must still be a real mesh, and a NaN prediction is an error.
+        assert!(evaluate_shape(&gt, &none, &opts).is_err());
+        let nan = Mesh { vertices: vec![Vec3::NAN; 3], faces: vec![[0, 1, 2]] };
+        assert!(evaluate_shape(&nan, &gt, &opts).is_err());
+    }
+
+    #[test]
+    fn surface_metrics_match_brute_force() {
+        // Two noisy spheres, one partial (a cap only), so that some queries are far from the
+        // other set (the grid's tree fallback) and most are near.
+        let mut g = rng::seeded(9);
+        let mut sphere = |n: usize, r: f32, cap: f32| {
+            let mut v = Vec::new();
+            while v.len() < n {
+                let p = Vec3::new(
+                    g.random_range(-1.0..1.0),
+                    g.random_range(-1.0..1.0),
+                    g.random_range(-1.0..1.0),
+                );
+                let l = p.length();
+                if l > 0.1 && l <= 1.0 && p.z / l >= cap {
+                    v.push(p / l * r + Vec3::splat(g.random_range(-0.003..0.003)));
+                }
+            }
+            v
+        };
+        let gt = sphere(6000, 0.4, -1.0);
+        let pred = sphere(5000, 0.41, 0.3);
+        let gn: Vec<Vec3> = gt.iter().map(|p| p.normalize()).collect();
+        let pn: Vec<Vec3> = pred.iter().map(|p| p.normalize() * 3.0).collect();
+        let m = surface_metrics(&pred, Some(&pn), &gt, Some(&gn), 0.01).unwrap();
+        let brute = |from: &[Vec3], fn_: &[Vec3], to: &[Vec3], tn: &[Vec3]| {
+            let (mut d, mut w, mut nd) = (0.0f64, 0usize, 0.0f64);
+            for (p, n) in from.iter().zip(fn_) {
+                let (j, d2) = to.iter().enumerate().fold((0, f32::INFINITY), |b, (j, q)| {
+                    let d2 = (*q - *p).length_squared();
+                    if d2 < b.1 { (j, d2) } else { b }
+                });
+                d += (d2 as f64).sqrt();
+                w += (d2 <= 1e-4) as usize;
+                nd += n.normalize().dot(tn[j].normalize()).abs().min(1.0) as f64;
+            }
+            let k = from.len() as f64;
+            (d / k, w as f64 / k, nd / k)
+        };
+        let (acc, prec, na) = brute(&pred, &pn, &gt, &gn);
+        let (comp, rec, nc) = brute(&gt, &gn, &pred, &pn);
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b.abs().max(1.0);
+        assert!(close(m.accuracy, acc) && close(m.completeness, comp), "{m:?} vs {acc} {comp}");
+        assert_eq!((m.precision, m.recall), (prec, rec));
+        assert!(close(m.normal_consistency.unwrap(), 0.5 * (na + nc)));
+        // The cap leaves most of the GT far from the prediction.
+        assert!(m.recall < 0.5 && m.completeness > 0.1, "{m:?}");
     }
 
     #[test]

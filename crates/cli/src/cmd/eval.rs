@@ -6,6 +6,7 @@ use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use shapegrasp_geometry::io::load_mesh;
 use shapegrasp_geometry::metrics::{ShapeEvalOptions, evaluate_shape};
+use shapegrasp_geometry::{GeometryError, Mesh};
 
 /// Evaluation subcommands.
 #[derive(Subcommand, Debug)]
@@ -19,7 +20,8 @@ pub enum EvalCmd {
 /// Arguments of `eval shape`.
 #[derive(Args, Debug)]
 pub struct ShapeArgs {
-    /// The predicted mesh (PLY, OBJ, STL or OFF).
+    /// The predicted mesh (PLY, OBJ, STL or OFF); one without faces scores the worst case (IoU 0,
+    /// F1 0, accuracy = completeness = Chamfer-L1 = sqrt(3), normal consistency -1), as in ONet.
     #[arg(long)]
     pred: PathBuf,
     /// The ground-truth mesh; its normalisation (bounding box centred, longest side 1) is the frame.
@@ -46,7 +48,12 @@ pub struct ShapeArgs {
 pub fn run(cmd: EvalCmd) -> Result<()> {
     match cmd {
         EvalCmd::Shape(a) => {
-            let pred = load_mesh(&a.pred)?;
+            // An empty prediction (a file with no faces, as marching cubes writes when nothing is
+            // inside) is scored as the worst case, as ONet does, not refused.
+            let pred = match load_mesh(&a.pred) {
+                Err(GeometryError::NoFaces { .. }) => Mesh::default(),
+                r => r?,
+            };
             let gt = load_mesh(&a.gt)?;
             let opts = ShapeEvalOptions {
                 n_points: a.n_points,
