@@ -93,6 +93,10 @@ fn split(c: &mut Criterion) {
     c.bench_function("split_grid_queries_hinted_2x100k", |b| {
         b.iter(|| hinted(&pred_q, &gg) + hinted(&gt_q, &gp))
     });
+    // As the metrics query now: batched by cell.
+    c.bench_function("split_grid_queries_batched_2x100k", |b| {
+        b.iter(|| (gg.nearest_all(&pred).len(), gp.nearest_all(&gt).len()))
+    });
 }
 
 criterion_group!(benches, bench, split);

@@ -206,14 +206,13 @@ pub fn surface_metrics(
     if !(tau.is_finite() && tau > 0.0) {
         return Err(GeometryError::invalid("tau", format!("{tau}: must be finite and positive")));
     }
-    // One grid per set; each set is queried in the other's grid in its own grid's storage order
-    // (sorted by cell), so consecutive queries read the same rows (the sums do not depend on the
-    // order of the points, and the order is fixed, so neither do the chunked f64 sums).
+    // One grid per set; each set is queried in the other's grid (batched by cell); the sums run
+    // over fixed chunks in the input order, so they do not depend on the thread count.
     let (grid_pred, grid_gt) = rayon::join(|| PointGrid::new(pred), || PointGrid::new(gt));
     let (grid_pred, grid_gt) = (grid_pred?, grid_gt?);
     let (acc, comp) = rayon::join(
-        || one_way(&grid_pred, pred_normals, &grid_gt, gt_normals, tau),
-        || one_way(&grid_gt, gt_normals, &grid_pred, pred_normals, tau),
+        || one_way(pred, pred_normals, &grid_gt, gt_normals, tau),
+        || one_way(gt, gt_normals, &grid_pred, pred_normals, tau),
     );
     Ok(SurfaceMetrics {
         accuracy: acc.mean_dist,
@@ -244,11 +243,10 @@ fn check_points(what: &str, p: &[Vec3], n: Option<&[Vec3]>) -> Result<()> {
     Ok(())
 }
 
-/// Nearest neighbours of the points of `from` in `to`: mean distance, fraction within `tau`,
-/// and mean |dot| of the unit normals of the neighbour pairs (when both normals are given;
-/// indexed like the input points of the grids).
+/// Nearest neighbours of the points `from` in `to`: mean distance, fraction within `tau`, and
+/// mean |dot| of the unit normals of the neighbour pairs (when both normals are given).
 fn one_way(
-    from: &PointGrid,
+    from: &[Vec3],
     from_normals: Option<&[Vec3]>,
     to: &PointGrid,
     to_normals: Option<&[Vec3]>,
@@ -256,32 +254,25 @@ fn one_way(
 ) -> OneWay {
     let tau2 = tau * tau;
     let normals = from_normals.zip(to_normals);
-    let (pts, ids) = from.sorted();
+    let nn = to.nearest_all(from);
     // Per chunk: (sum of distances, count within tau, sum of |dot|).
-    let sums: Vec<(f64, u64, f64)> = pts
+    let sums: Vec<(f64, u64, f64)> = nn
         .par_chunks(CHUNK)
-        .zip(ids.par_chunks(CHUNK))
-        .map(|(chunk, chunk_ids)| {
+        .enumerate()
+        .map(|(k, chunk)| {
             let (mut d, mut w, mut nd) = (0.0f64, 0u64, 0.0f64);
-            // Consecutive queries are neighbours: each starts from the previous answer.
-            let mut hint = None;
-            for (p, &i) in chunk.iter().zip(chunk_ids) {
-                let (j, d2) = match hint {
-                    Some(h) => to.nearest_hinted(*p, h),
-                    None => to.nearest(*p),
-                };
-                hint = Some(j);
+            for (i, &(j, d2)) in chunk.iter().enumerate() {
                 d += (d2 as f64).sqrt();
                 w += (d2 <= tau2) as u64;
                 if let Some((a, b)) = normals {
-                    let (na, nb) = (a[i as usize].normalize_or_zero(), b[j as usize].normalize_or_zero());
+                    let (na, nb) = (a[k * CHUNK + i].normalize_or_zero(), b[j as usize].normalize_or_zero());
                     nd += na.dot(nb).abs().min(1.0) as f64;
                 }
             }
             (d, w, nd)
         })
         .collect();
-    let n = pts.len() as f64;
+    let n = from.len() as f64;
     let (d, w, nd) = sums.iter().fold((0.0, 0u64, 0.0), |a, s| (a.0 + s.0, a.1 + s.1, a.2 + s.2));
     OneWay { mean_dist: d / n, within_tau: w as f64 / n, normal_dot: normals.map(|_| nd / n) }
 }

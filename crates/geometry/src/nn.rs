@@ -170,9 +170,76 @@ impl PointGrid {
         best
     }
 
-    fn ring_search(&self, q: Vec3, mut best: (u32, f32)) -> (u32, f32) {
+    /// The nearest indexed point of every query, as [`PointGrid::nearest`] gives it, in the
+    /// order of `queries`; parallel. Faster than one [`PointGrid::nearest`] per query: queries are
+    /// binned by cell, the points of the 3x3x3 cells around a cell are copied once into a
+    /// contiguous buffer, and each query of the cell takes the minimum over that buffer in a
+    /// branch-free loop the compiler vectorises. A query whose answer is not certain from that
+    /// block (the minimum is not closer than the block's outside) goes on with the ring search.
+    ///
+    /// # Panics
+    /// When a query is not finite.
+    pub fn nearest_all(&self, queries: &[Vec3]) -> Vec<(u32, f32)> {
+        assert!(queries.len() <= u32::MAX as usize, "too many queries");
+        let n_cells = self.start.len() - 1;
+        let cells: Vec<u32> = queries.par_iter().map(|&q| self.cell_index(self.cell_of(q)) as u32).collect();
+        let mut start = vec![0u32; n_cells + 1];
+        for &c in &cells {
+            start[c as usize + 1] += 1;
+        }
+        for c in 0..n_cells {
+            start[c + 1] += start[c];
+        }
+        let mut order = vec![0u32; queries.len()];
+        for (i, &c) in cells.iter().enumerate() {
+            let k = &mut start[c as usize];
+            order[*k as usize] = i as u32;
+            *k += 1;
+        }
+        drop(start);
+        let mut sorted = vec![(0u32, 0f32); queries.len()];
+        sorted.par_chunks_mut(4096).zip(order.par_chunks(4096)).for_each_init(
+            Block::default,
+            |block, (res, ord)| {
+                let mut k = 0;
+                while k < ord.len() {
+                    let cell = cells[ord[k] as usize];
+                    let mut e = k + 1;
+                    while e < ord.len() && cells[ord[e] as usize] == cell {
+                        e += 1;
+                    }
+                    let c = self.cell_of(queries[ord[k] as usize]);
+                    block.gather(self, c);
+                    for (r, &qi) in res[k..e].iter_mut().zip(&ord[k..e]) {
+                        let q = queries[qi as usize];
+                        let best = block.nearest(q);
+                        *r = match self.outside_bound(q, c, 1) {
+                            None => best,
+                            Some(b) => {
+                                let b = (b - 1e-4 * self.h).max(0.0);
+                                if best.1 < b * b { best } else { self.ring_search_from(q, best, 2) }
+                            }
+                        };
+                    }
+                    k = e;
+                }
+            },
+        );
+        let mut out = vec![(0u32, 0f32); queries.len()];
+        for (&qi, &r) in order.iter().zip(&sorted) {
+            out[qi as usize] = r;
+        }
+        out
+    }
+
+    fn ring_search(&self, q: Vec3, best: (u32, f32)) -> (u32, f32) {
+        self.ring_search_from(q, best, 0)
+    }
+
+    /// Ring search from ring `r0` on (rings below it already visited into `best`).
+    fn ring_search_from(&self, q: Vec3, mut best: (u32, f32), r0: i32) -> (u32, f32) {
         let c = self.cell_of(q);
-        for r in 0..=MAX_RING {
+        for r in r0..=MAX_RING {
             self.visit_ring(q, c, r, &mut best);
             match self.outside_bound(q, c, r) {
                 None => return best,
@@ -332,6 +399,76 @@ impl PointGrid {
     }
 }
 
+/// Lanes of the vectorised minimum (8 f32: one AVX register, two SSE ones).
+const LANES: usize = 8;
+
+/// The points of a block of cells, structure-of-arrays, padded to a multiple of [`LANES`] with
+/// points at infinity.
+#[derive(Default)]
+struct Block {
+    x: Vec<f32>,
+    y: Vec<f32>,
+    z: Vec<f32>,
+    ids: Vec<u32>,
+}
+
+impl Block {
+    /// Collects the points of the 3x3x3 cells around cell `c` of `g`.
+    fn gather(&mut self, g: &PointGrid, c: [i32; 3]) {
+        self.x.clear();
+        self.y.clear();
+        self.z.clear();
+        self.ids.clear();
+        let [nx, ny, nz] = g.dims;
+        let (z0, z1) = ((c[2] - 1).max(0), (c[2] + 1).min(nz - 1));
+        for x in (c[0] - 1).max(0)..=(c[0] + 1).min(nx - 1) {
+            for y in (c[1] - 1).max(0)..=(c[1] + 1).min(ny - 1) {
+                let row = g.cell_index([x, y, 0]);
+                let (a, b) = (g.start[row + z0 as usize] as usize, g.start[row + z1 as usize + 1] as usize);
+                for p in &g.pts[a..b] {
+                    self.x.push(p.x);
+                    self.y.push(p.y);
+                    self.z.push(p.z);
+                }
+                self.ids.extend_from_slice(&g.ids[a..b]);
+            }
+        }
+        while !self.x.len().is_multiple_of(LANES) {
+            self.x.push(f32::INFINITY);
+            self.y.push(f32::INFINITY);
+            self.z.push(f32::INFINITY);
+        }
+    }
+
+    /// The nearest point of the block to `q` (squared distance as `Vec3::length_squared`
+    /// computes it); `(u32::MAX, inf)` for an empty block.
+    #[inline]
+    fn nearest(&self, q: Vec3) -> (u32, f32) {
+        let mut m = [f32::INFINITY; LANES];
+        let mut mi = [0u32; LANES];
+        let mut base = 0u32;
+        for ((xs, ys), zs) in
+            self.x.chunks_exact(LANES).zip(self.y.chunks_exact(LANES)).zip(self.z.chunks_exact(LANES))
+        {
+            for l in 0..LANES {
+                let (dx, dy, dz) = (xs[l] - q.x, ys[l] - q.y, zs[l] - q.z);
+                let d = dx * dx + dy * dy + dz * dz;
+                let better = d < m[l];
+                m[l] = if better { d } else { m[l] };
+                mi[l] = if better { base + l as u32 } else { mi[l] };
+            }
+            base += LANES as u32;
+        }
+        let mut best = (u32::MAX, f32::INFINITY);
+        for l in 0..LANES {
+            if m[l] < best.1 {
+                best = (self.ids[mi[l] as usize], m[l]);
+            }
+        }
+        best
+    }
+}
+
 #[inline]
 fn consider(best: &mut (u32, f32), id: u32, d: f32) {
     if d < best.1 || (d == best.1 && id < best.0) {
@@ -405,6 +542,11 @@ mod tests {
         queries.extend([Vec3::splat(10.0), Vec3::new(-5.0, 0.0, 0.0), Vec3::ZERO]);
         // Exact copies of indexed points.
         queries.extend(pts.iter().step_by(97));
+        let all = grid.nearest_all(&queries);
+        for (&q, &(i, d)) in queries.iter().zip(&all) {
+            assert_eq!(d, brute(&pts, q), "query {q}");
+            assert_eq!((pts[i as usize] - q).length_squared(), d);
+        }
         for (k, &q) in queries.iter().enumerate() {
             check(&grid, &pts, q);
             // Any hint gives the same distance: a near one, a random one, the answer itself.
@@ -432,6 +574,10 @@ mod tests {
             assert!(grid.dims().iter().product::<usize>() <= (CELLS_PER_POINT as usize + 1) * set.len() + 8);
             for q in queries.iter().chain(set.iter().take(100)) {
                 check(&grid, set, *q);
+            }
+            for (q, &(i, d)) in queries.iter().zip(&grid.nearest_all(&queries)) {
+                assert_eq!(d, brute(set, *q), "query {q}");
+                assert_eq!((set[i as usize] - *q).length_squared(), d);
             }
         }
         assert_eq!(PointGrid::new(&plane).unwrap().dims()[2], 1);
