@@ -19,6 +19,7 @@
 
 pub mod error;
 pub mod read;
+pub mod watertight;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
