@@ -1,7 +1,7 @@
 //! Training-data generation for shapegrasp (Algorithm 1 of Humt, Winkelbauer et al. 2023).
 //!
-//! Per object: the mesh is checked to be closed (watertight conversion of open meshes is not
-//! implemented yet: they are reported as failures), normalised (bounding box centred, longest side
+//! Per object: the mesh is made watertight when it is not closed ([`watertight`], the
+//! mesh-fusion method), normalised (bounding box centred, longest side
 //! 1), its query sets labelled (`geometry::queries`), and V views rendered on the upper hemisphere
 //! with the object standing on a table z = 0 at its real size (clean depth, normals, simulated
 //! Kinect depth and the camera per view). The layout on disk is described in `docs/DATASET.md`.
@@ -43,6 +43,7 @@ use shapegrasp_sensor::render::{RenderOptions, Scene, render};
 use shapegrasp_sensor::views::{ViewSampling, hemisphere_views, resting_pose};
 
 pub use error::{DatagenError, Result};
+pub use watertight::{WatertightOptions, make_watertight};
 
 /// Folder (inside the dataset root) holding objects being written.
 pub const PARTIAL_DIR: &str = ".partial";
@@ -68,6 +69,8 @@ pub struct Config {
     pub sampling: ViewSampling,
     /// Meshing of procedural objects.
     pub mesh_options: MeshOptions,
+    /// Watertight conversion of meshes that are not closed (step 1).
+    pub watertight: WatertightOptions,
 }
 
 impl Config {
@@ -81,11 +84,13 @@ impl Config {
             camera: Camera::kinect_v1(Mat4::IDENTITY),
             sampling: ViewSampling::default(),
             mesh_options: MeshOptions::default(),
+            watertight: WatertightOptions::default(),
         }
     }
 
     /// Small settings for tests and previews: 3 views, [`QueryConfig::small`], a 160x120 camera
-    /// with the Kinect's field of view, coarser procedural meshes.
+    /// with the Kinect's field of view, coarser procedural meshes, watertight conversion at 128^3
+    /// from 24 views.
     pub fn small(seed: u64) -> Self {
         let mut camera = Camera::kinect_v1(Mat4::IDENTITY);
         camera.width = 160;
@@ -99,6 +104,7 @@ impl Config {
             queries: QueryConfig::small(),
             camera,
             mesh_options: MeshOptions { voxel: 0.003, target_triangles: 1500, ..MeshOptions::default() },
+            watertight: WatertightOptions { resolution: 128, views: 24, ..WatertightOptions::default() },
             ..Self::full(seed)
         }
     }
@@ -401,22 +407,23 @@ fn load_object(job: &Job, config: &Config) -> Result<(Mesh, String, Vec3, u64)> 
 /// Generates one object into `out/<id>` (via a partial folder and a rename); returns the views
 /// written.
 pub fn make_object(job: &Job, out: &Path, config: &Config) -> Result<usize> {
-    let (mesh, source, scale, seed) = load_object(job, config)?;
+    let (mut mesh, source, scale, seed) = load_object(job, config)?;
     let report = topology::edge_report(&mesh);
     if !report.is_closed_volume() {
-        tracing::warn!(
+        // Step 1: make watertight (meshes that are already closed are used as they are).
+        let t = std::time::Instant::now();
+        let w = make_watertight(&mesh, &config.watertight).map_err(|e| {
+            DatagenError::object(&job.id, format!("{source}: watertight conversion failed: {e}"))
+        })?;
+        tracing::info!(
             object = %job.id,
-            "mesh is not closed ({} boundary edges): watertight conversion is not implemented yet, skipped",
-            report.boundary_edges
+            "not closed ({} boundary, {} unbalanced edges): made watertight, {} triangles, {:.2} s",
+            report.boundary_edges,
+            report.unbalanced_edges,
+            w.mesh.faces.len(),
+            t.elapsed().as_secs_f64()
         );
-        return Err(DatagenError::object(
-            &job.id,
-            format!(
-                "{source}: mesh is not closed ({} boundary, {} unbalanced edges); watertight conversion \
-                 is not implemented yet",
-                report.boundary_edges, report.unbalanced_edges
-            ),
-        ));
+        mesh = w.mesh;
     }
     let volume = mesh.signed_volume();
     if volume.is_nan() || volume <= 0.0 {
@@ -428,6 +435,14 @@ pub fn make_object(job: &Job, out: &Path, config: &Config) -> Result<usize> {
     let norm = mesh.normalization()?;
     let mut normalized = mesh.clone();
     normalized.normalize()?;
+    // Rounding in the transform can make nearly collinear triangles (decimation lines vertices
+    // up on flat faces) exactly collinear; the loader drops those, which would open mesh.ply.
+    if !shapegrasp_objects::mesh::split_slivers(&mut normalized) {
+        return Err(DatagenError::object(
+            &job.id,
+            format!("{source}: zero-area triangles remain after normalising"),
+        ));
+    }
 
     let tmp = out.join(PARTIAL_DIR).join(format!("{}.{}", job.id, std::process::id()));
     if tmp.exists() {

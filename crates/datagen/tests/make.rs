@@ -176,8 +176,18 @@ fn resume_after_kill_skips_complete_and_cleans_partials() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("data");
     let cfg = tiny(2);
-    let jobs =
-        vec![box_job(tmp.path(), 0, true), box_job(tmp.path(), 1, true), box_job(tmp.path(), 2, false)];
+    // Object 2 is open (made watertight in step 1); object 3 is a broken file.
+    let mut broken = box_job(tmp.path(), 3, true);
+    if let Source::File(e) = &broken.source {
+        std::fs::write(&e.path, b"ply\nformat ascii 1.0\nelement vertex 3\n").unwrap();
+    }
+    broken.id = "boxes_b3".into();
+    let jobs = vec![
+        box_job(tmp.path(), 0, true),
+        box_job(tmp.path(), 1, true),
+        box_job(tmp.path(), 2, false),
+        broken,
+    ];
     // Object 0 complete; object 1 "killed" half-way: a partial folder with some files.
     make_object(&jobs[0], &out, &cfg).unwrap();
     let stamp = std::fs::metadata(out.join("boxes_b0/meta.json")).unwrap().modified().unwrap();
@@ -187,11 +197,21 @@ fn resume_after_kill_skips_complete_and_cleans_partials() {
     assert!(!is_complete(&out, "boxes_b1"));
 
     let s = run(&jobs, &jobs, &out, &cfg, &no_progress).unwrap();
-    assert_eq!((s.done, s.skipped, s.cleaned), (1, 1, 1));
-    // The open mesh is reported and skipped.
+    assert_eq!((s.done, s.skipped, s.cleaned), (2, 1, 1));
+    // The broken file is reported and skipped.
     assert_eq!(s.failures.len(), 1);
-    assert!(s.failures[0].0 == "boxes_b2" && s.failures[0].1.contains("not closed"), "{:?}", s.failures);
-    assert!(!out.join("boxes_b2").exists());
+    assert!(s.failures[0].0 == "boxes_b3" && s.failures[0].1.contains("box3.ply"), "{:?}", s.failures);
+    assert!(!out.join("boxes_b3").exists());
+    // The open box went through the watertight conversion: its mesh is closed and box-sized.
+    let m = shapegrasp_geometry::io::load_mesh(&out.join("boxes_b2/mesh.ply")).unwrap();
+    assert!(
+        shapegrasp_geometry::topology::is_watertight(&m),
+        "{:?} {:?}",
+        shapegrasp_geometry::topology::edge_report(&m),
+        shapegrasp_geometry::io::load_mesh_with_report(&out.join("boxes_b2/mesh.ply")).unwrap().1
+    );
+    let ext = m.aabb().unwrap().extent();
+    assert!((ext.max_element() - 1.0).abs() < 1e-4, "{ext}");
     assert!(!partial.exists());
     assert!(is_complete(&out, "boxes_b1"));
     // The complete object was not rewritten.
@@ -200,7 +220,7 @@ fn resume_after_kill_skips_complete_and_cleans_partials() {
 
     // A second run does nothing new.
     let s2 = run(&jobs, &jobs, &out, &cfg, &no_progress).unwrap();
-    assert_eq!((s2.done, s2.skipped, s2.failures.len()), (0, 2, 1));
+    assert_eq!((s2.done, s2.skipped, s2.failures.len()), (0, 3, 1));
 }
 
 #[test]

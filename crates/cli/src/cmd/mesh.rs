@@ -21,6 +21,24 @@ pub enum MeshCmd {
     Queries(super::mesh_labels::QueriesArgs),
     /// Extract the iso-surface of a dense scalar grid (marching cubes) into a mesh file.
     Iso(IsoArgs),
+    /// Make a mesh watertight (mesh-fusion: depth views, TSDF, marching cubes, decimation) and
+    /// write it (PLY or OBJ, same frame and units); prints a JSON summary.
+    Watertight(WatertightArgs),
+}
+
+/// Arguments of `mesh watertight`.
+#[derive(Args, Debug)]
+pub struct WatertightArgs {
+    /// The input mesh (PLY, OBJ, STL or OFF); may be open or have flipped faces.
+    input: PathBuf,
+    /// The output mesh (.ply or .obj), written atomically.
+    output: PathBuf,
+    /// Grid samples per axis of the fusion volume.
+    #[arg(long, default_value_t = 256)]
+    resolution: usize,
+    /// Depth views, uniform on the sphere.
+    #[arg(long, default_value_t = 100)]
+    views: usize,
 }
 
 /// Arguments of `mesh info`.
@@ -73,6 +91,7 @@ struct Info {
 pub fn run(cmd: MeshCmd) -> Result<()> {
     match cmd {
         MeshCmd::Iso(a) => iso(a),
+        MeshCmd::Watertight(a) => watertight(a),
         MeshCmd::Info(a) => {
             let mesh = load_mesh(&a.mesh)?;
             let b = mesh.aabb().expect("a loaded mesh has faces, so vertices");
@@ -129,6 +148,26 @@ pub struct IsoArgs {
     /// The output mesh (`.ply` or `.obj`), outward-oriented.
     #[arg(long)]
     out: PathBuf,
+}
+
+fn watertight(a: WatertightArgs) -> Result<()> {
+    use shapegrasp_datagen::watertight::{WatertightOptions, make_watertight};
+    let mesh = load_mesh(&a.input)?;
+    let opts = WatertightOptions { resolution: a.resolution, views: a.views, ..Default::default() };
+    let t = std::time::Instant::now();
+    let w = make_watertight(&mesh, &opts).map_err(|e| anyhow::anyhow!("{}: {e}", a.input.display()))?;
+    let seconds = t.elapsed().as_secs_f64();
+    shapegrasp_geometry::io::save_mesh(&a.output, &w.mesh)?;
+    let summary = serde_json::json!({
+        "input_faces": mesh.faces.len(),
+        "raw_triangles": w.raw_triangles,
+        "faces": w.mesh.faces.len(),
+        "decimated": w.decimated,
+        "removed_components": w.removed_components,
+        "watertight": topology::is_watertight(&w.mesh),
+        "seconds": seconds,
+    });
+    crate::util::write_json(&summary, None)
 }
 
 fn iso(a: IsoArgs) -> Result<()> {
