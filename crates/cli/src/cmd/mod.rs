@@ -1,9 +1,14 @@
 //! One module per subcommand group.
 
+pub mod completion;
 pub mod data;
+pub mod data_grasps;
+pub mod demo;
 pub mod eval;
+pub mod grasp;
 pub mod mesh;
 pub mod mesh_labels;
 pub mod objects;
 pub mod plan;
 pub mod sensor;
+pub mod train;
