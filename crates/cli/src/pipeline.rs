@@ -91,7 +91,7 @@ fn mise_levels(resolution: usize) -> Result<(usize, u32)> {
     }
     let mut r0 = resolution;
     let mut steps = 0;
-    while r0 >= 32 && r0 % 2 == 0 {
+    while r0 >= 32 && r0.is_multiple_of(2) {
         r0 /= 2;
         steps += 1;
     }

@@ -181,6 +181,9 @@ pub fn run_data(a: GraspTrainDataArgs) -> Result<()> {
     Ok(())
 }
 
+/// A planner label: palm pose (world), joint angles, robust quality.
+type Label = (Pose, Vec<f32>, f32);
+
 #[allow(clippy::too_many_arguments)]
 fn label_object(
     ds: &Dataset,
@@ -196,14 +199,14 @@ fn label_object(
     let obj = &ds.objects[o];
     // Views of one object share its pose unless the dataset is scale-augmented: plan once per
     // distinct world mesh.
-    let mut plans: Vec<(f32, Mesh, Vec<(Pose, Vec<f32>, f32)>)> = Vec::new();
+    let mut plans: Vec<(f32, Mesh, Vec<Label>)> = Vec::new();
     let mut planner_grasps = 0;
     for v in 0..obj.views.len() {
         let scale = obj.views[v].scale_z;
         if !plans.iter().any(|(s, _, _)| *s == scale) {
             let mesh = ds.world_mesh(o, v)?;
             let file = a.labels.as_ref().map(|d| d.join(format!("{}.json", obj.id))).filter(|f| f.is_file());
-            let labels: Vec<(Pose, Vec<f32>, f32)> = match file {
+            let labels: Vec<Label> = match file {
                 // `data grasps` labels the unaugmented pose only.
                 Some(f) if scale == 1.0 => {
                     let g = GraspFile::read(&f)?;
@@ -221,7 +224,10 @@ fn label_object(
                 }
                 _ => {
                     let plan = plan_object(&mesh, Some(obj.views[v].table_z), hand, params, seed)?;
-                    plan.grasps.iter().map(|g| (g.closed.palm_pose, g.closed.q.clone(), g.quality as f32)).collect()
+                    plan.grasps
+                        .iter()
+                        .map(|g| (g.closed.palm_pose, g.closed.q.clone(), g.quality as f32))
+                        .collect()
                 }
             };
             tracing::debug!(object = %obj.id, grasps = labels.len(), "planned");
