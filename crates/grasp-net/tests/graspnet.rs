@@ -470,3 +470,57 @@ fn store_stage1(cfg: &GraspNetConfig, run: &Path) {
     let net = PoseModel::new(cfg, 0, &Device::flex());
     shapegrasp_completion::store::save_module(&net, &run.join("stage1.bpk")).unwrap();
 }
+
+/// A grid holding a box of half extents `e` (m) at its centre.
+fn shaped_grid(center: [f32; 3], e: Vec3) -> OccupancyGrid {
+    OccupancyGrid::sample(center, 0.18, 8, |p| {
+        p.iter()
+            .map(|q| {
+                let d = (*q - Vec3::from_array(center)).abs();
+                (d.x < e.x && d.y < e.y && d.z < e.z) as u8 as f32
+            })
+            .collect()
+    })
+    .unwrap()
+}
+
+#[test]
+fn stage1_conditions_on_the_grid() {
+    // Tall objects are grasped from the top (mode A), flat wide ones from the side (mode B).
+    let tmp = tempfile::tempdir().unwrap();
+    let (data, run) = (tmp.path().join("gdata"), tmp.path().join("run"));
+    GraspDataset::create(&data, &meta(8)).unwrap();
+    let (tall, flat) = (Vec3::new(0.04, 0.04, 0.15), Vec3::new(0.15, 0.15, 0.03));
+    let mut rng = rng::seeded(2);
+    for v in 0..8 {
+        let b = v % 2 == 1;
+        let center = [0.0, 0.0, 0.02 * v as f32];
+        let c = Vec3::from_array(center);
+        let mut ex = GraspExample {
+            grid: shaped_grid(center, if b { flat } else { tall }),
+            positions: Vec::new(),
+            orientations: Vec::new(),
+            joints: Vec::new(),
+            quality: Vec::new(),
+            kind: Vec::new(),
+        };
+        for _ in 0..30 {
+            let mut n = || rng.random_range(-1.0f32..1.0);
+            ex.positions.push(c + if b { MODE_B } else { MODE_A } + Vec3::new(n(), n(), n()) * 0.005);
+            ex.orientations.push(mode_rotation(b));
+            ex.joints.extend([0.5; DOF]);
+            ex.quality.push(0.05);
+            ex.kind.push(GraspKind::Planner);
+        }
+        ex.write(&data.join("examples").join(format!("s{v:03}.npz")), DOF).unwrap();
+    }
+    let cfg = GraspTrainConfig { max_epochs: 12, val_fraction: 0.0, ..tiny_config() };
+    train(&data, Stage::One, &cfg, &run, false, &mut |_| {}).unwrap();
+    let sampler = PoseSampler::load(&run).unwrap();
+    for (shape, mode, name) in [(tall, MODE_A, "tall"), (flat, MODE_B, "flat")] {
+        let poses = sampler.sample(&shaped_grid([0.0, 0.0, 0.0], shape), 500, 1).unwrap();
+        let right = poses.iter().filter(|p| p.translation.distance(mode) < 0.06).count();
+        eprintln!("{name}: {right}/500 samples in its mode");
+        assert!(right > 400, "{name} object: only {right} of 500 samples in its grasp mode");
+    }
+}
