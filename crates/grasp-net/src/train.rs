@@ -271,6 +271,10 @@ pub struct TrainOutcome {
     pub params: usize,
     /// Training and validation views.
     pub views: (usize, usize),
+    /// Stage 1: eligible grasps whose palm position lies outside the binned cube
+    /// `[-position_range, position_range]^3` around the grid centre (they train the edge bins;
+    /// many of them mean the range is too small).
+    pub out_of_range: usize,
 }
 
 /// Progress after every step (the CLI turns it into a progress bar).
@@ -423,7 +427,15 @@ pub fn train_on(
             (s, e, net.num_params())
         }
     };
-    Ok(TrainOutcome { state, early_stopped, params, views: (train.len(), val.len()) })
+    let r = cfg.position_range;
+    let out_of_range = match stage {
+        Stage::One => views
+            .iter()
+            .map(|v| v.eligible.iter().filter(|&&g| v.poses[g].position.abs().max_element() > r).count())
+            .sum(),
+        Stage::Two => 0,
+    };
+    Ok(TrainOutcome { state, early_stopped, params, views: (train.len(), val.len()), out_of_range })
 }
 
 /// Writes `value` to `path`, or checks that the file there holds the same value.

@@ -112,6 +112,7 @@ fn stage1_likelihood_decreases_and_samples_cover_both_modes() {
     let outcome = train(&data, Stage::One, &cfg, &run, false, &mut |_| steps += 1).unwrap();
     assert_eq!(steps, 4 * 15);
     assert_eq!(outcome.views, (5, 1));
+    assert_eq!(outcome.out_of_range, 0);
     let m = read_metrics(&run.join("stage1/metrics.jsonl"));
     assert_eq!(m.len(), 4);
     let (first, last) = (m[0].val_loss, m[3].val_loss);
@@ -365,6 +366,19 @@ fn gdata_reader_rejects_malformed_files() {
     let ex = ds.example(0).unwrap();
     assert_eq!((ex.len(), ex.joints.len()), (4, 4 * DOF));
     assert_eq!(ex.kind, vec![GraspKind::Planner; 4]);
+
+    // An example without grasps round-trips (and is skipped by training).
+    let empty = GraspExample {
+        positions: vec![],
+        orientations: vec![],
+        joints: vec![],
+        quality: vec![],
+        kind: vec![],
+        ..ex.clone()
+    };
+    std::fs::create_dir_all(root.join("bad")).unwrap();
+    empty.write(&root.join("bad/empty.npz"), DOF).unwrap();
+    assert_eq!(GraspExample::read(&root.join("bad/empty.npz"), &ds.meta).unwrap(), empty);
 
     expect_corrupt(root, "nan.npz", |e| e.positions[1].y = f32::NAN, "positions");
     expect_corrupt(
