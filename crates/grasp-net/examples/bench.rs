@@ -38,7 +38,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .map(|q| ((q.x.abs() < 0.05 && q.y.abs() < 0.03 && (q.z - 0.1).abs() < 0.08) as u8) as f32)
             .collect()
     })?;
-    predictor.predict(&grid, n, 0)?; // warm-up
+    let first = predictor.predict(&grid, n, 0)?; // warm-up
+    // A checksum of the outputs, to compare runs (e.g. with different RAYON_NUM_THREADS).
+    let sum: f64 = first
+        .iter()
+        .map(|g| g.position.x as f64 + g.quality as f64 + g.joints.iter().map(|&q| q as f64).sum::<f64>())
+        .sum();
+    println!("checksum of the seed-0 prediction: {sum:.9}");
     let mut times = Vec::new();
     for i in 0..repeats {
         let t = Instant::now();
