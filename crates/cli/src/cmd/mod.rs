@@ -1,9 +1,12 @@
 //! One module per subcommand group.
 
+pub mod completion;
 pub mod data;
+pub mod data_grasps;
 pub mod eval;
 pub mod mesh;
 pub mod mesh_labels;
 pub mod objects;
 pub mod plan;
 pub mod sensor;
+pub mod train;
