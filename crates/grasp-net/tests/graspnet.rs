@@ -112,6 +112,7 @@ fn stage1_likelihood_decreases_and_samples_cover_both_modes() {
     let outcome = train(&data, Stage::One, &cfg, &run, false, &mut |_| steps += 1).unwrap();
     assert_eq!(steps, 4 * 15);
     assert_eq!(outcome.views, (5, 1));
+    assert_eq!(outcome.out_of_range, 0);
     let m = read_metrics(&run.join("stage1/metrics.jsonl"));
     assert_eq!(m.len(), 4);
     let (first, last) = (m[0].val_loss, m[3].val_loss);
@@ -366,6 +367,19 @@ fn gdata_reader_rejects_malformed_files() {
     assert_eq!((ex.len(), ex.joints.len()), (4, 4 * DOF));
     assert_eq!(ex.kind, vec![GraspKind::Planner; 4]);
 
+    // An example without grasps round-trips (and is skipped by training).
+    let empty = GraspExample {
+        positions: vec![],
+        orientations: vec![],
+        joints: vec![],
+        quality: vec![],
+        kind: vec![],
+        ..ex.clone()
+    };
+    std::fs::create_dir_all(root.join("bad")).unwrap();
+    empty.write(&root.join("bad/empty.npz"), DOF).unwrap();
+    assert_eq!(GraspExample::read(&root.join("bad/empty.npz"), &ds.meta).unwrap(), empty);
+
     expect_corrupt(root, "nan.npz", |e| e.positions[1].y = f32::NAN, "positions");
     expect_corrupt(
         root,
@@ -469,4 +483,58 @@ fn multi_head_keeps_ambiguous_postures_apart_where_one_head_averages() {
 fn store_stage1(cfg: &GraspNetConfig, run: &Path) {
     let net = PoseModel::new(cfg, 0, &Device::flex());
     shapegrasp_completion::store::save_module(&net, &run.join("stage1.bpk")).unwrap();
+}
+
+/// A grid holding a box of half extents `e` (m) at its centre.
+fn shaped_grid(center: [f32; 3], e: Vec3) -> OccupancyGrid {
+    OccupancyGrid::sample(center, 0.18, 8, |p| {
+        p.iter()
+            .map(|q| {
+                let d = (*q - Vec3::from_array(center)).abs();
+                (d.x < e.x && d.y < e.y && d.z < e.z) as u8 as f32
+            })
+            .collect()
+    })
+    .unwrap()
+}
+
+#[test]
+fn stage1_conditions_on_the_grid() {
+    // Tall objects are grasped from the top (mode A), flat wide ones from the side (mode B).
+    let tmp = tempfile::tempdir().unwrap();
+    let (data, run) = (tmp.path().join("gdata"), tmp.path().join("run"));
+    GraspDataset::create(&data, &meta(8)).unwrap();
+    let (tall, flat) = (Vec3::new(0.04, 0.04, 0.15), Vec3::new(0.15, 0.15, 0.03));
+    let mut rng = rng::seeded(2);
+    for v in 0..8 {
+        let b = v % 2 == 1;
+        let center = [0.0, 0.0, 0.02 * v as f32];
+        let c = Vec3::from_array(center);
+        let mut ex = GraspExample {
+            grid: shaped_grid(center, if b { flat } else { tall }),
+            positions: Vec::new(),
+            orientations: Vec::new(),
+            joints: Vec::new(),
+            quality: Vec::new(),
+            kind: Vec::new(),
+        };
+        for _ in 0..30 {
+            let mut n = || rng.random_range(-1.0f32..1.0);
+            ex.positions.push(c + if b { MODE_B } else { MODE_A } + Vec3::new(n(), n(), n()) * 0.005);
+            ex.orientations.push(mode_rotation(b));
+            ex.joints.extend([0.5; DOF]);
+            ex.quality.push(0.05);
+            ex.kind.push(GraspKind::Planner);
+        }
+        ex.write(&data.join("examples").join(format!("s{v:03}.npz")), DOF).unwrap();
+    }
+    let cfg = GraspTrainConfig { max_epochs: 12, val_fraction: 0.0, ..tiny_config() };
+    train(&data, Stage::One, &cfg, &run, false, &mut |_| {}).unwrap();
+    let sampler = PoseSampler::load(&run).unwrap();
+    for (shape, mode, name) in [(tall, MODE_A, "tall"), (flat, MODE_B, "flat")] {
+        let poses = sampler.sample(&shaped_grid([0.0, 0.0, 0.0], shape), 500, 1).unwrap();
+        let right = poses.iter().filter(|p| p.translation.distance(mode) < 0.06).count();
+        eprintln!("{name}: {right}/500 samples in its mode");
+        assert!(right > 400, "{name} object: only {right} of 500 samples in its grasp mode");
+    }
 }
