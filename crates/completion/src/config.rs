@@ -34,8 +34,9 @@ pub struct VqdifConfig {
     pub commitment: f32,
     /// Decay of the exponential moving averages of the codebook (ShapeFormer: 0.99).
     pub ema_decay: f32,
-    /// A code whose moving-average usage (assignments per training step) falls below this is
-    /// restarted on a random encoder output of the current batch.
+    /// A code whose moving-average usage (assignments per training step) falls below this
+    /// fraction of the mean usage (batch rows / codes) is restarted on a random encoder output of
+    /// the current batch.
     pub dead_code_threshold: f32,
     /// Channels of the levels of the 3-D U-Net on the `L^3` latent grid (finest first).
     pub unet_channels: Vec<usize>,
@@ -65,7 +66,7 @@ impl VqdifConfig {
             codebook_size: 4096,
             commitment: 0.25,
             ema_decay: 0.99,
-            dead_code_threshold: 0.01,
+            dead_code_threshold: 0.1,
             unet_channels: vec![128, 256, 512],
             up_channels: vec![64, 32],
             mlp_width: 32,
@@ -90,7 +91,7 @@ impl VqdifConfig {
             codebook_size: 512,
             commitment: 0.25,
             ema_decay: 0.99,
-            dead_code_threshold: 0.01,
+            dead_code_threshold: 0.1,
             unet_channels: vec![64, 128],
             up_channels: vec![32, 16],
             mlp_width: 32,
@@ -112,7 +113,7 @@ impl VqdifConfig {
             codebook_size: 32,
             commitment: 0.25,
             ema_decay: 0.9,
-            dead_code_threshold: 0.01,
+            dead_code_threshold: 0.1,
             unet_channels: vec![16, 32],
             up_channels: vec![8],
             mlp_width: 16,

@@ -229,7 +229,13 @@ impl Vqdif {
     /// Quantises a continuous latent grid (straight-through estimator).
     pub fn quantize(&self, z: Tensor<5>) -> Quantized {
         let [b, _, l, _, _] = z.dims();
+        // Rows are L2-normalised before quantisation (cosine-similarity VQ, as ViT-VQGAN): with
+        // raw rows the commitment loss and the EMA codebook shrink together towards zero, the
+        // quantised latent becomes ~1e-3 against the decoder's biases, and the decoder learns to
+        // ignore the input. Unit rows keep the latent's scale fixed.
         let z_rows = grid_to_rows(z);
+        let norm = z_rows.clone().square().sum_dim(1).add_scalar(1e-8).sqrt();
+        let z_rows = z_rows / norm;
         let (q_rows, indices, commitment) = self.vq.forward(z_rows.clone());
         Quantized { grid: rows_to_grid(q_rows, b, l), commitment, indices, z_rows }
     }

@@ -258,10 +258,17 @@ pub fn train_step(
     restart_seed: u64,
     device: &Device,
 ) -> (Vqdif, BatchResult) {
+    let mut net = net;
+    if net.vq.is_fresh() {
+        // Data-dependent codebook initialisation on the first batch, then the real step.
+        let f = forward(&net, cfg, batch, device);
+        let z = host_f32(f.z_rows.detach());
+        net.vq.init_from_data(&z, &mut rng::seeded(restart_seed ^ 0x1417));
+    }
     let f = forward(&net, cfg, batch, device);
     let result = summarize(&f, batch);
     let grads = GradientsParams::from_grads(f.loss.backward(), &net);
-    let mut net = optim.step(lr, net, grads);
+    net = optim.step(lr, net, grads);
     let z = host_f32(f.z_rows.detach());
     let idx = f.indices.into_data().try_into_vec_as::<i64>().expect("int tensor data");
     net.vq.ema_update(&z, &idx, &mut rng::seeded(restart_seed));

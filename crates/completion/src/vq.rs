@@ -12,7 +12,9 @@ use crate::config::VqdifConfig;
 /// The codebook is not trained by the optimiser (its parameters do not require gradients): after
 /// every optimiser step, [`VectorQuantizer::ema_update`] moves each code to the moving average of
 /// the encoder outputs assigned to it. Codes whose moving-average usage drops below
-/// `dead_code_threshold` are restarted on random encoder outputs of the batch. The moving
+/// `dead_code_threshold` times the mean usage are restarted on random encoder outputs of the
+/// batch. Before the first update the codes are set to random encoder outputs
+/// ([`VectorQuantizer::init_from_data`]). The moving
 /// averages are module parameters, so they are saved and restored with the weights.
 #[derive(Module, Debug)]
 pub struct VectorQuantizer {
@@ -73,6 +75,43 @@ impl VectorQuantizer {
         (st, indices, commitment)
     }
 
+    /// Whether the codebook is still in its initial state (no EMA update yet): every cluster
+    /// size is exactly the initial 1.0.
+    pub fn is_fresh(&self) -> bool {
+        self.cluster_size
+            .val()
+            .into_data()
+            .try_into_vec_as::<f32>()
+            .map(|cs| cs.iter().all(|&c| c == 1.0))
+            .unwrap_or(false)
+    }
+
+    /// Data-dependent initialisation: every code becomes a distinct random row of `z` (`[N, D]`
+    /// host data; rows are reused only when `N < K`). Without it the codebook starts far from
+    /// the encoder outputs and nearly all of them pick the same code (codebook collapse), so the
+    /// latent carries no information.
+    pub fn init_from_data(&mut self, z: &[f32], rng: &mut Rng) {
+        let (k, d) = (self.size(), self.codebook.dims()[1]);
+        let n = z.len() / d;
+        if n == 0 {
+            return;
+        }
+        let rows: Vec<usize> = if n >= k {
+            rand::seq::index::sample(rng, n, k).into_vec()
+        } else {
+            (0..k).map(|_| rng.random_range(0..n)).collect()
+        };
+        let mut codes = vec![0f32; k * d];
+        for (i, &r) in rows.iter().enumerate() {
+            codes[i * d..(i + 1) * d].copy_from_slice(&z[r * d..(r + 1) * d]);
+        }
+        let device = self.codebook.device();
+        let ids = (self.codebook.id, self.embed_sum.id);
+        let t = || Tensor::<2>::from_data(TensorData::new(codes.clone(), [k, d]), &device);
+        self.codebook = Param::initialized(ids.0, t()).set_require_grad(false);
+        self.embed_sum = Param::initialized(ids.1, t()).set_require_grad(false);
+    }
+
     /// Codes of the given indices `[N]`: `[N, D]`.
     pub fn lookup(&self, indices: Tensor<1, Int>) -> Tensor<2> {
         self.codebook.val().detach().select(0, indices)
@@ -108,9 +147,10 @@ impl VectorQuantizer {
             *e = a * *e + (1.0 - a) * s;
         }
         let mut restarted = 0;
+        let mean_usage = n as f32 / k as f32;
         if n > 0 {
             for i in 0..k {
-                if cs[i] < self.dead_threshold {
+                if cs[i] < self.dead_threshold * mean_usage {
                     let row = rng.random_range(0..n);
                     es[i * d..(i + 1) * d].copy_from_slice(&z[row * d..(row + 1) * d]);
                     cs[i] = 1.0;
@@ -124,6 +164,12 @@ impl VectorQuantizer {
             let smoothed = (cs[i] + EPS) / (total + k as f32 * EPS) * total;
             for j in 0..d {
                 codes[i * d + j] = es[i * d + j] / smoothed;
+            }
+            // The encoder rows are unit vectors (see `Vqdif::quantize`): so are the codes.
+            let c = &mut codes[i * d..(i + 1) * d];
+            let n = c.iter().map(|v| v * v).sum::<f32>().sqrt();
+            if n > 1e-12 {
+                c.iter_mut().for_each(|v| *v /= n);
             }
         }
         let ids = (self.codebook.id, self.cluster_size.id, self.embed_sum.id);

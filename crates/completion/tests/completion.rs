@@ -213,7 +213,12 @@ fn quantiser_picks_nearest_codes_and_ema_moves_them() {
     let k = cfg.codebook_size;
     let d = cfg.code_dim;
     let mut r = rng::seeded(9);
-    let z: Vec<f32> = (0..40 * d).map(|_| r.random_range(-0.1..0.1)).collect();
+    // Unit rows, as `Vqdif::quantize` feeds the quantiser.
+    let mut z: Vec<f32> = (0..40 * d).map(|_| r.random_range(-0.1..0.1)).collect();
+    for row in z.chunks_mut(d) {
+        let n = row.iter().map(|v| v * v).sum::<f32>().sqrt();
+        row.iter_mut().for_each(|v| *v /= n);
+    }
     let zt = Tensor::<2>::from_data(TensorData::new(z.clone(), [40, d]), &dev());
     let idx = net.vq.nearest(zt).into_data().try_into_vec_as::<i64>().unwrap();
     let codes = net.vq.codebook.val().into_data().try_into_vec_as::<f32>().unwrap();
@@ -225,13 +230,21 @@ fn quantiser_picks_nearest_codes_and_ema_moves_them() {
         assert!(dist(row, i as usize) <= best + 1e-6, "row {row}: not the nearest code");
     }
     // EMA: a used code moves towards the mean of its vectors.
+    // EMA: a used code turns towards the mean direction of its vectors (codes stay unit).
     let used = idx[0] as usize;
     let members: Vec<usize> = (0..40).filter(|&r| idx[r] as usize == used).collect();
-    let mean0: f32 = members.iter().map(|&m| z[m * d]).sum::<f32>() / members.len() as f32;
-    let before = (codes[used * d] - mean0).abs();
+    let mean: Vec<f32> = (0..d).map(|j| members.iter().map(|&m| z[m * d + j]).sum::<f32>()).collect();
+    let cos = |c: &[f32]| {
+        let dot: f32 = c.iter().zip(&mean).map(|(a, b)| a * b).sum();
+        dot / (c.iter().map(|v| v * v).sum::<f32>().sqrt() * mean.iter().map(|v| v * v).sum::<f32>().sqrt())
+    };
+    let before = cos(&codes[used * d..(used + 1) * d]);
     net.vq.ema_update(&z, &idx, &mut rng::seeded(1));
     let after_codes = net.vq.codebook.val().into_data().try_into_vec_as::<f32>().unwrap();
-    assert!((after_codes[used * d] - mean0).abs() < before, "code did not move towards its members");
+    let after = &after_codes[used * d..(used + 1) * d];
+    assert!(cos(after) > before, "code did not turn towards its members ({before} -> {})", cos(after));
+    let n: f32 = after.iter().map(|v| v * v).sum::<f32>().sqrt();
+    assert!((n - 1.0).abs() < 1e-4, "code norm {n}");
     // Dead codes (usage decayed below the threshold) are restarted on batch vectors.
     let mut restarted = 0;
     for _ in 0..60 {
@@ -276,6 +289,60 @@ fn overfits_one_partially_seen_sphere() {
     let v = iou(&model, &src, 7);
     println!("IoU {v} after {steps} steps (last loss {last})");
     assert!(v > 0.9, "IoU {v} after {steps} steps (last loss {last})");
+}
+
+/// Regression test for codebook collapse: with a codebook initialised far from the encoder
+/// outputs, every latent cell picked the same code and the decoder's output did not depend on the
+/// input at all. After a few steps on two spheres of different size, the two latents must use
+/// several codes and decode differently where the spheres differ.
+#[test]
+fn latent_depends_on_the_input_after_training() {
+    let cfg = VqdifConfig::tiny();
+    let ad = dev().autodiff();
+    let src =
+        Spheres { objects: vec![(Vec3::ZERO, 0.15), (Vec3::ZERO, 0.4)], cloud_points: 300, queries: 512 };
+    let mut net = Vqdif::new(&cfg, 3, &ad);
+    let mut optim = burn::optim::AdamWConfig::new().with_weight_decay(0.01).init();
+    for s in 0..150u64 {
+        let ex = [src.example(0, 2 * s).unwrap(), src.example(1, 2 * s + 1).unwrap()];
+        let batch = Batch::new(&ex, cfg.max_points, s);
+        net = train::train_step(net, &mut optim, 2e-3, &cfg, &batch, s, &ad).0;
+    }
+    let model = CompletionModel::new(cfg, net, &dev());
+    let (a, b) = (src.example(0, 999).unwrap(), src.example(1, 999).unwrap());
+    let (la, lb) = (model.encode(&a.cloud).unwrap(), model.encode(&b.cloud).unwrap());
+    let distinct = |c: &[i64]| {
+        let mut v = c.to_vec();
+        v.sort_unstable();
+        v.dedup();
+        v.len()
+    };
+    let (da, db) = (distinct(&la.codes), distinct(&lb.codes));
+    assert!(da.max(db) > 1, "collapsed codebook: {da} and {db} distinct codes");
+    assert_ne!(la.codes, lb.codes);
+    {
+        let net = model.net();
+        let feat = |c: &[Vec3]| {
+            let z = net.encode_continuous(c, &vec![0; c.len()], 1, &dev());
+            let zv = z.clone().into_data().try_into_vec_as::<f32>().unwrap();
+            let q = net.quantize(z);
+            let qv = q.grid.clone().into_data().try_into_vec_as::<f32>().unwrap();
+            let f = net.decode_features(q.grid).into_data().try_into_vec_as::<f32>().unwrap();
+            (zv, qv, f)
+        };
+        let (za, qa, fa) = feat(&a.cloud);
+        let (zb, qb, fb) = feat(&b.cloud);
+        let d =
+            |x: &[f32], y: &[f32]| x.iter().zip(y).map(|(p, q)| (p - q).abs()).sum::<f32>() / x.len() as f32;
+        let m = |x: &[f32]| x.iter().map(|v| v.abs()).sum::<f32>() / x.len() as f32;
+        println!("z diff {} (|z| {}), q diff {} (|q| {})", d(&za, &zb), m(&za), d(&qa, &qb), m(&qa));
+        // The decoder's features must carry the input, not only its biases.
+        assert!(d(&fa, &fb) > 0.05 * m(&fa), "features differ by {} of {}", d(&fa, &fb), m(&fa));
+    }
+    // A point between the two radii: inside the large sphere only.
+    let p = [Vec3::new(0.28, 0.0, 0.0)];
+    let (pa, pb) = (model.decode(&la, &p).unwrap()[0], model.decode(&lb, &p).unwrap()[0]);
+    assert!(pb - pa > 0.05, "small sphere {pa}, large sphere {pb} at r = 0.28");
 }
 
 #[test]

@@ -366,6 +366,10 @@ pub fn run_complete(a: CompleteArgs) -> Result<()> {
     let mut c = pipeline::complete_cloud(&model, cloud, &opts)?;
     c.timings.cloud_s = cloud_s;
     let total = cloud_s + c.timings.encode_s + c.timings.mesh_s;
+    let mut distinct = c.latent.codes.clone();
+    distinct.sort_unstable();
+    distinct.dedup();
+    tracing::info!(latent_cells = c.latent.codes.len(), distinct_codes = distinct.len(), "latent");
     let (probs, bounds) = pipeline::dense_grid(&model, &c, a.grid_resolution)?;
     std::fs::create_dir_all(&a.out).with_context(|| a.out.display().to_string())?;
     if c.mesh.faces.is_empty() {
