@@ -30,9 +30,18 @@ fn zeros_param(n: usize, device: &Device) -> Param<Tensor<1>> {
     Param::from_data(TensorData::new(vec![0.0f32; n], [n]), device)
 }
 
-/// A fully connected layer `d_in -> d_out` (weights `[d_in, d_out]`).
+/// He (Kaiming) uniform bound for a layer followed by ReLU: weight variance `2 / fan_in`
+/// keeps the activation variance constant through the layer. The PyTorch default
+/// (`1 / sqrt(fan_in)`, variance `1 / (3 fan_in)`) shrinks the signal about 2.4x per
+/// conv + ReLU; without normalisation layers the cpu config's decoder features were ~1e-2 of
+/// the query coordinates, and the implicit decoder learned to ignore them.
+fn he_bound(fan_in: usize) -> f32 {
+    (6.0 / fan_in as f32).sqrt()
+}
+
+/// A fully connected layer `d_in -> d_out` (weights `[d_in, d_out]`), He-initialised.
 pub fn linear(d_in: usize, d_out: usize, bias: bool, rng: &mut Rng, device: &Device) -> Linear {
-    let bound = 1.0 / (d_in as f32).sqrt();
+    let bound = he_bound(d_in);
     Linear {
         weight: uniform_param([d_in, d_out], bound, rng, device),
         bias: bias.then(|| zeros_param(d_out, device)),
@@ -49,7 +58,7 @@ pub fn conv3d(
     rng: &mut Rng,
     device: &Device,
 ) -> Conv3d {
-    let bound = 1.0 / ((c_in * k * k * k) as f32).sqrt();
+    let bound = he_bound(c_in * k * k * k);
     Conv3d {
         weight: uniform_param([c_out, c_in, k, k, k], bound, rng, device),
         bias: Some(zeros_param(c_out, device)),
@@ -63,7 +72,8 @@ pub fn conv3d(
 
 /// A ConvTranspose3d `c_in -> c_out` with kernel 2 and stride 2 (doubles the resolution).
 pub(crate) fn up_conv3d(c_in: usize, c_out: usize, rng: &mut Rng, device: &Device) -> ConvTranspose3d {
-    let bound = 1.0 / ((c_in * 8) as f32).sqrt();
+    // Stride 2 with a 2^3 kernel: every output voxel sees one kernel tap per input channel.
+    let bound = he_bound(c_in);
     ConvTranspose3d {
         weight: uniform_param([c_in, c_out, 2, 2, 2], bound, rng, device),
         bias: Some(zeros_param(c_out, device)),

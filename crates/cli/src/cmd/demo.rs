@@ -254,3 +254,75 @@ fn scene_picture(
     write_png(&a.out.join("scene.png"), &image, w * panels as u32, h)?;
     Ok(())
 }
+
+/// Benchmarks.
+#[derive(clap::Subcommand, Debug)]
+pub enum BenchCmd {
+    /// Depth image -> cloud -> completion -> mesh -> grid -> 1000 grasps, timed per stage.
+    Pipeline(BenchArgs),
+}
+
+/// Arguments of `bench pipeline`.
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Timed runs (after one warm-up run).
+    #[arg(long, default_value_t = 5)]
+    runs: usize,
+    /// Object category of the scene.
+    #[arg(long, default_value = "mug")]
+    object: String,
+    /// Hand poses sampled from stage 1.
+    #[arg(long, default_value_t = 1000)]
+    n: usize,
+    /// Mesh extraction resolution.
+    #[arg(long, default_value_t = 64)]
+    resolution: usize,
+    /// Completion model directory.
+    #[arg(long, default_value = DEFAULT_COMPLETION)]
+    completion: PathBuf,
+    /// Grasp model directory.
+    #[arg(long, default_value = DEFAULT_GRASP_MODEL)]
+    model: PathBuf,
+    /// The hand.
+    #[arg(long, default_value = DEFAULT_HAND)]
+    hand: PathBuf,
+}
+
+/// Runs `bench pipeline`: the demo scene's depth image -> mesh + ranked grasps, `runs` times;
+/// prints the median and min of every stage (the speed targets: depth -> mesh <= 0.3 s, depth
+/// -> mesh + 1000 grasps <= 0.5 s on 2 cores).
+pub fn run_bench(a: BenchArgs) -> Result<()> {
+    let category = Category::from_name(&a.object).with_context(|| format!("--object {}: unknown category", a.object))?;
+    let (cm, gm, hand) = load_models(&a.completion, &a.model, &a.hand)?;
+    let mesh = generate(category, 0, &MeshOptions::default())?.mesh;
+    let target = mesh.aabb().context("empty object mesh")?.center();
+    let camera = head_camera(Vec3::new(0.0, 0.0, target.z), 0)?;
+    let (depth, _) = pipeline::simulate_on_table(&mesh, &camera, SensorMode::Kinect, 0)?;
+    let opts = PipelineOptions { n: a.n, top: 100, verify: false, resolution: a.resolution, seed: 0 };
+    let mut all: std::collections::BTreeMap<String, Vec<f64>> = Default::default();
+    for i in 0..=a.runs {
+        let run = run_pipeline(&depth, &camera, "bench depth", &cm, &gm, &hand, &opts)?;
+        if i == 0 {
+            continue; // warm-up
+        }
+        let t = &run.timings;
+        let to_mesh = t["cloud_s"] + t["encode_s"] + t["mesh_s"];
+        all.entry("depth_to_mesh_s".into()).or_default().push(to_mesh);
+        for (k, v) in run.timings {
+            all.entry(k).or_default().push(v);
+        }
+    }
+    println!(
+        "bench pipeline: {} scene, {} poses, mesh resolution {}, {} runs, {} rayon threads",
+        category.name(),
+        a.n,
+        a.resolution,
+        a.runs,
+        rayon::current_num_threads()
+    );
+    for (k, mut v) in all {
+        v.sort_by(f64::total_cmp);
+        println!("  {k:>20}: median {:.4} s, min {:.4} s", v[v.len() / 2], v[0]);
+    }
+    Ok(())
+}
