@@ -51,8 +51,9 @@ impl Variant {
 /// Arguments of `train completion`.
 #[derive(Args, Debug)]
 pub struct TrainCompletionArgs {
-    /// Dataset root made by `data make` (its split.json selects train and val objects). Not needed
-    /// with --resume (the run remembers it).
+    /// Dataset root made by `data make` (its split.json selects train and val objects). With
+    /// --resume it defaults to the run's own (and may point to the same data regenerated
+    /// elsewhere).
     #[arg(long, value_name = "DATA")]
     data: Option<PathBuf>,
     /// Network configuration: a preset (paper, cpu, tiny) or a JSON file.
@@ -202,7 +203,11 @@ pub fn network_config(spec: &str) -> Result<VqdifConfig> {
 pub fn run_train(a: TrainCompletionArgs) -> Result<()> {
     let info_path = a.out.join("run.json");
     let (cfg, mut tcfg, info) = if a.resume {
-        let info: RunInfo = read_json(&info_path)?;
+        let mut info: RunInfo = read_json(&info_path)?;
+        // The same dataset regenerated elsewhere (e.g. on a fresh machine).
+        if let Some(d) = &a.data {
+            info.data = d.clone();
+        }
         let cfg = VqdifConfig::load(&a.out.join("config.json"))?;
         let mut tcfg: TrainConfig = read_json(&a.out.join("train.json"))?;
         if let Some(e) = a.epochs {
