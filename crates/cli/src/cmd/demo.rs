@@ -292,7 +292,8 @@ pub struct BenchArgs {
 /// prints the median and min of every stage (the speed targets: depth -> mesh <= 0.3 s, depth
 /// -> mesh + 1000 grasps <= 0.5 s on 2 cores).
 pub fn run_bench(a: BenchArgs) -> Result<()> {
-    let category = Category::from_name(&a.object).with_context(|| format!("--object {}: unknown category", a.object))?;
+    let category =
+        Category::from_name(&a.object).with_context(|| format!("--object {}: unknown category", a.object))?;
     let (cm, gm, hand) = load_models(&a.completion, &a.model, &a.hand)?;
     let mesh = generate(category, 0, &MeshOptions::default())?.mesh;
     let target = mesh.aabb().context("empty object mesh")?.center();
