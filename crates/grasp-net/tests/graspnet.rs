@@ -297,7 +297,18 @@ fn stage2_resume_reproduces_the_uninterrupted_run() {
     let strip = |m: &[EpochMetrics]| {
         m.iter().map(|e| (e.train_loss, e.val_loss, e.val_joint, e.lr)).collect::<Vec<_>>()
     };
-    assert_eq!(strip(&out_a.state.history), strip(&out_b.state.history));
+    // Logged losses of the resumed run's first epoch come back from state.json: serde_json's
+    // default float parsing may be off by one ulp, so they compare within 1e-12 (the weights,
+    // below, compare exactly).
+    let (ha, hb) = (strip(&out_a.state.history), strip(&out_b.state.history));
+    assert_eq!(ha.len(), hb.len());
+    for (x, y) in ha.iter().zip(&hb) {
+        assert!(
+            (x.0 - y.0).abs() <= 1e-12 * x.0.abs() && (x.1 - y.1).abs() <= 1e-12 * x.1.abs(),
+            "{x:?} vs {y:?}"
+        );
+        assert_eq!((x.2, x.3), (y.2, y.3));
+    }
     assert_eq!(
         weights(&a.join("stage2/checkpoint/epoch-0002/model.bpk")),
         weights(&b.join("stage2/checkpoint/epoch-0002/model.bpk"))
