@@ -45,7 +45,7 @@ pub struct GraspNetConfig {
 
 impl GraspNetConfig {
     /// The `cpu` preset: R = 32, h = 0.18 m, 64 bins; predicts 1000 grasps well under 0.2 s on
-    /// two cores (see the crate's `examples/bench.rs`).
+    /// two cores (see the crate's `examples/predict_bench.rs`).
     pub fn cpu() -> Self {
         Self {
             resolution: 32,

@@ -1,7 +1,7 @@
 //! Benchmark of `GraspPredictor::predict` (stage 1 sampling + stage 2, N grasps) for a
 //! configuration with freshly initialised weights (the speed does not depend on the values).
 //!
-//! `cargo run --release -p shapegrasp-grasp-net --example bench -- [cpu|tiny] [N] [REPEATS]`
+//! `cargo run --release -p shapegrasp-grasp-net --example predict_bench -- [cpu|tiny] [N] [REPEATS]`
 //! prints the parameter count and the median, min and max wall time of the repeats.
 
 use std::time::Instant;
