@@ -26,14 +26,22 @@ pub struct Timings {
     pub mesh_s: f64,
 }
 
-/// A completed object.
-pub struct Completion {
+/// A cloud encoded by the completion network.
+pub struct Encoded {
     /// The input cloud (world frame, metres).
     pub cloud: Vec<Vec3>,
     /// World -> the network's normalised frame (the cloud's bounding box centred, longest side 1).
     pub norm: Normalization,
     /// The latent of the cloud.
     pub latent: Latent,
+    /// Time of encoder + quantiser + feature decoder (s).
+    pub encode_s: f64,
+}
+
+/// A completed object.
+pub struct Completion {
+    /// The encoded input.
+    pub encoded: Encoded,
     /// The completed mesh in the world frame (metres); may be empty when nothing is occupied.
     pub mesh: Mesh,
     /// Implicit-decoder evaluations spent on the mesh.
@@ -98,6 +106,16 @@ fn mise_levels(resolution: usize) -> Result<(usize, u32)> {
     Ok((r0, steps))
 }
 
+/// Normalises a world-frame object cloud and encodes it to the network's latent.
+pub fn encode_cloud(model: &CompletionModel, cloud: Vec<Vec3>) -> Result<Encoded> {
+    let bbox = Aabb::from_points(&cloud).context("empty cloud")?;
+    let norm = Normalization::from_aabb(&bbox)?;
+    let local: Vec<Vec3> = cloud.iter().map(|&p| norm.apply(p)).collect();
+    let t = Instant::now();
+    let latent = model.encode(&local)?;
+    Ok(Encoded { cloud, norm, latent, encode_s: t.elapsed().as_secs_f64() })
+}
+
 /// Completes a world-frame object cloud: normalise, encode, extract the mesh in the unit cube of
 /// the normalised frame with MISE, map it back to the world.
 pub fn complete_cloud(
@@ -105,39 +123,27 @@ pub fn complete_cloud(
     cloud: Vec<Vec3>,
     opts: &CompleteOptions,
 ) -> Result<Completion> {
-    let bbox = Aabb::from_points(&cloud).context("empty cloud")?;
-    let norm = Normalization::from_aabb(&bbox)?;
-    let local: Vec<Vec3> = cloud.iter().map(|&p| norm.apply(p)).collect();
-    let t = Instant::now();
-    let latent = model.encode(&local)?;
-    let encode_s = t.elapsed().as_secs_f64();
+    let encoded = encode_cloud(model, cloud)?;
     let t = Instant::now();
     let (r0, steps) = mise_levels(opts.resolution)?;
     let cube = Aabb { min: Vec3::splat(-0.5), max: Vec3::splat(0.5) };
     // MISE wants an infallible function: the points it asks for are grid points, always finite.
     let (mut mesh, stats) = mise::extract(
-        |pts: &[Vec3]| model.decode(&latent, pts).unwrap_or_else(|_| vec![0.0; pts.len()]),
+        |pts: &[Vec3]| model.decode(&encoded.latent, pts).unwrap_or_else(|_| vec![0.0; pts.len()]),
         cube,
         r0,
         steps,
         opts.threshold,
     )?;
-    let world_from_norm: Mat4 = norm.matrix().inverse();
+    let world_from_norm: Mat4 = encoded.norm.matrix().inverse();
     mesh.transform(&world_from_norm);
-    let mesh_s = t.elapsed().as_secs_f64();
-    Ok(Completion {
-        cloud,
-        norm,
-        latent,
-        mesh,
-        evaluations: stats.evaluations,
-        timings: Timings { cloud_s: 0.0, encode_s, mesh_s },
-    })
+    let timings = Timings { cloud_s: 0.0, encode_s: encoded.encode_s, mesh_s: t.elapsed().as_secs_f64() };
+    Ok(Completion { encoded, mesh, evaluations: stats.evaluations, timings })
 }
 
 /// Probabilities on a dense `r^3` grid over the unit cube of the normalised frame (cell centres,
 /// x slowest), and the grid's world-frame bounds.
-pub fn dense_grid(model: &CompletionModel, c: &Completion, r: usize) -> Result<(Vec<f32>, Aabb)> {
+pub fn dense_grid(model: &CompletionModel, c: &Encoded, r: usize) -> Result<(Vec<f32>, Aabb)> {
     let mut pts = Vec::with_capacity(r * r * r);
     for i in 0..r {
         for j in 0..r {

@@ -288,6 +288,14 @@ impl<'a> Planner<'a> {
         }
     }
 
+    /// Penetration of the hand at configuration `q` and palm pose `pose` (world) into the unshifted
+    /// object and the table (e.g. to check a predicted grasp as it is, without re-closing).
+    pub fn penetration_at(&self, q: &[f32], pose: &Pose) -> Result<shapegrasp_hand::Penetration> {
+        let links =
+            self.hand.forward(q, pose).map_err(|e| PlannerError::invalid("configuration", e.to_string()))?;
+        Ok(self.hand.penetration(&links, &self.scene(Vec3::ZERO)))
+    }
+
     /// Closes the hand from its pre-grasp posture at palm pose `pose` (world) on the unshifted
     /// object (backing off first when it collides); `None` when it cannot be freed.
     pub fn close_at(&self, pose: &Pose) -> Result<Option<ClosedGrasp>> {

@@ -6,6 +6,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use serde::{Deserialize, Serialize};
+use shapegrasp_completion::store;
 use shapegrasp_completion::train::{RunOptions, SamplerKind, TrainData, train};
 use shapegrasp_completion::{
     CompletionError, CompletionModel, Device, Example, ExampleSource, TrainConfig, VqdifConfig,
@@ -203,13 +204,13 @@ pub fn network_config(spec: &str) -> Result<VqdifConfig> {
 pub fn run_train(a: TrainCompletionArgs) -> Result<()> {
     let info_path = a.out.join("run.json");
     let (cfg, mut tcfg, info) = if a.resume {
-        let mut info: RunInfo = read_json(&info_path)?;
+        let mut info: RunInfo = store::read_json(&info_path, "run record")?;
         // The same dataset regenerated elsewhere (e.g. on a fresh machine).
         if let Some(d) = &a.data {
             info.data = d.clone();
         }
         let cfg = VqdifConfig::load(&a.out.join("config.json"))?;
-        let mut tcfg: TrainConfig = read_json(&a.out.join("train.json"))?;
+        let mut tcfg: TrainConfig = store::read_json(&a.out.join("train.json"), "training configuration")?;
         if let Some(e) = a.epochs {
             tcfg.max_epochs = e;
         }
@@ -313,11 +314,6 @@ pub fn run_train(a: TrainCompletionArgs) -> Result<()> {
     Ok(())
 }
 
-fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("{}: malformed JSON", path.display()))
-}
-
 /// Arguments of `complete`.
 #[derive(Args, Debug)]
 pub struct CompleteArgs {
@@ -371,18 +367,18 @@ pub fn run_complete(a: CompleteArgs) -> Result<()> {
     let mut c = pipeline::complete_cloud(&model, cloud, &opts)?;
     c.timings.cloud_s = cloud_s;
     let total = cloud_s + c.timings.encode_s + c.timings.mesh_s;
-    let mut distinct = c.latent.codes.clone();
+    let mut distinct = c.encoded.latent.codes.clone();
     distinct.sort_unstable();
     distinct.dedup();
-    tracing::info!(latent_cells = c.latent.codes.len(), distinct_codes = distinct.len(), "latent");
-    let (probs, bounds) = pipeline::dense_grid(&model, &c, a.grid_resolution)?;
+    tracing::debug!(latent_cells = c.encoded.latent.codes.len(), distinct_codes = distinct.len(), "latent");
+    let (probs, bounds) = pipeline::dense_grid(&model, &c.encoded, a.grid_resolution)?;
     std::fs::create_dir_all(&a.out).with_context(|| a.out.display().to_string())?;
     if c.mesh.faces.is_empty() {
         tracing::warn!("the completion is empty (no probability above the threshold): mesh.ply not written");
     } else {
         save_mesh(&a.out.join("mesh.ply"), &c.mesh)?;
     }
-    save_point_cloud_ply(&a.out.join("cloud.ply"), &c.cloud)?;
+    save_point_cloud_ply(&a.out.join("cloud.ply"), &c.encoded.cloud)?;
     let r = a.grid_resolution;
     write_npy(&a.out.join("occupancy.npy"), &[r, r, r], &probs)?;
     let info = GridInfo {
@@ -396,14 +392,14 @@ pub fn run_complete(a: CompleteArgs) -> Result<()> {
     let timings = serde_json::json!({
         "model_load_s": load_s, "cloud_s": cloud_s, "encode_s": c.timings.encode_s,
         "mesh_s": c.timings.mesh_s, "depth_to_mesh_s": total, "decoder_evaluations": c.evaluations,
-        "cloud_points": c.cloud.len(), "triangles": c.mesh.faces.len(),
+        "cloud_points": c.encoded.cloud.len(), "triangles": c.mesh.faces.len(),
     });
     util::write_json(&timings, Some(&a.out.join("timings.json")))?;
     println!(
         "cloud {:.3} s ({} points), encode {:.3} s, mesh {:.3} s ({} decoder evaluations, {} triangles): \
          depth -> mesh {:.3} s (model load {:.3} s)",
         cloud_s,
-        c.cloud.len(),
+        c.encoded.cloud.len(),
         c.timings.encode_s,
         c.timings.mesh_s,
         c.evaluations,
@@ -467,8 +463,28 @@ pub struct EvalCase {
     pub gt: Mesh,
 }
 
-/// An evaluation case, loaded on demand.
-pub type Case = Box<dyn Fn() -> Result<EvalCase>>;
+/// The views of one evaluation object, loaded on demand.
+pub type Case = Box<dyn Fn() -> Result<Vec<EvalCase>>>;
+
+/// Loads each object's views and calls `f` on every view; an object whose views cannot be
+/// made (e.g. too few points after table removal) is skipped with a warning. Returns the number
+/// of skipped objects.
+pub fn for_each_case(cases: &[Case], mut f: impl FnMut(EvalCase) -> Result<()>) -> Result<usize> {
+    let pb = util::progress(cases.len() as u64, "evaluating");
+    let mut skipped = 0;
+    for case in cases {
+        match case() {
+            Ok(views) => views.into_iter().try_for_each(&mut f)?,
+            Err(e) => {
+                tracing::warn!("skipped: {e:#}");
+                skipped += 1;
+            }
+        }
+        pb.inc(1);
+    }
+    pb.finish_and_clear();
+    Ok(skipped)
+}
 
 #[derive(Serialize)]
 struct EvalRow {
@@ -513,19 +529,20 @@ pub fn eval_cases(
         let ds = std::sync::Arc::new(Dataset::open(data, split, InputDepth::Kinect, Some(views))?);
         let n = limit.map_or(ds.objects.len(), |l| l.min(ds.objects.len()));
         for o in 0..n {
-            for v in 0..ds.objects[o].views.len() {
-                let ds = ds.clone();
-                cases.push(Box::new(move || {
-                    let cloud = ds.cloud(o, v)?.as_ref().clone();
-                    Ok(EvalCase {
-                        name: ds.objects[o].id.clone(),
-                        view: v,
-                        cloud,
-                        table_z: Some(ds.objects[o].views[v].table_z),
-                        gt: ds.world_mesh(o, v)?,
+            let ds = ds.clone();
+            cases.push(Box::new(move || {
+                (0..ds.objects[o].views.len())
+                    .map(|v| {
+                        Ok(EvalCase {
+                            name: ds.objects[o].id.clone(),
+                            view: v,
+                            cloud: ds.cloud(o, v)?.as_ref().clone(),
+                            table_z: Some(ds.objects[o].views[v].table_z),
+                            gt: ds.world_mesh(o, v)?,
+                        })
                     })
-                }));
-            }
+                    .collect()
+            }));
         }
     } else if let Some(dir) = meshes {
         let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
@@ -547,27 +564,31 @@ pub fn eval_cases(
             bail!("{}: no mesh files (ply, obj, stl, off)", dir.display());
         }
         for (oi, f) in files.into_iter().enumerate() {
-            for v in 0..views {
-                let f = f.clone();
-                cases.push(Box::new(move || {
-                    let mesh = load_mesh(&f)?;
-                    let name = f.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
-                    let pose = resting_pose(&mesh, 0.0)?;
-                    let target = pose.transform_point3(mesh.aabb().context("empty mesh")?.center());
-                    let obj_seed = rand::Rng::next_u64(&mut rng::stream(seed, oi as u64));
-                    let cam_pose = hemisphere_views(target, views, obj_seed, &ViewSampling::default())?[v];
-                    let camera = Camera::kinect_v1(cam_pose);
-                    let (depth, world) =
-                        pipeline::simulate_on_table(&mesh, &camera, SensorMode::Kinect, obj_seed ^ v as u64)?;
-                    let (cloud, table_z) = pipeline::object_cloud(
-                        &depth,
-                        &camera,
-                        &format!("{} view {v}", f.display()),
-                        v as u64,
-                    )?;
-                    Ok(EvalCase { name, view: v, cloud, table_z, gt: world })
-                }));
-            }
+            cases.push(Box::new(move || {
+                // The mesh is loaded and placed once; each view renders the same scene.
+                let mesh = load_mesh(&f)?;
+                let name = f.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+                let pose = resting_pose(&mesh, 0.0)?;
+                let target = pose.transform_point3(mesh.aabb().context("empty mesh")?.center());
+                let obj_seed = rand::Rng::next_u64(&mut rng::stream(seed, oi as u64));
+                let poses = hemisphere_views(target, views, obj_seed, &ViewSampling::default())?;
+                poses
+                    .into_iter()
+                    .enumerate()
+                    .map(|(v, cam_pose)| {
+                        let camera = Camera::kinect_v1(cam_pose);
+                        let (depth, world) = pipeline::simulate_on_table(
+                            &mesh,
+                            &camera,
+                            SensorMode::Kinect,
+                            obj_seed ^ v as u64,
+                        )?;
+                        let what = format!("{} view {v}", f.display());
+                        let (cloud, table_z) = pipeline::object_cloud(&depth, &camera, &what, v as u64)?;
+                        Ok(EvalCase { name: name.clone(), view: v, cloud, table_z, gt: world })
+                    })
+                    .collect()
+            }));
         }
     }
     Ok(cases)
@@ -581,30 +602,18 @@ pub fn run_eval(a: EvalCompletionArgs) -> Result<()> {
     let metric_opts =
         ShapeEvalOptions { n_points: a.n_points, n_volume: a.n_volume, seed: a.seed, ..Default::default() };
     let cases = eval_cases(a.data.as_deref(), &a.split, a.meshes.as_deref(), a.views, a.limit, a.seed)?;
-    let pb = util::progress(cases.len() as u64, "evaluating");
     let mut rows = Vec::new();
-    let mut failures = 0usize;
-    for case in &cases {
-        let EvalCase { name, view, cloud, gt, .. } = match case() {
-            Ok(c) => c,
-            Err(e) => {
-                tracing::warn!("skipped: {e:#}");
-                failures += 1;
-                pb.inc(1);
-                continue;
-            }
-        };
+    let failures = for_each_case(&cases, |EvalCase { name, view, cloud, gt, .. }| {
         let t = Instant::now();
         let c = pipeline::complete_cloud(&model, cloud, &opts)?;
         let secs = t.elapsed().as_secs_f64();
         let m = evaluate_shape(&c.mesh, &gt, &metric_opts)
             .with_context(|| format!("evaluating {name} view {view}"))?;
         rows.push(EvalRow { object: name, view, metrics: m, depth_to_mesh_s: secs });
-        pb.inc(1);
-    }
-    pb.finish_and_clear();
+        Ok(())
+    })?;
     if rows.is_empty() {
-        bail!("no view could be evaluated ({failures} failed)");
+        bail!("no view could be evaluated ({failures} objects skipped)");
     }
     let f = |g: fn(&ShapeMetrics) -> f64| stat(rows.iter().map(|r| g(&r.metrics)));
     let volumetric = serde_json::json!({

@@ -128,7 +128,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
     run.timings.insert("model_load_s".into(), load_s);
     run.file.timings = Some(run.timings.clone());
     let c = &run.completion;
-    save_point_cloud_ply(&a.out.join("cloud.ply"), &c.cloud)?;
+    save_point_cloud_ply(&a.out.join("cloud.ply"), &c.encoded.cloud)?;
     if !c.mesh.faces.is_empty() {
         save_mesh(&a.out.join("mesh.ply"), &c.mesh)?;
     }
@@ -166,7 +166,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
             iou: m.iou,
             chamfer_l1: m.chamfer_l1,
             f1: m.surface_f1,
-            cloud_points: c.cloud.len(),
+            cloud_points: c.encoded.cloud.len(),
             triangles: c.mesh.faces.len(),
         },
         grasps,
@@ -199,7 +199,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
         m.chamfer_l1,
         10.0 * m.chamfer_l1,
         100.0 * m.surface_f1,
-        c.cloud.len()
+        c.encoded.cloud.len()
     );
     println!(
         "  top {} grasps on the true mesh: force closure {:.0} %, collision-free {:.0} %, mean epsilon {:.3}, \

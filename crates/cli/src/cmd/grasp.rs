@@ -17,13 +17,13 @@ use shapegrasp_grasp_net::{
     GraspDataset, GraspExample, GraspKind, GraspMeta, GraspPredictor, GraspTrainConfig, OccupancyGrid,
     PoseSampler, PredictedGrasp, Stage,
 };
-use shapegrasp_hand::{Hand, Object, Scene};
+use shapegrasp_hand::Hand;
 use shapegrasp_planner::format::{ContactRecord, GraspFile, GraspRecord};
-use shapegrasp_planner::plan::{PlanParams, Planner, plan_object};
+use shapegrasp_planner::plan::{PlanParams, Planner};
 use shapegrasp_planner::quality::QualityEvaluator;
 
 use crate::cmd::completion::DEFAULT_MODEL as DEFAULT_COMPLETION;
-use crate::pipeline::{self, CompleteOptions, Completion};
+use crate::pipeline::{self, CompleteOptions, Completion, Encoded};
 use crate::util;
 
 /// The shipped grasp model, used when `--model` is not given.
@@ -36,7 +36,7 @@ pub const DEFAULT_HAND: &str = "hands/dlr_hand2";
 /// was never trained) are empty.
 pub fn occupancy_grid(
     model: &CompletionModel,
-    c: &Completion,
+    c: &Encoded,
     resolution: usize,
     half_extent: f32,
 ) -> Result<OccupancyGrid> {
@@ -197,70 +197,66 @@ fn label_object(
     seed: u64,
 ) -> Result<usize> {
     let obj = &ds.objects[o];
-    // Views of one object share its pose unless the dataset is scale-augmented: plan once per
-    // distinct world mesh.
-    let mut plans: Vec<(f32, Mesh, Vec<Label>)> = Vec::new();
+    // Views of one object share its pose unless the dataset is scale-augmented: one world mesh,
+    // one planner and one set of labels per distinct scale.
+    let mut scales: Vec<f32> = obj.views.iter().map(|v| v.scale_z).collect();
+    scales.sort_by(f32::total_cmp);
+    scales.dedup();
     let mut planner_grasps = 0;
-    for v in 0..obj.views.len() {
-        let scale = obj.views[v].scale_z;
-        if !plans.iter().any(|(s, _, _)| *s == scale) {
-            let mesh = ds.world_mesh(o, v)?;
-            let file = a.labels.as_ref().map(|d| d.join(format!("{}.json", obj.id))).filter(|f| f.is_file());
-            let labels: Vec<Label> = match file {
-                // `data grasps` labels the unaugmented pose only.
-                Some(f) if scale == 1.0 => {
-                    let g = GraspFile::read(&f)?;
-                    g.grasps
-                        .iter()
-                        .map(|r| {
-                            let q = hand.config_from_map(&r.joints)?;
-                            let pose = Pose::from_parts(
-                                Vec3::from_array(r.position),
-                                shapegrasp_geometry::math::Quat::from_array(r.orientation).normalize(),
-                            );
-                            Ok((pose, q, r.quality as f32))
-                        })
-                        .collect::<Result<_>>()?
-                }
-                _ => {
-                    let plan = plan_object(&mesh, Some(obj.views[v].table_z), hand, params, seed)?;
-                    plan.grasps
-                        .iter()
-                        .map(|g| (g.closed.palm_pose, g.closed.q.clone(), g.quality as f32))
-                        .collect()
-                }
-            };
-            tracing::debug!(object = %obj.id, grasps = labels.len(), "planned");
-            planner_grasps += labels.len();
-            plans.push((scale, mesh, labels));
-        }
-        let (_, mesh, labels) = plans.iter().find(|(s, _, _)| *s == scale).expect("just planned");
+    for scale in scales {
+        let views: Vec<usize> = (0..obj.views.len()).filter(|&v| obj.views[v].scale_z == scale).collect();
+        let mesh = ds.world_mesh(o, views[0])?;
+        let planner = Planner::new(hand, &mesh, Some(obj.views[views[0]].table_z), params.clone())?;
+        let file = a.labels.as_ref().map(|d| d.join(format!("{}.json", obj.id))).filter(|f| f.is_file());
+        let labels: Vec<Label> = match file {
+            // `data grasps` labels the unaugmented pose only.
+            Some(f) if scale == 1.0 => GraspFile::read(&f)?
+                .grasps
+                .iter()
+                .map(|r| {
+                    let q = hand.config_from_map(&r.joints)?;
+                    let rotation = shapegrasp_geometry::math::Quat::from_array(r.orientation).normalize();
+                    Ok((Pose::from_parts(Vec3::from_array(r.position), rotation), q, r.quality as f32))
+                })
+                .collect::<Result<_>>()?,
+            _ => planner
+                .plan(seed)?
+                .0
+                .iter()
+                .map(|g| (g.closed.palm_pose, g.closed.q.clone(), g.quality as f32))
+                .collect(),
+        };
+        tracing::debug!(object = %obj.id, grasps = labels.len(), "planned");
         if labels.is_empty() {
             bail!("the planner found no force-closure grasp");
         }
-        let cloud = ds.cloud(o, v)?.as_ref().clone();
-        let c = pipeline::complete_cloud(model, cloud, &CompleteOptions { resolution: 16, threshold: 0.5 })?;
-        let grid = occupancy_grid(model, &c, meta.resolution, meta.half_extent)?;
-        let ex =
-            example_of(grid.clone(), labels.iter().map(|(p, q, s)| (*p, q.clone(), *s, GraspKind::Planner)));
-        ex.write(&example_path(&a.out, &obj.id, v, false), meta.dof)?;
-        if let Some(sampler) = sampler {
-            let planner = Planner::new(hand, mesh, Some(obj.views[v].table_z), params.clone())?;
-            let poses = sampler.sample(&grid, a.extra, seed ^ (v as u64) << 32)?;
-            let mut eval = QualityEvaluator::new(params.friction);
-            let mut extra = Vec::new();
-            for pose in poses {
-                if let Some(closed) = planner.close_at(&pose)? {
-                    let g = planner.score(closed, &mut eval)?;
-                    extra.push((
-                        g.closed.palm_pose,
-                        g.closed.q.clone(),
-                        g.quality as f32,
-                        GraspKind::Sampled,
-                    ));
+        planner_grasps += labels.len();
+        for v in views {
+            let enc = pipeline::encode_cloud(model, ds.cloud(o, v)?.as_ref().clone())?;
+            let grid = occupancy_grid(model, &enc, meta.resolution, meta.half_extent)?;
+            let ex = example_of(
+                grid.clone(),
+                labels.iter().map(|(p, q, s)| (*p, q.clone(), *s, GraspKind::Planner)),
+            );
+            ex.write(&example_path(&a.out, &obj.id, v, false), meta.dof)?;
+            if let Some(sampler) = sampler {
+                let poses = sampler.sample(&grid, a.extra, seed ^ (v as u64) << 32)?;
+                let mut eval = QualityEvaluator::new(params.friction);
+                let mut extra = Vec::new();
+                for pose in poses {
+                    if let Some(closed) = planner.close_at(&pose)? {
+                        let g = planner.score(closed, &mut eval)?;
+                        extra.push((
+                            g.closed.palm_pose,
+                            g.closed.q.clone(),
+                            g.quality as f32,
+                            GraspKind::Sampled,
+                        ));
+                    }
                 }
+                example_of(grid, extra.into_iter())
+                    .write(&example_path(&a.out, &obj.id, v, true), meta.dof)?;
             }
-            example_of(grid, extra.into_iter()).write(&example_path(&a.out, &obj.id, v, true), meta.dof)?;
         }
     }
     Ok(planner_grasps)
@@ -384,11 +380,6 @@ pub fn verify(
 ) -> Result<Vec<(Verified, Option<GraspRecord>)>> {
     use rayon::prelude::*;
     let planner = Planner::new(hand, mesh, table_z, PlanParams::default())?;
-    let object = Object::new(mesh)?;
-    let scene = match table_z {
-        Some(z) => Scene::new(&object).with_table(z),
-        None => Scene::new(&object),
-    };
     grasps
         .par_iter()
         .map_init(
@@ -397,8 +388,7 @@ pub fn verify(
                 let pose = g.pose();
                 let mut q = g.joints.clone();
                 hand.clamp(&mut q);
-                let links = hand.forward(&q, &pose)?;
-                let pen = hand.penetration(&links, &scene);
+                let pen = planner.penetration_at(&q, &pose)?;
                 let penetration = pen.object.max(pen.table);
                 let (epsilon, quality, record) = match planner.close_at(&pose)? {
                     Some(closed) => {
@@ -505,7 +495,7 @@ pub fn run_on_cloud(
     timings.insert("mesh_s".to_string(), c.timings.mesh_s);
     let t = Instant::now();
     let cfg = predictor.config();
-    let grid = occupancy_grid(completion_model, &c, cfg.resolution, cfg.half_extent)?;
+    let grid = occupancy_grid(completion_model, &c.encoded, cfg.resolution, cfg.half_extent)?;
     timings.insert("grid_s".to_string(), t.elapsed().as_secs_f64());
     let t = Instant::now();
     let mut predicted = predictor.predict(&grid, opts.n, opts.seed)?;
@@ -705,19 +695,8 @@ pub fn run_eval(a: EvalGraspArgs) -> Result<()> {
         a.seed,
     )?;
     let opts = PipelineOptions { n: a.n, top: a.top, verify: false, resolution: a.resolution, seed: a.seed };
-    let pb = util::progress(cases.len() as u64, "evaluating");
     let mut rows = Vec::new();
-    let mut skipped = 0;
-    for case in &cases {
-        let c = match case() {
-            Ok(c) => c,
-            Err(e) => {
-                tracing::warn!("skipped: {e:#}");
-                skipped += 1;
-                pb.inc(1);
-                continue;
-            }
-        };
+    let skipped = crate::cmd::completion::for_each_case(&cases, |c| {
         let t = Instant::now();
         let run = run_on_cloud(c.cloud, c.table_z, &cm, &gm, &hand, &opts)?;
         let seconds = t.elapsed().as_secs_f64();
@@ -735,9 +714,8 @@ pub fn run_eval(a: EvalGraspArgs) -> Result<()> {
             best_robust_quality: checks.iter().map(|(v, _)| v.quality).fold(0.0, f64::max),
             seconds,
         });
-        pb.inc(1);
-    }
-    pb.finish_and_clear();
+        Ok(())
+    })?;
     if rows.is_empty() {
         bail!("no view could be evaluated ({skipped} skipped)");
     }
