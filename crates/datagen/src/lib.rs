@@ -404,10 +404,112 @@ fn load_object(job: &Job, config: &Config) -> Result<(Mesh, String, Vec3, u64)> 
     }
 }
 
+/// Wall-clock seconds spent per stage of one object (see [`make_object_timed`]); the view
+/// stages are summed over all views.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StageTimes {
+    /// Loading or generating the mesh.
+    pub load: f64,
+    /// Closedness check, watertight conversion (when not closed), normalising.
+    pub watertight: f64,
+    /// Writing `mesh.ply`.
+    pub mesh_write: f64,
+    /// Drawing and labelling the query sets and surface samples.
+    pub queries: f64,
+    /// Writing `queries.npz` and `surface.npz`.
+    pub npz_write: f64,
+    /// Building the scenes (BVHs) of the views.
+    pub scene: f64,
+    /// Ray-cast depth and normals.
+    pub render: f64,
+    /// The Kinect simulation.
+    pub kinect: f64,
+    /// Encoding and writing the three PNGs of each view.
+    pub png: f64,
+    /// Writing `camera.json` files and `meta.json`, the final rename.
+    pub json: f64,
+}
+
+impl StageTimes {
+    /// Sum of all stages (s).
+    pub fn total(&self) -> f64 {
+        self.load
+            + self.watertight
+            + self.mesh_write
+            + self.queries
+            + self.npz_write
+            + self.scene
+            + self.render
+            + self.kinect
+            + self.png
+            + self.json
+    }
+
+    /// `(name, seconds)` of each stage, in pipeline order.
+    pub fn stages(&self) -> [(&'static str, f64); 10] {
+        [
+            ("load", self.load),
+            ("watertight+normalise", self.watertight),
+            ("mesh.ply", self.mesh_write),
+            ("queries", self.queries),
+            ("npz write", self.npz_write),
+            ("scene/BVH", self.scene),
+            ("render depth+normals", self.render),
+            ("kinect", self.kinect),
+            ("png encode+write", self.png),
+            ("json+rename", self.json),
+        ]
+    }
+}
+
+/// Seconds of wall-clock time since the first call in this process (the default clock of
+/// [`make_object_timed`]).
+pub fn wall_seconds() -> f64 {
+    static START: std::sync::OnceLock<std::time::Instant> = std::sync::OnceLock::new();
+    START.get_or_init(std::time::Instant::now).elapsed().as_secs_f64()
+}
+
+/// A stopwatch over a clock function (seconds).
+struct Clock {
+    now: fn() -> f64,
+    last: f64,
+}
+
+impl Clock {
+    fn start(now: fn() -> f64) -> Self {
+        Self { now, last: now() }
+    }
+
+    /// Adds the seconds since the last lap to `acc`.
+    fn lap(&mut self, acc: &mut f64) {
+        let t = (self.now)();
+        *acc += t - self.last;
+        self.last = t;
+    }
+
+    fn restart(&mut self) {
+        self.last = (self.now)();
+    }
+}
+
 /// Generates one object into `out/<id>` (via a partial folder and a rename); returns the views
 /// written.
 pub fn make_object(job: &Job, out: &Path, config: &Config) -> Result<usize> {
+    make_object_timed(job, out, config, wall_seconds).map(|(views, _)| views)
+}
+
+/// [`make_object`] that also returns the time spent per stage, read from `clock` (seconds;
+/// [`wall_seconds`], or a CPU-time clock of the calling thread to measure on a loaded machine).
+pub fn make_object_timed(
+    job: &Job,
+    out: &Path,
+    config: &Config,
+    clock: fn() -> f64,
+) -> Result<(usize, StageTimes)> {
+    let mut times = StageTimes::default();
+    let mut clock = Clock::start(clock);
     let (mut mesh, source, scale, seed) = load_object(job, config)?;
+    clock.lap(&mut times.load);
     let report = topology::edge_report(&mesh);
     if !report.is_closed_volume() {
         // Step 1: make watertight (meshes that are already closed are used as they are).
@@ -449,7 +551,10 @@ pub fn make_object(job: &Job, out: &Path, config: &Config) -> Result<usize> {
         io(&tmp, std::fs::remove_dir_all(&tmp))?;
     }
     io(&tmp, std::fs::create_dir_all(tmp.join("views")))?;
-    let result = write_object(job, &tmp, config, &mesh, &normalized, norm, seed).and_then(|views| {
+    clock.lap(&mut times.watertight);
+    let written = write_object(job, &tmp, config, &mesh, &normalized, norm, seed, &mut times, clock.now);
+    clock.restart();
+    let result = written.and_then(|views| {
         let meta = Meta {
             format_version: FORMAT_VERSION,
             id: job.id.clone(),
@@ -478,7 +583,9 @@ pub fn make_object(job: &Job, out: &Path, config: &Config) -> Result<usize> {
     if result.is_err() || tmp.exists() {
         let _ = std::fs::remove_dir_all(&tmp);
     }
-    result
+    clock.lap(&mut times.json);
+    tracing::debug!(object = %job.id, ?times, "stage times (s)");
+    result.map(|views| (views, times))
 }
 
 fn write_queries(dir: &Path, q: &QuerySet) -> Result<()> {
@@ -509,6 +616,7 @@ pub fn view_scale(seed: u64, view: usize, scale_aug: bool) -> f32 {
     1.0 + SCALE_AUG * r.random_range(-1.0f32..=1.0)
 }
 
+#[allow(clippy::too_many_arguments)]
 fn write_object(
     job: &Job,
     dir: &Path,
@@ -517,10 +625,16 @@ fn write_object(
     normalized: &Mesh,
     norm: Normalization,
     seed: u64,
+    times: &mut StageTimes,
+    now: fn() -> f64,
 ) -> Result<usize> {
+    let mut clock = Clock::start(now);
     save_mesh(&dir.join("mesh.ply"), normalized)?;
+    clock.lap(&mut times.mesh_write);
     let q = sample_queries(normalized, &config.queries, seed)?;
+    clock.lap(&mut times.queries);
     write_queries(dir, &q)?;
+    clock.lap(&mut times.npz_write);
 
     let table_z = 0.0;
     let rest = resting_pose(mesh, table_z)?;
@@ -548,10 +662,13 @@ fn write_object(
             own_scene = sc;
             &own_scene
         };
+        clock.lap(&mut times.scene);
         let cam = config.camera.with_pose(*pose);
         let r = render(scene, &cam, &RenderOptions::default());
+        clock.lap(&mut times.render);
         let noise_seed = rng::stream(seed ^ 0x4b1, i as u64).random::<u64>();
         let depth = simulate(SensorMode::Kinect, &r, scene, &cam, &kinect, noise_seed)?;
+        clock.lap(&mut times.kinect);
         let vdir = dir.join("views").join(format!("{i:04}"));
         io(&vdir, std::fs::create_dir_all(&vdir))?;
         let info = ViewInfo {
@@ -567,9 +684,11 @@ fn write_object(
             obj.extend(extra);
         }
         write_json(&vdir.join("camera.json"), &json)?;
+        clock.lap(&mut times.json);
         r.depth.save_png(&vdir.join("depth.png"), cam.depth_scale)?;
         save_normals_png(&vdir.join("normals.png"), cam.width, cam.height, &r.normals)?;
         depth.save_png(&vdir.join("kinect.png"), cam.depth_scale)?;
+        clock.lap(&mut times.png);
         tracing::trace!(object = %job.id, view = i, "view written");
     }
     Ok(poses.len())

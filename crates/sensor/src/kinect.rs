@@ -296,55 +296,102 @@ fn kinect(
         .zip(&rendering.depth.data)
         .map(|(&d, &z)| if d.is_nan() { f32::NAN } else { fb / z })
         .collect();
+    let out = window_filter(&disp, &clean, &dots, w, h, cfg, fb);
+    DepthImage { width: camera.width, height: camera.height, data: out }
+}
+
+/// The Gaussian weights of the `window` x `window` correlation window, row-major (dy, then dx).
+fn window_weights(cfg: &KinectConfig) -> Vec<f32> {
     let half = (cfg.window / 2) as isize;
     let two_s2 = 2.0 * cfg.weight_sigma_px.max(1e-3).powi(2);
-    let weights: Vec<f32> = (-half..=half)
+    (-half..=half)
         .flat_map(|dy| (-half..=half).map(move |dx| (dx, dy)))
         .map(|(dx, dy)| (-((dx * dx + dy * dy) as f32) / two_s2).exp())
-        .collect();
+        .collect()
+}
+
+/// Step 4 and 5 of the model: the window test over the dots and the weighted, quantised mean.
+/// `disp` holds the noisy and `clean` the noise-free disparity of each pixel (NaN = none), `dots`
+/// the dot pattern; returns the depth (m, 0 = none).
+///
+/// Speed: the dots are gathered once into per-row lists (column, clean and noisy disparity,
+/// contiguous), and each dot is scattered to the pixels of an output row whose window holds it,
+/// so a pixel costs its ~`density x window^2` dots and nothing else (the former per-pixel gather
+/// with a binary search per window row dominated the whole simulation). Every pixel receives
+/// its dots in the order of a plain scan of its window (rows top to bottom, columns left to
+/// right), so the sums and the result are bit for bit those of the direct definition (tested
+/// against it).
+fn window_filter(
+    disp: &[f32],
+    clean: &[f32],
+    dots: &[bool],
+    w: usize,
+    h: usize,
+    cfg: &KinectConfig,
+    fb: f32,
+) -> Vec<f32> {
+    let half = cfg.window / 2;
+    let weights = window_weights(cfg);
     let q = cfg.quantisation_px;
-    // Columns of the dots in each row, so the window visits only its ~density x 81 dots.
-    let dot_cols: Vec<Vec<u32>> =
-        dots.chunks(w).map(|row| (0..w as u32).filter(|&x| row[x as usize]).collect()).collect();
-    let mut out = vec![0f32; w * h];
-    out.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
-        for (u, o) in row.iter_mut().enumerate() {
-            let dc = clean[v * w + u];
-            if dc.is_nan() {
-                continue;
+    // Dots of each row as one compressed-row list: row y holds entries start[y]..start[y + 1].
+    let n_dots = dots.iter().filter(|&&d| d).count();
+    let mut start = Vec::with_capacity(h + 1);
+    let (mut col, mut dclean, mut ddisp) =
+        (Vec::with_capacity(n_dots), Vec::with_capacity(n_dots), Vec::with_capacity(n_dots));
+    for y in 0..h {
+        start.push(col.len());
+        for x in 0..w {
+            let j = y * w + x;
+            if dots[j] {
+                col.push(x as u32);
+                dclean.push(clean[j]);
+                ddisp.push(disp[j]);
             }
-            let (mut dots_total, mut inliers, mut sw, mut swd) = (0u32, 0u32, 0f32, 0f32);
-            let (x0, x1) =
-                ((u as isize - half).max(0) as u32, (u as isize + half).min(w as isize - 1) as u32);
-            for dy in -half..=half {
-                let y = v as isize + dy;
-                if y < 0 || y >= h as isize {
-                    continue;
-                }
-                let cols = &dot_cols[y as usize];
-                let start = cols.partition_point(|&x| x < x0);
-                let wrow = &weights[((dy + half) as usize) * cfg.window..];
-                for &x in cols[start..].iter().take_while(|&&x| x <= x1) {
-                    dots_total += 1;
-                    let j = y as usize * w + x as usize;
-                    if (clean[j] - dc).abs() <= cfg.inlier_threshold_px {
-                        let wk = wrow[(x as isize - u as isize + half) as usize];
-                        inliers += 1;
-                        sw += wk;
-                        swd += wk * disp[j];
+        }
+    }
+    start.push(col.len());
+    let mut out = vec![0f32; w * h];
+    // Per output row, dot by dot (rows of the window top to bottom, dots left to right), each dot
+    // adds to the accumulators of the <= `window` pixels whose window holds it: branch-free over
+    // contiguous pixels, and every pixel still receives its dots in scan order.
+    out.par_chunks_mut(w).enumerate().for_each_init(
+        || (vec![0u32; w], vec![0u32; w], vec![0f32; w], vec![0f32; w]),
+        |(total, inliers, sw, swd), (v, row)| {
+            total.fill(0);
+            inliers.fill(0);
+            sw.fill(0.0);
+            swd.fill(0.0);
+            let centre = &clean[v * w..(v + 1) * w];
+            for y in v.saturating_sub(half)..=(v + half).min(h - 1) {
+                let wrow = &weights[(y + half - v) * cfg.window..][..cfg.window];
+                for e in start[y]..start[y + 1] {
+                    let x = col[e] as usize;
+                    let (c, d) = (dclean[e], ddisp[e]);
+                    let (u0, u1) = (x.saturating_sub(half), (x + half).min(w - 1));
+                    for u in u0..=u1 {
+                        let wk = wrow[x + half - u];
+                        let inlier = (c - centre[u]).abs() <= cfg.inlier_threshold_px;
+                        total[u] += 1;
+                        inliers[u] += inlier as u32;
+                        sw[u] += if inlier { wk } else { 0.0 };
+                        swd[u] += if inlier { wk * d } else { 0.0 };
                     }
                 }
             }
-            if dots_total == 0 || (inliers as f32) < cfg.min_valid_fraction * dots_total as f32 || sw <= 0.0 {
-                continue;
+            for (u, o) in row.iter_mut().enumerate() {
+                let (n, k, sw) = (total[u], inliers[u], sw[u]);
+                if centre[u].is_nan() || n == 0 || (k as f32) < cfg.min_valid_fraction * n as f32 || sw <= 0.0
+                {
+                    continue;
+                }
+                let dq = (swd[u] / sw / q).round() * q;
+                if dq > 0.0 {
+                    *o = fb / dq;
+                }
             }
-            let dq = (swd / sw / q).round() * q;
-            if dq > 0.0 {
-                *o = fb / dq;
-            }
-        }
-    });
-    DepthImage { width: camera.width, height: camera.height, data: out }
+        },
+    );
+    out
 }
 
 /// The `basic` sensor model on a clean depth image: Gaussian depth noise and noisy, partly
@@ -382,4 +429,105 @@ pub fn basic(depth: &DepthImage, cfg: &KinectConfig, seed: u64) -> DepthImage {
         }
     });
     DepthImage { width: depth.width, height: depth.height, data: out }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::look_at;
+    use crate::render::{RenderOptions, render};
+    use shapegrasp_geometry::math::Mat4;
+    use shapegrasp_geometry::primitives;
+
+    /// The direct definition of the window step: every pixel of the window in order.
+    fn window_filter_direct(
+        disp: &[f32],
+        clean: &[f32],
+        dots: &[bool],
+        w: usize,
+        h: usize,
+        cfg: &KinectConfig,
+        fb: f32,
+    ) -> Vec<f32> {
+        let half = (cfg.window / 2) as isize;
+        let weights = window_weights(cfg);
+        let mut out = vec![0f32; w * h];
+        for v in 0..h as isize {
+            for u in 0..w as isize {
+                let dc = clean[(v * w as isize + u) as usize];
+                if dc.is_nan() {
+                    continue;
+                }
+                let (mut total, mut inliers, mut sw, mut swd) = (0u32, 0u32, 0f32, 0f32);
+                for dy in -half..=half {
+                    for dx in -half..=half {
+                        let (x, y) = (u + dx, v + dy);
+                        if x < 0 || y < 0 || x >= w as isize || y >= h as isize {
+                            continue;
+                        }
+                        let j = (y * w as isize + x) as usize;
+                        if !dots[j] {
+                            continue;
+                        }
+                        total += 1;
+                        if (clean[j] - dc).abs() <= cfg.inlier_threshold_px {
+                            let wk = weights[((dy + half) * cfg.window as isize + dx + half) as usize];
+                            inliers += 1;
+                            sw += wk;
+                            swd += wk * disp[j];
+                        }
+                    }
+                }
+                if total == 0 || (inliers as f32) < cfg.min_valid_fraction * total as f32 || sw <= 0.0 {
+                    continue;
+                }
+                let dq = (swd / sw / cfg.quantisation_px).round() * cfg.quantisation_px;
+                if dq > 0.0 {
+                    out[(v * w as isize + u) as usize] = fb / dq;
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn window_filter_equals_its_direct_definition() {
+        // A box on a table seen obliquely at 160x120 (edges, shadows, dropouts, image borders),
+        // with a noisy disparity field and holes; window sizes 9 and 5, two densities.
+        let mesh = primitives::cuboid(Vec3::new(0.08, 0.05, 0.12));
+        let mut scene = crate::render::Scene::new().with_table(0.0);
+        scene.add_mesh(&mesh, &Mat4::from_translation(Vec3::new(0.0, 0.0, 0.06))).unwrap();
+        let mut cam = Camera::kinect_v1(
+            look_at(Vec3::new(0.35, -0.45, 0.5), Vec3::new(0.0, 0.0, 0.05), Vec3::Z).unwrap(),
+        );
+        (cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy) =
+            (160, 120, cam.fx / 4.0, cam.fy / 4.0, 79.5, 59.5);
+        let r = render(&scene, &cam, &RenderOptions::default());
+        let (w, h) = (160, 120);
+        for (window, density) in [(9, 0.15), (5, 0.4)] {
+            let cfg = KinectConfig { window, dot_density: density, ..KinectConfig::default() };
+            let fb = cam.fx * cfg.baseline();
+            let dots = dot_pattern(cam.width, cam.height, &cfg);
+            let mut rng = rng::seeded(5);
+            let clean: Vec<f32> = r
+                .depth
+                .data
+                .iter()
+                .map(|&z| if z > 0.0 && rng.random::<f32>() > 0.05 { fb / z } else { f32::NAN })
+                .collect();
+            let disp: Vec<f32> = clean
+                .iter()
+                .map(|&d| {
+                    let n: f32 = StandardNormal.sample(&mut rng);
+                    d + 0.25 * n
+                })
+                .collect::<Vec<f32>>();
+            let fast = window_filter(&disp, &clean, &dots, w, h, &cfg, fb);
+            let direct = window_filter_direct(&disp, &clean, &dots, w, h, &cfg, fb);
+            let valid = direct.iter().filter(|&&z| z > 0.0).count();
+            assert!(valid > w * h / 2 && valid < w * h, "window {window}: {valid} valid pixels");
+            let same = fast.iter().zip(&direct).all(|(a, b)| a.to_bits() == b.to_bits());
+            assert!(same, "window {window}: fast and direct filters differ");
+        }
+    }
 }
