@@ -8,7 +8,6 @@
 use std::io::Cursor;
 use std::path::Path;
 
-use image::codecs::png::{CompressionType, FilterType, PngEncoder};
 use image::{ImageBuffer, Luma, Rgb};
 use shapegrasp_geometry::io::atomic_write;
 use shapegrasp_geometry::math::Vec3;
@@ -122,7 +121,7 @@ impl DepthImage {
         let raw: Vec<u16> = self.data.iter().map(|&d| (d / depth_scale).round() as u16).collect();
         let img: ImageBuffer<Luma<u16>, Vec<u16>> =
             ImageBuffer::from_raw(self.width, self.height, raw).expect("size checked at construction");
-        write_png(path, |c| img.write_with_encoder(png_encoder(c)))
+        write_png(path, |c| img.write_to(c, image::ImageFormat::Png))
     }
 
     /// Loads a float32 (or float64) `.npy` of shape `(height, width)` in metres.
@@ -157,14 +156,6 @@ fn extension(path: &Path) -> String {
     path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase()
 }
 
-/// The PNG encoder of every image written here: the `png` crate's fast deflate (fdeflate, a
-/// DEFLATE tuned for PNG rows) with adaptive row filters. Lossless like every PNG level; it
-/// encodes a 640x480 depth image several times faster than the default level for files about
-/// 10-20 % larger (measured in docs/RESULTS.md, dataset rows).
-fn png_encoder(c: &mut Cursor<Vec<u8>>) -> PngEncoder<&mut Cursor<Vec<u8>>> {
-    PngEncoder::new_with_quality(c, CompressionType::Fast, FilterType::Adaptive)
-}
-
 fn write_png<F>(path: &Path, encode: F) -> Result<()>
 where
     F: FnOnce(&mut Cursor<Vec<u8>>) -> image::ImageResult<()>,
@@ -193,7 +184,7 @@ pub fn save_normals_png(path: &Path, width: u32, height: u32, normals: &[Vec3]) 
         }
     }
     let img: ImageBuffer<Rgb<u8>, Vec<u8>> = ImageBuffer::from_raw(width, height, raw).expect("size checked");
-    write_png(path, |c| img.write_with_encoder(png_encoder(c)))
+    write_png(path, |c| img.write_to(c, image::ImageFormat::Png))
 }
 
 /// Key colours of the depth colour map, near (dark blue) to far (yellow): a perceptually ordered
