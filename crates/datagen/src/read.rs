@@ -6,7 +6,7 @@
 //! query points of `queries.npz` (normalised object frame) are mapped to the world with the
 //! view's `world_from_normalized` (which includes its scale augmentation) and then into the
 //! cloud's normalised frame; those inside the unit cube `[-0.5, 0.5]^3` are kept and `n` of
-//! them drawn.
+//! them drawn, from the uniform, noisy and ball sets in fixed shares ([`DEFAULT_QUERY_MIX`]).
 
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
@@ -98,8 +98,24 @@ pub fn view_cloud(object_dir: &Path, view: usize, input: InputDepth) -> Result<V
     Ok(seg.object.points)
 }
 
-/// Labelled query candidates of an object (`queries.npz`: uniform and noisy sets), normalised
-/// object frame.
+/// The labelled query sets of `queries.npz` the reader draws from, in this order.
+pub const QUERY_SETS: [&str; 3] = ["uniform", "noisy", "ball"];
+
+/// Shares of the `n` queries of a sample drawn from the uniform, noisy (near-surface) and ball
+/// sets, in the order of [`QUERY_SETS`]; they are normalised to sum 1. The default 0.4 / 0.4 /
+/// 0.2 keeps the former 1:1 balance of uniform and near-surface points (Occupancy Networks'
+/// uniform points plus the surface-noise points of the paper's Algorithm 1) and adds the ball
+/// points, which cover the space around the object that the padded cube misses once a view's
+/// cloud frame (centred on the visible part only, scaled by its extent) shifts the object.
+pub const DEFAULT_QUERY_MIX: [f32; 3] = [0.4, 0.4, 0.2];
+
+/// Ball points kept per radius when reading (the first ones of each radius block; the points of
+/// a block are independent draws, so a prefix is an unbiased subsample). At the default 100,000
+/// per radius the full ball set would add 6.5 MB per object to the reader's cache; 20,000 per
+/// radius (100,000 in all, like the uniform set) add 1.3 MB.
+pub const BALL_POINTS_PER_RADIUS: usize = 20_000;
+
+/// Labelled points of one query set, normalised object frame.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct QueryCandidates {
     /// Points (normalised object frame).
@@ -108,26 +124,89 @@ pub struct QueryCandidates {
     pub occupancies: Vec<bool>,
 }
 
-/// Reads the uniform and noisy query sets of an object.
-pub fn query_candidates(object_dir: &Path) -> Result<QueryCandidates> {
+/// Reads the uniform, noisy and ball query sets of an object, in the order of [`QUERY_SETS`];
+/// of the ball set only the first [`BALL_POINTS_PER_RADIUS`] points of each radius.
+pub fn query_candidates(object_dir: &Path) -> Result<[QueryCandidates; 3]> {
     let qpath = object_dir.join("queries.npz");
-    let mut c = QueryCandidates::default();
-    for (p, o) in [("uniform_points", "uniform_occupancies"), ("noisy_points", "noisy_occupancies")] {
-        let (pts, occ) = labelled(&qpath, p, o)?;
-        c.points.extend(pts);
-        c.occupancies.extend(occ);
+    let mut sets: [QueryCandidates; 3] = Default::default();
+    for (set, name) in sets.iter_mut().zip(QUERY_SETS) {
+        let (points, occupancies) =
+            labelled(&qpath, &format!("{name}_points"), &format!("{name}_occupancies"))?;
+        *set = QueryCandidates { points, occupancies };
     }
-    Ok(c)
+    let radii = match read_npz_array(&qpath, "ball_radii")?.data {
+        NpyData::F32(r) => r.len(),
+        _ => return Err(DatagenError::format(&qpath, "ball_radii must be float32")),
+    };
+    let balls = &mut sets[2];
+    if radii == 0 || !balls.points.len().is_multiple_of(radii) {
+        return Err(DatagenError::format(
+            &qpath,
+            format!("{} ball points do not split into {radii} radius blocks", balls.points.len()),
+        ));
+    }
+    let per = balls.points.len() / radii;
+    if per > BALL_POINTS_PER_RADIUS {
+        let keep = |i: usize| i % per < BALL_POINTS_PER_RADIUS;
+        let mut i = 0;
+        balls.points.retain(|_| (keep(i), i += 1).0);
+        i = 0;
+        balls.occupancies.retain(|_| (keep(i), i += 1).0);
+    }
+    Ok(sets)
 }
 
-/// Builds a sample from a world-frame cloud and the object's query candidates: normalises the
-/// cloud, maps the candidates through the view's `world_from_normalized` into the sample frame,
-/// keeps those in the unit cube and draws `n` of them from `seed`.
+/// How many of `n` queries each set gives: `mix` (normalised) times `n`, rounded so the counts
+/// sum to `n` (largest remainders first); a set with no candidate gets 0 and its share goes to
+/// the others. `available[k]` is the number of candidates of set `k`.
+pub fn query_counts(n: usize, mix: &[f32; 3], available: &[usize; 3]) -> [usize; 3] {
+    let w: Vec<f64> =
+        mix.iter().zip(available).map(|(&m, &a)| if a > 0 { m.max(0.0) as f64 } else { 0.0 }).collect();
+    let sum: f64 = w.iter().sum();
+    if sum <= 0.0 {
+        // No weighted set has candidates: draw from whatever has any, in proportion to its size.
+        let total: usize = available.iter().sum();
+        if total == 0 {
+            return [0; 3];
+        }
+        let w2: Vec<f64> = available.iter().map(|&a| a as f64).collect();
+        return apportion(n, &w2, total as f64);
+    }
+    apportion(n, &w, sum)
+}
+
+fn apportion(n: usize, w: &[f64], sum: f64) -> [usize; 3] {
+    let exact: Vec<f64> = w.iter().map(|x| x / sum * n as f64).collect();
+    let mut counts = [0usize; 3];
+    for k in 0..3 {
+        counts[k] = exact[k].floor() as usize;
+    }
+    let mut rest = n - counts.iter().sum::<usize>();
+    let mut order: Vec<usize> = (0..3).filter(|&k| w[k] > 0.0).collect();
+    order.sort_by(|&a, &b| {
+        (exact[b] - exact[b].floor()).total_cmp(&(exact[a] - exact[a].floor())).then(a.cmp(&b))
+    });
+    for &k in order.iter().cycle() {
+        if rest == 0 {
+            break;
+        }
+        counts[k] += 1;
+        rest -= 1;
+    }
+    counts
+}
+
+/// Builds a sample from a world-frame cloud and the object's query sets: normalises the cloud,
+/// maps each set through the view's `world_from_normalized` into the sample frame, keeps the
+/// points in the unit cube and draws [`query_counts`] of `n` with `mix` from each set (without
+/// replacement, unless a set has fewer points in the cube than its share), from `seed`. The
+/// queries are returned set by set (uniform, noisy, ball).
 pub fn assemble(
     world_cloud: &[Vec3],
-    candidates: &QueryCandidates,
+    sets: &[QueryCandidates; 3],
     world_from_normalized: &[[f32; 4]; 4],
     n: usize,
+    mix: &[f32; 3],
     seed: u64,
     context: &Path,
 ) -> Result<Sample> {
@@ -136,41 +215,48 @@ pub fn assemble(
     let norm = Normalization::from_aabb(&bbox)?;
     let cloud: Vec<Vec3> = world_cloud.iter().map(|&p| norm.apply(p)).collect();
     let to_sample = norm.matrix() * from_rows(world_from_normalized);
-    let mut cand = Vec::new();
-    let mut cand_occ = Vec::new();
-    for (&q, &l) in candidates.points.iter().zip(&candidates.occupancies) {
-        let s = to_sample.transform_point3(q);
-        if s.abs().max_element() <= 0.5 {
-            cand.push(s);
-            cand_occ.push(l);
-        }
-    }
-    if cand.is_empty() {
+    let in_cube: Vec<Vec<(Vec3, bool)>> = sets
+        .iter()
+        .map(|set| {
+            set.points
+                .iter()
+                .zip(&set.occupancies)
+                .map(|(&q, &l)| (to_sample.transform_point3(q), l))
+                .filter(|(s, _)| s.abs().max_element() <= 0.5)
+                .collect()
+        })
+        .collect();
+    let available = [in_cube[0].len(), in_cube[1].len(), in_cube[2].len()];
+    if available.iter().all(|&a| a == 0) {
         return Err(DatagenError::format(context, "no query point falls in the sample's unit cube"));
     }
+    let counts = query_counts(n, mix, &available);
     let mut r = rng::seeded(seed);
-    let idx: Vec<usize> = if cand.len() >= n {
-        rand::seq::index::sample(&mut r, cand.len(), n).into_vec()
-    } else {
-        (0..n).map(|_| r.random_range(0..cand.len())).collect()
-    };
-    Ok(Sample {
-        cloud,
-        queries: idx.iter().map(|&i| cand[i]).collect(),
-        occupancies: idx.iter().map(|&i| cand_occ[i]).collect(),
-        world_to_sample: norm,
-    })
+    let (mut queries, mut occupancies) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    for (cand, &k) in in_cube.iter().zip(&counts) {
+        let idx: Vec<usize> = if cand.len() >= k {
+            rand::seq::index::sample(&mut r, cand.len(), k).into_vec()
+        } else {
+            (0..k).map(|_| r.random_range(0..cand.len())).collect()
+        };
+        for i in idx {
+            queries.push(cand[i].0);
+            occupancies.push(cand[i].1);
+        }
+    }
+    Ok(Sample { cloud, queries, occupancies, world_to_sample: norm })
 }
 
-/// Reads sample (`object_dir`, `view`) from the Kinect depth with `n` queries drawn (with
-/// replacement only if fewer are in the cube) from `seed`. Training uses [`Dataset`], which
-/// caches clouds and query sets.
+/// Reads sample (`object_dir`, `view`) from the Kinect depth with `n` queries mixed from the
+/// three sets as [`DEFAULT_QUERY_MIX`] (see [`assemble`]) from `seed`. Training uses
+/// [`Dataset`], which caches clouds and query sets.
 pub fn sample(object_dir: &Path, view: usize, n: usize, seed: u64) -> Result<Sample> {
     let info = read_view_info(&view_dir(object_dir, view))?;
     let cloud = view_cloud(object_dir, view, InputDepth::Kinect)?;
     let cand = query_candidates(object_dir)?;
     let seed = rng::stream(seed, view as u64).random::<u64>();
-    assemble(&cloud, &cand, &info.world_from_normalized, n, seed, &object_dir.join("queries.npz"))
+    let ctx = object_dir.join("queries.npz");
+    assemble(&cloud, &cand, &info.world_from_normalized, n, &DEFAULT_QUERY_MIX, seed, &ctx)
 }
 
 /// One object of a [`Dataset`].
@@ -186,14 +272,14 @@ pub struct DatasetObject {
     pub class: usize,
     /// Per-view records.
     pub views: Vec<ViewInfo>,
-    queries: OnceLock<Arc<QueryCandidates>>,
+    queries: OnceLock<Arc<[QueryCandidates; 3]>>,
     clouds: Vec<OnceLock<Arc<Vec<Vec3>>>>,
 }
 
 /// One split of a dataset made by `data make`, read lazily and cached in memory: each view's
-/// segmented cloud is computed once, each object's query sets read once (about 2.6 MB per
-/// object at the default counts), so that training epochs do not repeat the RANSAC and the
-/// npz decoding.
+/// segmented cloud is computed once, each object's query sets read once (about 3.9 MB per
+/// object at the default counts: 100,000 uniform, 100,000 noisy and 100,000 ball points), so
+/// that training epochs do not repeat the RANSAC and the npz decoding.
 #[derive(Debug)]
 pub struct Dataset {
     /// Dataset root.
@@ -204,6 +290,9 @@ pub struct Dataset {
     pub categories: Vec<String>,
     /// Which depth image the clouds come from.
     pub input: InputDepth,
+    /// Shares of the uniform, noisy and ball sets in each sample's queries
+    /// ([`DEFAULT_QUERY_MIX`] unless changed).
+    pub query_mix: [f32; 3],
 }
 
 impl Dataset {
@@ -256,7 +345,7 @@ impl Dataset {
         for o in &mut objects {
             o.class = categories.binary_search(&o.category).unwrap_or(0);
         }
-        Ok(Self { root: root.to_path_buf(), objects, categories, input })
+        Ok(Self { root: root.to_path_buf(), objects, categories, input, query_mix: DEFAULT_QUERY_MIX })
     }
 
     /// Total number of (object, view) pairs.
@@ -284,8 +373,8 @@ impl Dataset {
         Ok(slot.get_or_init(|| c).clone())
     }
 
-    /// The cached query candidates of an object.
-    pub fn candidates(&self, object: usize) -> Result<Arc<QueryCandidates>> {
+    /// The cached query sets of an object (uniform, noisy, ball).
+    pub fn candidates(&self, object: usize) -> Result<Arc<[QueryCandidates; 3]>> {
         let o = &self.objects[object];
         if let Some(c) = o.queries.get() {
             return Ok(c.clone());
@@ -299,7 +388,8 @@ impl Dataset {
         let cloud = self.cloud(object, view)?;
         let cand = self.candidates(object)?;
         let o = &self.objects[object];
-        assemble(&cloud, &cand, &o.views[view].world_from_normalized, n, seed, &o.dir.join("queries.npz"))
+        let ctx = o.dir.join("queries.npz");
+        assemble(&cloud, &cand, &o.views[view].world_from_normalized, n, &self.query_mix, seed, &ctx)
     }
 
     /// The ground-truth mesh of (object, view) in the world frame (metres, on the table, with the
@@ -309,5 +399,99 @@ impl Dataset {
         let mut mesh = load_mesh(&o.dir.join("mesh.ply"))?;
         mesh.transform(&from_rows(&o.views[view].world_from_normalized));
         Ok(mesh)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn query_counts_follow_the_mix_and_sum_to_n() {
+        // 0.4 * 2048 = 819.2 twice, 0.2 * 2048 = 409.6: the one left over goes to the balls.
+        assert_eq!(query_counts(2048, &DEFAULT_QUERY_MIX, &[10, 10, 10]), [819, 819, 410]);
+        assert_eq!(query_counts(10, &[1.0, 1.0, 1.0], &[5, 5, 5]), [4, 3, 3]);
+        // An empty set's share goes to the others in proportion.
+        assert_eq!(query_counts(2048, &DEFAULT_QUERY_MIX, &[10, 10, 0]), [1024, 1024, 0]);
+        assert_eq!(query_counts(100, &DEFAULT_QUERY_MIX, &[0, 3, 7]), [0, 67, 33]);
+        // Weighted sets all empty: the rest in proportion to their size.
+        assert_eq!(query_counts(9, &[1.0, 0.0, 0.0], &[0, 1, 2]), [0, 3, 6]);
+        assert_eq!(query_counts(9, &DEFAULT_QUERY_MIX, &[0, 0, 0]), [0, 0, 0]);
+    }
+
+    fn set(x: f32, label: bool, n: usize) -> QueryCandidates {
+        let points = (0..n).map(|i| Vec3::new(x, (i as f32 / n as f32) - 0.5, 0.1)).collect();
+        QueryCandidates { points, occupancies: vec![label; n] }
+    }
+
+    #[test]
+    fn assemble_mixes_the_three_sets_and_crops_to_the_cube() {
+        // A cloud whose bounding box is the unit cube: the sample frame is the world frame.
+        let cloud: Vec<Vec3> =
+            (0..8).map(|k| Vec3::new((k & 1) as f32, (k >> 1 & 1) as f32, (k >> 2) as f32) - 0.5).collect();
+        let identity =
+            [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
+        // Sets told apart by x; half of the balls lie outside the cube (x = 0.7).
+        let mut balls = set(0.3, true, 500);
+        let outside = set(0.7, false, 500);
+        balls.points.extend(outside.points);
+        balls.occupancies.extend(outside.occupancies);
+        let sets = [set(-0.3, true, 1000), set(0.0, false, 1000), balls];
+        let ctx = Path::new("test");
+        let s = assemble(&cloud, &sets, &identity, 100, &DEFAULT_QUERY_MIX, 3, ctx).unwrap();
+        assert_eq!(s.queries.len(), 100);
+        let count = |x: f32| s.queries.iter().filter(|q| (q.x - x).abs() < 1e-6).count();
+        assert_eq!((count(-0.3), count(0.0), count(0.3), count(0.7)), (40, 40, 20, 0));
+        for (q, &l) in s.queries.iter().zip(&s.occupancies) {
+            assert_eq!(l, q.x.abs() > 0.1, "{q}");
+        }
+        // Without replacement: no query drawn twice when the sets are large enough.
+        let mut ys: Vec<(i32, i32)> =
+            s.queries.iter().map(|q| ((q.x * 10.0).round() as i32, (q.y * 1e4).round() as i32)).collect();
+        ys.sort_unstable();
+        ys.dedup();
+        assert_eq!(ys.len(), 100);
+        // Deterministic from the seed, different for another seed.
+        assert_eq!(s, assemble(&cloud, &sets, &identity, 100, &DEFAULT_QUERY_MIX, 3, ctx).unwrap());
+        assert_ne!(
+            s.queries,
+            assemble(&cloud, &sets, &identity, 100, &DEFAULT_QUERY_MIX, 4, ctx).unwrap().queries
+        );
+        // A set with nothing in the cube gives its share to the others.
+        let far = [set(-0.3, true, 1000), set(0.0, false, 1000), set(0.9, true, 10)];
+        let s = assemble(&cloud, &far, &identity, 100, &DEFAULT_QUERY_MIX, 3, ctx).unwrap();
+        let count = |x: f32| s.queries.iter().filter(|q| (q.x - x).abs() < 1e-6).count();
+        assert_eq!((count(-0.3), count(0.0), count(0.9)), (50, 50, 0));
+    }
+
+    #[test]
+    fn ball_sets_are_read_and_capped_per_radius() {
+        use shapegrasp_geometry::io::npy::NpzBuilder;
+        let dir = tempfile::tempdir().unwrap();
+        let per = BALL_POINTS_PER_RADIUS + 7;
+        // Ball point i of radius block k lies at (k, i, 0).
+        let balls: Vec<Vec3> =
+            (0..2).flat_map(|k| (0..per).map(move |i| Vec3::new(k as f32, i as f32, 0.0))).collect();
+        let occ: Vec<u8> = (0..balls.len()).map(|i| i.is_multiple_of(3) as u8).collect();
+        let mut b = NpzBuilder::new();
+        b.add_points("uniform_points", &[Vec3::ZERO; 4]).unwrap();
+        b.add("uniform_occupancies", &[4], &[1u8, 0, 1, 0]).unwrap();
+        b.add_points("noisy_points", &[Vec3::ONE; 2]).unwrap();
+        b.add("noisy_occupancies", &[2], &[0u8, 1]).unwrap();
+        b.add_points("ball_points", &balls).unwrap();
+        b.add("ball_occupancies", &[balls.len()], &occ).unwrap();
+        b.add("ball_radii", &[2], &[0.5f32, 0.9]).unwrap();
+        b.write(&dir.path().join("queries.npz")).unwrap();
+        let [u, n, ball] = query_candidates(dir.path()).unwrap();
+        assert_eq!(
+            (u.points.len(), u.occupancies, n.occupancies),
+            (4, vec![true, false, true, false], vec![false, true])
+        );
+        assert_eq!(ball.points.len(), 2 * BALL_POINTS_PER_RADIUS);
+        for (j, (p, &l)) in ball.points.iter().zip(&ball.occupancies).enumerate() {
+            let (k, i) = (j / BALL_POINTS_PER_RADIUS, j % BALL_POINTS_PER_RADIUS);
+            assert_eq!(*p, Vec3::new(k as f32, i as f32, 0.0));
+            assert_eq!(l, (k * per + i).is_multiple_of(3));
+        }
     }
 }
