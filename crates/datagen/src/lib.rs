@@ -71,6 +71,65 @@ pub struct Config {
     pub mesh_options: MeshOptions,
     /// Watertight conversion of meshes that are not closed (step 1).
     pub watertight: WatertightOptions,
+    /// How meshes of a collection get their real size.
+    pub mesh_size: MeshSize,
+}
+
+/// How a collection's meshes get their real size (procedural objects are made at real size).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum MeshSize {
+    /// Meshes with a scale from their URDF, and meshes whose longest side already lies in
+    /// [`PLAUSIBLE_SIZE`] (taking file units as metres: a lab's scans), keep their size; any
+    /// other mesh (ShapeNet's unit-normalised models, files in millimetres) is scaled uniformly
+    /// so that its longest side is drawn uniformly from [`size_range`] of its category, from the
+    /// object's seed.
+    #[default]
+    Auto,
+    /// The file's size (times its URDF scale) as it is.
+    File,
+}
+
+/// Longest sides (m) taken as a real household-object size: 2..30 cm, the range.
+pub const PLAUSIBLE_SIZE: (f32, f32) = (0.02, 0.30);
+
+/// The range (m) the longest side of a rescaled mesh of `category` is drawn from: typical sizes
+/// for the ShapeNet synsets of graspable household objects (by synset id or name), else
+/// 6..30 cm. All lie within [`PLAUSIBLE_SIZE`].
+pub fn size_range(category: &str) -> (f32, f32) {
+    match category.to_ascii_lowercase().as_str() {
+        "02876657" | "bottle" => (0.15, 0.30),
+        "02946921" | "can" => (0.08, 0.15),
+        "03797390" | "mug" => (0.08, 0.13),
+        "02880940" | "bowl" => (0.10, 0.25),
+        "03593526" | "jar" => (0.10, 0.25),
+        "04401088" | "telephone" | "phone" => (0.10, 0.20),
+        "03624134" | "knife" => (0.15, 0.30),
+        "04074963" | "remote" | "remote_control" => (0.12, 0.20),
+        "02942699" | "camera" => (0.08, 0.15),
+        _ => (0.06, 0.30),
+    }
+}
+
+/// The uniform factor that gives a collection mesh its real size under `policy`, and how it was
+/// chosen (for `meta.json`). `extent` is the mesh's bounding-box size after its URDF scale.
+pub fn real_size_factor(extent: Vec3, entry: &MeshEntry, policy: MeshSize, seed: u64) -> (f32, String) {
+    let longest = extent.max_element();
+    if policy == MeshSize::File {
+        return (1.0, "file".into());
+    }
+    if entry.scale != Vec3::ONE {
+        return (1.0, "file (URDF scale)".into());
+    }
+    if (PLAUSIBLE_SIZE.0..=PLAUSIBLE_SIZE.1).contains(&longest) {
+        return (1.0, "file (plausible size)".into());
+    }
+    let (lo, hi) = size_range(&entry.category);
+    let target = rng::stream(seed ^ 0x512e, 0).random_range(lo..=hi);
+    let how = format!(
+        "rescaled: longest side {longest} (file units) -> {target:.4} m, drawn from [{lo}, {hi}] m for category {}",
+        entry.category
+    );
+    (target / longest, how)
 }
 
 impl Config {
@@ -85,6 +144,7 @@ impl Config {
             sampling: ViewSampling::default(),
             mesh_options: MeshOptions::default(),
             watertight: WatertightOptions::default(),
+            mesh_size: MeshSize::Auto,
         }
     }
 
@@ -233,7 +293,8 @@ pub struct Meta {
     pub category: String,
     /// `procedural:<category>:<seed>` or the mesh file's path.
     pub source: String,
-    /// Per-axis factor applied to the file's coordinates to get metres (1 for procedural).
+    /// Per-axis factor applied to the file's coordinates to get metres (1 for procedural): the
+    /// URDF scale times the real-size factor (see [`MeshSize`]).
     pub scale: [f32; 3],
     /// Source (metres) -> normalised frame.
     pub normalization: Normalization,
@@ -251,6 +312,10 @@ pub struct Meta {
     pub seed: u64,
     /// Whether views are scale-augmented.
     pub scale_aug: bool,
+    /// How the real size was chosen (`procedural (real size)`, `file ...` or `rescaled: ...`,
+    /// see [`MeshSize`]); empty in datasets made before it was recorded.
+    #[serde(default)]
+    pub size_source: String,
 }
 
 /// The per-view record added to `camera.json` beside the camera fields.
@@ -386,20 +451,33 @@ pub fn run(
     Ok(s)
 }
 
-/// The object's mesh in metres, its source description and file scale.
-fn load_object(job: &Job, config: &Config) -> Result<(Mesh, String, Vec3, u64)> {
+/// The object's mesh in metres, its source description, file scale (file units -> metres) and
+/// seed, and how its size was chosen.
+fn load_object(job: &Job, config: &Config) -> Result<(Mesh, String, Vec3, u64, String)> {
     let obj_seed = object_seed(config.seed, job.index as u64);
     match &job.source {
         Source::Procedural { category, seed } => {
             let g = shapegrasp_objects::generate(*category, *seed, &config.mesh_options)?;
-            Ok((g.mesh, format!("procedural:{}:{seed}", category.name()), Vec3::ONE, *seed))
+            let source = format!("procedural:{}:{seed}", category.name());
+            Ok((g.mesh, source, Vec3::ONE, *seed, "procedural (real size)".into()))
         }
         Source::File(e) => {
             let mut mesh = load_mesh(&e.path)?;
             if e.scale != Vec3::ONE {
                 mesh.transform(&Mat4::from_scale(e.scale));
             }
-            Ok((mesh, e.path.display().to_string(), e.scale, obj_seed))
+            let extent = mesh.aabb().map(|b| b.extent()).unwrap_or(Vec3::ZERO);
+            if !(extent.is_finite() && extent.max_element() > 0.0) {
+                return Err(DatagenError::object(
+                    &job.id,
+                    format!("{}: degenerate bounding box {extent}", e.path.display()),
+                ));
+            }
+            let (factor, how) = real_size_factor(extent, e, config.mesh_size, obj_seed);
+            if factor != 1.0 {
+                mesh.transform(&Mat4::from_scale(Vec3::splat(factor)));
+            }
+            Ok((mesh, e.path.display().to_string(), e.scale * factor, obj_seed, how))
         }
     }
 }
@@ -508,7 +586,7 @@ pub fn make_object_timed(
 ) -> Result<(usize, StageTimes)> {
     let mut times = StageTimes::default();
     let mut clock = Clock::start(clock);
-    let (mut mesh, source, scale, seed) = load_object(job, config)?;
+    let (mut mesh, source, scale, seed, size_source) = load_object(job, config)?;
     clock.lap(&mut times.load);
     let report = topology::edge_report(&mesh);
     if !report.is_closed_volume() {
@@ -569,6 +647,7 @@ pub fn make_object_timed(
             views,
             seed,
             scale_aug: config.scale_aug,
+            size_source: size_source.clone(),
         };
         // meta.json last: its presence marks a complete object.
         write_json(&tmp.join("meta.json"), &meta)?;

@@ -241,3 +241,77 @@ fn procedural_object_is_deterministic() {
     assert!(meta.source.starts_with("procedural:"));
     assert!(meta.size_m.iter().all(|&s| s > 0.01 && s < 0.5), "{:?}", meta.size_m);
 }
+
+/// A box of the given size (file units) as a collection entry of `category`.
+fn sized_box_job(
+    dir: &Path,
+    index: usize,
+    size: Vec3,
+    category: &str,
+    scale: Vec3,
+) -> shapegrasp_datagen::Job {
+    let mesh = primitives::cuboid(size);
+    let path = dir.join(format!("sized{index}.ply"));
+    shapegrasp_geometry::io::save_mesh(&path, &mesh).unwrap();
+    let entry = MeshEntry { path, category: category.into(), id: format!("s{index}"), scale };
+    shapegrasp_datagen::Job {
+        index,
+        id: format!("{category}_s{index}"),
+        category: category.into(),
+        source: Source::File(entry),
+    }
+}
+
+#[test]
+fn unit_size_meshes_are_put_on_the_table_at_a_real_size() {
+    use shapegrasp_datagen::{MeshSize, size_range};
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("data");
+    let mut cfg = tiny(4);
+    cfg.views = 1;
+    // ShapeNet-like: longest side 1 (file units), bottle synset -> 15..30 cm; an unknown category
+    // -> 6..30 cm; a 12 cm scan keeps its size; a URDF-scaled mesh keeps its size.
+    let cases = [
+        (Vec3::new(0.4, 0.4, 1.0), "02876657", Vec3::ONE),
+        (Vec3::new(1.0, 0.6, 0.3), "chairs", Vec3::ONE),
+        (Vec3::new(0.08, 0.05, 0.12), "scans", Vec3::ONE),
+        (Vec3::new(4.0, 4.0, 6.0), "blobs", Vec3::splat(0.015)),
+    ];
+    let mut sizes = Vec::new();
+    for (k, (size, cat, scale)) in cases.iter().enumerate() {
+        let job = sized_box_job(tmp.path(), k, *size, cat, *scale);
+        make_object(&job, &out, &cfg).unwrap();
+        let meta = read_meta(&out.join(&job.id)).unwrap();
+        let got = Vec3::from_array(meta.size_m);
+        // Uniform scaling: proportions kept; meta.scale maps file units to metres.
+        assert!((got / got.max_element() - *size / size.max_element()).abs().max_element() < 1e-4);
+        assert!((got - *size * Vec3::from_array(meta.scale)).abs().max_element() < 1e-5, "{got}");
+        // The mesh stands on the table at that size in the view's world frame.
+        let mesh = load_mesh(&out.join(&job.id).join("mesh.ply")).unwrap();
+        let info = read_view_info(&view_dir(&out.join(&job.id), 0)).unwrap();
+        let world = mesh.transformed(&shapegrasp_datagen::from_rows(&info.world_from_normalized));
+        let b = world.aabb().unwrap();
+        assert!(b.min.z.abs() < 1e-5 && (b.extent() - got).abs().max_element() < 1e-4, "{b:?}");
+        sizes.push((got.max_element(), meta.size_source));
+    }
+    let (lo, hi) = size_range("02876657");
+    assert!((lo..=hi).contains(&sizes[0].0) && sizes[0].1.starts_with("rescaled"), "{sizes:?}");
+    let (lo, hi) = size_range("chairs");
+    assert!((lo, hi) == (0.06, 0.30) && (lo..=hi).contains(&sizes[1].0), "{sizes:?}");
+    assert!((sizes[2].0 - 0.12).abs() < 1e-5 && sizes[2].1.starts_with("file"), "{sizes:?}");
+    assert!((sizes[3].0 - 0.09).abs() < 1e-5 && sizes[3].1 == "file (URDF scale)", "{sizes:?}");
+    // Seeded: the same run seed gives the same size, another seed (almost surely) another.
+    let job = sized_box_job(tmp.path(), 0, cases[0].0, cases[0].1, Vec3::ONE);
+    let again = tmp.path().join("again");
+    make_object(&job, &again, &cfg).unwrap();
+    assert_eq!(read_meta(&again.join(&job.id)).unwrap().size_m[2], sizes[0].0);
+    let other = tmp.path().join("other");
+    make_object(&job, &other, &tiny(5)).unwrap();
+    assert_ne!(read_meta(&other.join(&job.id)).unwrap().size_m[2], sizes[0].0);
+    // MeshSize::File keeps the unit size.
+    let file = tmp.path().join("file");
+    let mut keep = cfg.clone();
+    keep.mesh_size = MeshSize::File;
+    make_object(&job, &file, &keep).unwrap();
+    assert!((read_meta(&file.join(&job.id)).unwrap().size_m[2] - 1.0).abs() < 1e-5);
+}
