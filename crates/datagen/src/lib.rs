@@ -294,7 +294,8 @@ pub struct Meta {
     /// `procedural:<category>:<seed>` or the mesh file's path.
     pub source: String,
     /// Per-axis factor applied to the file's coordinates to get metres (1 for procedural): the
-    /// URDF scale times the real-size factor (see [`MeshSize`]).
+    /// URDF scale times the real-size factor (see [`MeshSize`]); with a ShapeNet model's up-axis
+    /// turn, per file axis (see `source_from_file`).
     pub scale: [f32; 3],
     /// Source (metres) -> normalised frame.
     pub normalization: Normalization,
@@ -316,6 +317,11 @@ pub struct Meta {
     /// see [`MeshSize`]); empty in datasets made before it was recorded.
     #[serde(default)]
     pub size_source: String,
+    /// Mesh file -> source frame (metres), row-major 4x4: the URDF scale, for ShapeNet models the
+    /// y-up -> z-up rotation ([`z_up_from_y_up`]), and the real-size factor. Identity for
+    /// procedural objects and in datasets made before it was recorded.
+    #[serde(default = "identity_rows")]
+    pub source_from_file: [[f32; 4]; 4],
 }
 
 /// The per-view record added to `camera.json` beside the camera fields.
@@ -451,20 +457,41 @@ pub fn run(
     Ok(s)
 }
 
-/// The object's mesh in metres, its source description, file scale (file units -> metres) and
-/// seed, and how its size was chosen.
-fn load_object(job: &Job, config: &Config) -> Result<(Mesh, String, Vec3, u64, String)> {
+/// Whether a collection mesh is a ShapeNet model (`model.obj` of v1, `models/model_normalized.obj`
+/// of v2): those are y-up and are turned z-up before use.
+pub fn is_shapenet_model(path: &Path) -> bool {
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+    let parent = path.parent().and_then(|p| p.file_name()).and_then(|n| n.to_str()).unwrap_or("");
+    name == "model.obj" || (name == "model_normalized.obj" && parent == "models")
+}
+
+/// The rotation that turns a y-up mesh z-up (+90 degrees about x: y -> z, z -> -y).
+pub fn z_up_from_y_up() -> Mat4 {
+    Mat4::from_rotation_x(std::f32::consts::FRAC_PI_2)
+}
+
+fn identity_rows() -> [[f32; 4]; 4] {
+    rows(&Mat4::IDENTITY)
+}
+
+/// The object's mesh in metres, its source description, `source_from_file` (URDF scale,
+/// ShapeNet up axis, real-size factor), seed, and how its size was chosen.
+fn load_object(job: &Job, config: &Config) -> Result<(Mesh, String, Mat4, u64, String)> {
     let obj_seed = object_seed(config.seed, job.index as u64);
     match &job.source {
         Source::Procedural { category, seed } => {
             let g = shapegrasp_objects::generate(*category, *seed, &config.mesh_options)?;
             let source = format!("procedural:{}:{seed}", category.name());
-            Ok((g.mesh, source, Vec3::ONE, *seed, "procedural (real size)".into()))
+            Ok((g.mesh, source, Mat4::IDENTITY, *seed, "procedural (real size)".into()))
         }
         Source::File(e) => {
             let mut mesh = load_mesh(&e.path)?;
-            if e.scale != Vec3::ONE {
-                mesh.transform(&Mat4::from_scale(e.scale));
+            let mut from_file = Mat4::from_scale(e.scale);
+            if is_shapenet_model(&e.path) {
+                from_file = z_up_from_y_up() * from_file;
+            }
+            if from_file != Mat4::IDENTITY {
+                mesh.transform(&from_file);
             }
             let extent = mesh.aabb().map(|b| b.extent()).unwrap_or(Vec3::ZERO);
             if !(extent.is_finite() && extent.max_element() > 0.0) {
@@ -476,8 +503,9 @@ fn load_object(job: &Job, config: &Config) -> Result<(Mesh, String, Vec3, u64, S
             let (factor, how) = real_size_factor(extent, e, config.mesh_size, obj_seed);
             if factor != 1.0 {
                 mesh.transform(&Mat4::from_scale(Vec3::splat(factor)));
+                from_file = Mat4::from_scale(Vec3::splat(factor)) * from_file;
             }
-            Ok((mesh, e.path.display().to_string(), e.scale * factor, obj_seed, how))
+            Ok((mesh, e.path.display().to_string(), from_file, obj_seed, how))
         }
     }
 }
@@ -586,7 +614,13 @@ pub fn make_object_timed(
 ) -> Result<(usize, StageTimes)> {
     let mut times = StageTimes::default();
     let mut clock = Clock::start(clock);
-    let (mut mesh, source, scale, seed, size_source) = load_object(job, config)?;
+    let (mut mesh, source, source_from_file, seed, size_source) = load_object(job, config)?;
+    // Per-axis scale of file units (the transform is a rotation times a diagonal scale).
+    let scale = Vec3::new(
+        source_from_file.x_axis.truncate().length(),
+        source_from_file.y_axis.truncate().length(),
+        source_from_file.z_axis.truncate().length(),
+    );
     clock.lap(&mut times.load);
     let report = topology::edge_report(&mesh);
     if !report.is_closed_volume() {
@@ -648,6 +682,7 @@ pub fn make_object_timed(
             seed,
             scale_aug: config.scale_aug,
             size_source: size_source.clone(),
+            source_from_file: rows(&source_from_file),
         };
         // meta.json last: its presence marks a complete object.
         write_json(&tmp.join("meta.json"), &meta)?;

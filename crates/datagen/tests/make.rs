@@ -315,3 +315,35 @@ fn unit_size_meshes_are_put_on_the_table_at_a_real_size() {
     make_object(&job, &file, &keep).unwrap();
     assert!((read_meta(&file.join(&job.id)).unwrap().size_m[2] - 1.0).abs() < 1e-5);
 }
+
+#[test]
+fn shapenet_models_are_turned_z_up() {
+    let tmp = tempfile::tempdir().unwrap();
+    // A y-up "bottle" of ShapeNet size: tallest along file y.
+    let dir = tmp.path().join("02876657").join("abc123");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("model.obj");
+    let mesh = primitives::cuboid(Vec3::new(0.3, 1.0, 0.4));
+    shapegrasp_geometry::io::save_mesh(&path, &mesh).unwrap();
+    assert!(shapegrasp_datagen::is_shapenet_model(&path));
+    let entry = MeshEntry { path, category: "02876657".into(), id: "abc123".into(), scale: Vec3::ONE };
+    let job = shapegrasp_datagen::Job {
+        index: 0,
+        id: "02876657_abc123".into(),
+        category: "02876657".into(),
+        source: Source::File(entry),
+    };
+    let out = tmp.path().join("data");
+    let mut cfg = tiny(2);
+    cfg.views = 1;
+    make_object(&job, &out, &cfg).unwrap();
+    let meta = read_meta(&out.join(&job.id)).unwrap();
+    let size = Vec3::from_array(meta.size_m);
+    // Standing: the file's y (1.0) is world z, the file's z (0.4) lies along world y.
+    let f = size.z;
+    assert!((0.15..=0.30).contains(&f), "{size}");
+    assert!((size - Vec3::new(0.3, 0.4, 1.0) * f).abs().max_element() < 1e-5, "{size}");
+    let m = shapegrasp_datagen::from_rows(&meta.source_from_file);
+    assert!((m.transform_point3(Vec3::Y) - Vec3::Z * f).length() < 1e-5);
+    assert!((Vec3::from_array(meta.scale) - Vec3::splat(f)).abs().max_element() < 1e-5);
+}
