@@ -101,7 +101,10 @@ fn train_complete_and_grasp_on_a_tiny_dataset() {
     assert_eq!(grid["frame"], "world");
     assert!(dir.path().join("complete/cloud.ply").is_file());
 
-    // Grasp data and both stages (tiny network: 8^3 grids).
+    // Planner labels, grasp data from them and both stages (tiny network: 8^3 grids).
+    let labels = p("labels");
+    ok(shapegrasp()
+        .args(["-q", "data", "grasps", "--data", &data, "--out", &labels, "--grasps", "3", "--chains", "6"]));
     ok(shapegrasp().args([
         "-q",
         "data",
@@ -112,12 +115,10 @@ fn train_complete_and_grasp_on_a_tiny_dataset() {
         &run,
         "--out",
         &gdata,
+        "--labels",
+        &labels,
         "--views",
         "1",
-        "--grasps",
-        "3",
-        "--chains",
-        "6",
         "--resolution",
         "8",
     ]));
@@ -142,6 +143,39 @@ fn train_complete_and_grasp_on_a_tiny_dataset() {
             "2",
         ]));
     }
+    // Stage 2 at the labelled poses: the same model twice scores identically, and the
+    // planner's own labels never penetrate the true mesh.
+    let heads = p("heads.json");
+    ok(shapegrasp().args([
+        "-q",
+        "eval",
+        "heads",
+        "--model",
+        &grun,
+        "--model",
+        &grun,
+        "--completion",
+        &run,
+        "--data",
+        &data,
+        "--labels",
+        &labels,
+        "--split",
+        "train",
+        "--views",
+        "1",
+        "--out",
+        &heads,
+    ]));
+    let h: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&heads).unwrap()).unwrap();
+    assert!(h["objects"].as_u64().unwrap() >= 1, "{h}");
+    assert_eq!(h["labels"]["colliding"].as_f64().unwrap(), 0.0, "{h}");
+    let m = h["models"].as_array().unwrap();
+    assert_eq!(m.len(), 2);
+    assert_eq!(m[0]["all"], m[1]["all"]);
+    assert!(m[0]["all"]["poses"].as_u64().unwrap() >= 1);
+    assert!(m[0]["all"]["joint_rmse_rad"].as_f64().unwrap().is_finite());
+
     let gout = p("grasps.json");
     ok(shapegrasp().args([
         "-q",

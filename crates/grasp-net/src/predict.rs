@@ -189,6 +189,34 @@ impl GraspPredictor {
         Ok(self.joint.forward(emb, feats, &vec![0; poses.len()]))
     }
 
+    /// Stage 2 alone at given palm poses (world frame, e.g. planner labels): per pose the
+    /// largest-logit head's joints, corrected pose and quality, in input order, with the raw
+    /// outputs of every head (for comparing heads).
+    pub fn predict_at(
+        &self,
+        grid: &OccupancyGrid,
+        poses: &[Pose],
+    ) -> Result<(Vec<PredictedGrasp>, HostOutputs)> {
+        let c = grid.center_vec();
+        let rel: Vec<RelPose> =
+            poses.iter().map(|p| RelPose { position: p.translation - c, orientation: p.rotation }).collect();
+        if rel.is_empty() {
+            let (heads, dof) = (self.config().heads, self.meta.dof);
+            let empty = HostOutputs {
+                rows: 0,
+                heads,
+                dof,
+                joints: Vec::new(),
+                correction: Vec::new(),
+                quality: Vec::new(),
+                logits: Vec::new(),
+            };
+            return Ok((Vec::new(), empty));
+        }
+        let out = HostOutputs::from_tensors(self.joint_outputs(grid, &rel)?);
+        Ok((decode(self.config(), c, &rel, &out), out))
+    }
+
     /// `n` grasps for `grid`, best first: stage 1 samples `n` poses (seeded), stage 2 predicts
     /// per pose with the largest-logit head, whose correction is applied and whose quality ranks
     /// the grasps. World frame.
@@ -244,6 +272,40 @@ impl HostOutputs {
     }
 }
 
+impl HostOutputs {
+    /// Softmax of row `m`'s head logits: the probability of each head.
+    pub fn head_probabilities(&self, m: usize) -> Vec<f32> {
+        let row = &self.logits[m * self.heads..(m + 1) * self.heads];
+        let max = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        let e: Vec<f32> = row.iter().map(|&l| (l - max).exp()).collect();
+        let sum: f32 = e.iter().sum();
+        e.into_iter().map(|x| x / sum).collect()
+    }
+
+    /// Joint angles of head `k` at row `m` (rad).
+    pub fn head_joints(&self, m: usize, k: usize) -> &[f32] {
+        let r = m * self.heads + k;
+        &self.joints[r * self.dof..(r + 1) * self.dof]
+    }
+
+    /// The largest RMS joint difference (rad) between two heads of row `m` that both have
+    /// probability at least `min_probability`: 0 when fewer than two heads are that likely. A
+    /// large value means the model sees two distinct finger configurations for the pose.
+    pub fn mode_spread(&self, m: usize, min_probability: f32) -> f32 {
+        let p = self.head_probabilities(m);
+        let likely: Vec<usize> = (0..self.heads).filter(|&k| p[k] >= min_probability).collect();
+        let mut spread = 0.0f32;
+        for (i, &a) in likely.iter().enumerate() {
+            for &b in &likely[i + 1..] {
+                let (qa, qb) = (self.head_joints(m, a), self.head_joints(m, b));
+                let ms = qa.iter().zip(qb).map(|(x, y)| (x - y) * (x - y)).sum::<f32>() / self.dof as f32;
+                spread = spread.max(ms.sqrt());
+            }
+        }
+        spread
+    }
+}
+
 /// The largest-logit head of each row of `[M, K]` logits (the first on ties).
 pub fn max_logit_heads(logits: &[f32], heads: usize) -> Vec<usize> {
     logits
@@ -289,4 +351,40 @@ pub fn decode(
             }
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn outputs() -> HostOutputs {
+        // 1 row, 3 heads, 2 joints: heads 0 and 2 likely and 0.5 rad apart in both joints.
+        HostOutputs {
+            rows: 1,
+            heads: 3,
+            dof: 2,
+            joints: vec![0.0, 0.0, 5.0, 5.0, 0.5, 0.5],
+            correction: vec![0.0; 18],
+            quality: vec![0.0; 3],
+            logits: vec![1.0, -10.0, 1.0f32.ln() + 1.0],
+        }
+    }
+
+    #[test]
+    fn head_probabilities_are_a_softmax() {
+        let p = outputs().head_probabilities(0);
+        assert!((p.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+        assert!((p[0] - p[2]).abs() < 1e-6);
+        let expected = 1.0 / (2.0 + (-11.0f32).exp());
+        assert!((p[0] - expected).abs() < 1e-6, "{p:?}");
+    }
+
+    #[test]
+    fn mode_spread_ignores_unlikely_heads() {
+        let o = outputs();
+        // Head 1 (5 rad away) is unlikely: the spread is heads 0 vs 2, RMS 0.5 rad.
+        assert!((o.mode_spread(0, 0.1) - 0.5).abs() < 1e-6);
+        // Demanding more than either head's probability leaves no pair.
+        assert_eq!(o.mode_spread(0, 0.6), 0.0);
+    }
 }

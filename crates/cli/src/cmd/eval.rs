@@ -23,6 +23,10 @@ pub enum EvalCmd {
     /// checked on the true mesh (force closure after finger closing, collision of the predicted
     /// configuration, robust quality), and the time per view.
     Grasp(crate::cmd::grasp::EvalGraspArgs),
+    /// Stage 2 alone at the planner's labelled poses of held-out objects, for comparing grasp
+    /// models (e.g. 5 heads vs 1): joint error of the chosen head, and how often its
+    /// configuration penetrates the true mesh, over all poses and over the ambiguous ones.
+    Heads(crate::cmd::grasp_heads::EvalHeadsArgs),
 }
 
 /// Arguments of `eval shape`.
@@ -57,6 +61,7 @@ pub fn run(cmd: EvalCmd) -> Result<()> {
     match cmd {
         EvalCmd::Completion(a) => crate::cmd::completion::run_eval(a),
         EvalCmd::Grasp(a) => crate::cmd::grasp::run_eval(a),
+        EvalCmd::Heads(a) => crate::cmd::grasp_heads::run(a),
         EvalCmd::Shape(a) => {
             // An empty prediction (a file with no faces, as marching cubes writes when nothing is
             // inside) is scored as the worst case, as ONet does, not refused.

@@ -6,6 +6,7 @@ pub mod data_grasps;
 pub mod demo;
 pub mod eval;
 pub mod grasp;
+pub mod grasp_heads;
 pub mod mesh;
 pub mod mesh_labels;
 pub mod objects;

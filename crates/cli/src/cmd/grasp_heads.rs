@@ -1,0 +1,230 @@
+//! `eval heads`: stage 2 alone at the planner's labelled poses, to compare grasp models (the
+//! paper's multi-head argument: one head regresses the mean of several valid finger
+//! configurations, and the mean of two valid configurations can reach into the object).
+//!
+//! Every model sees the same inputs: the completion's grid of each held-out view and the
+//! planner's labelled palm poses of its object. Per model it reports how far the chosen head's
+//! joints are from the label and how often that configuration, placed at the labelled pose on the
+//! TRUE mesh, penetrates the object or the table. "Ambiguous" poses are those where the first
+//! model (normally the multi-head one) gives two distinct likely finger configurations.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use serde::Serialize;
+use shapegrasp_completion::CompletionModel;
+use shapegrasp_datagen::read::{Dataset, InputDepth};
+use shapegrasp_geometry::math::{Pose, Quat, Vec3};
+use shapegrasp_grasp_net::GraspPredictor;
+use shapegrasp_hand::Hand;
+use shapegrasp_planner::format::GraspFile;
+use shapegrasp_planner::plan::{PlanParams, Planner};
+
+use crate::cmd::completion::DEFAULT_MODEL as DEFAULT_COMPLETION;
+use crate::cmd::grasp::{DEFAULT_HAND, occupancy_grid};
+use crate::{pipeline, util};
+
+/// Arguments of `eval heads`.
+#[derive(Args, Debug)]
+pub struct EvalHeadsArgs {
+    /// Grasp models to compare (repeat the flag); the first one defines the ambiguous poses.
+    #[arg(long = "model", value_name = "MODEL", required = true)]
+    models: Vec<PathBuf>,
+    /// Completion model that makes the input grids.
+    #[arg(long, value_name = "MODEL", default_value = DEFAULT_COMPLETION)]
+    completion: PathBuf,
+    /// The hand.
+    #[arg(long, default_value = DEFAULT_HAND)]
+    hand: PathBuf,
+    /// Dataset made by `data make`.
+    #[arg(long, value_name = "DATA")]
+    data: PathBuf,
+    /// Planner labels made by `data grasps` (one `<id>.json` per object); objects without one
+    /// are skipped.
+    #[arg(long, value_name = "GRASPS")]
+    labels: PathBuf,
+    /// Dataset split.
+    #[arg(long, default_value = "val")]
+    split: String,
+    /// Views per object (the first V).
+    #[arg(long, default_value_t = 2)]
+    views: usize,
+    /// Evaluate at most this many objects.
+    #[arg(long)]
+    limit: Option<usize>,
+    /// A pose is ambiguous when two heads of the first model, each with probability at least
+    /// this, predict joints further apart than --spread.
+    #[arg(long, default_value_t = 0.1)]
+    min_probability: f32,
+    /// RMS joint difference (rad) between two likely heads that makes a pose ambiguous.
+    #[arg(long, default_value_t = 0.25)]
+    spread: f32,
+    /// Penetration (m) above which a configuration counts as colliding.
+    #[arg(long, default_value_t = 2e-3)]
+    collision: f32,
+    /// Write the report as JSON here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+/// Per-model sums over a set of poses.
+#[derive(Default, Clone, Serialize)]
+struct Tally {
+    poses: usize,
+    joint_sq: f64,
+    colliding: usize,
+    penetration: f64,
+}
+
+impl Tally {
+    fn add(&mut self, q: &[f32], label: &[f32], penetration: f32, threshold: f32) {
+        self.poses += 1;
+        self.joint_sq +=
+            q.iter().zip(label).map(|(a, b)| f64::from(a - b).powi(2)).sum::<f64>() / q.len() as f64;
+        self.penetration += f64::from(penetration);
+        self.colliding += usize::from(penetration > threshold);
+    }
+
+    fn summary(&self) -> serde_json::Value {
+        let n = self.poses.max(1) as f64;
+        serde_json::json!({
+            "poses": self.poses,
+            "joint_rmse_rad": (self.joint_sq / n).sqrt(),
+            "colliding": self.colliding as f64 / n,
+            "mean_penetration_mm": 1e3 * self.penetration / n,
+        })
+    }
+}
+
+/// Runs `eval heads`.
+pub fn run(a: EvalHeadsArgs) -> Result<()> {
+    let hand = Hand::load(&a.hand).with_context(|| format!("loading hand {}", a.hand.display()))?;
+    let completion = CompletionModel::load(&a.completion)
+        .with_context(|| format!("loading completion model {}", a.completion.display()))?;
+    let models: Vec<GraspPredictor> = a
+        .models
+        .iter()
+        .map(|m| {
+            let g =
+                GraspPredictor::load(m).with_context(|| format!("loading grasp model {}", m.display()))?;
+            if g.meta().dof != hand.dof() || g.meta().hand != hand.name {
+                bail!(
+                    "grasp model {} was trained for hand {}, not {}",
+                    m.display(),
+                    g.meta().hand,
+                    hand.name
+                );
+            }
+            Ok(g)
+        })
+        .collect::<Result<_>>()?;
+    let (res, half) = (models[0].meta().resolution, models[0].meta().half_extent);
+    if models.iter().any(|m| m.meta().resolution != res || m.meta().half_extent != half) {
+        bail!("the models expect different input grids; compare models trained on the same GDATA");
+    }
+    let ds = Dataset::open(&a.data, &a.split, InputDepth::Kinect, Some(a.views))?;
+    let n = a.limit.map_or(ds.objects.len(), |l| l.min(ds.objects.len()));
+    // [model][0 = all, 1 = ambiguous]
+    let mut tallies = vec![[Tally::default(), Tally::default()]; models.len()];
+    let mut labels_tally = Tally::default();
+    let (mut objects, mut skipped) = (0usize, 0usize);
+    let pb = util::progress(n as u64, "objects");
+    for o in 0..n {
+        pb.inc(1);
+        let obj = &ds.objects[o];
+        let file = a.labels.join(format!("{}.json", obj.id));
+        if !file.is_file() {
+            skipped += 1;
+            continue;
+        }
+        let labels: Vec<(Pose, Vec<f32>)> = GraspFile::read(&file)?
+            .grasps
+            .iter()
+            .map(|r| {
+                let q = hand.config_from_map(&r.joints)?;
+                let rot = Quat::from_array(r.orientation).normalize();
+                Ok((Pose::from_parts(Vec3::from_array(r.position), rot), q))
+            })
+            .collect::<Result<_>>()
+            .with_context(|| format!("{}: bad grasp labels", file.display()))?;
+        // `data grasps` labels the unaugmented object only.
+        let views: Vec<usize> = (0..obj.views.len()).filter(|&v| obj.views[v].scale_z == 1.0).collect();
+        if labels.is_empty() || views.is_empty() {
+            skipped += 1;
+            continue;
+        }
+        objects += 1;
+        let mesh = ds.world_mesh(o, views[0])?;
+        let planner = Planner::new(&hand, &mesh, Some(obj.views[views[0]].table_z), PlanParams::default())?;
+        let poses: Vec<Pose> = labels.iter().map(|(p, _)| *p).collect();
+        for (p, q) in &labels {
+            let pen = planner.penetration_at(q, p)?;
+            labels_tally.add(q, q, pen.object.max(pen.table), a.collision);
+        }
+        for &v in &views {
+            let enc = pipeline::encode_cloud(&completion, ds.cloud(o, v)?.as_ref().clone())?;
+            let grid = occupancy_grid(&completion, &enc, res, half)?;
+            let mut ambiguous = vec![false; poses.len()];
+            for (mi, model) in models.iter().enumerate() {
+                let (pred, raw) = model.predict_at(&grid, &poses)?;
+                if mi == 0 {
+                    for (i, amb) in ambiguous.iter_mut().enumerate() {
+                        *amb = raw.mode_spread(i, a.min_probability) > a.spread;
+                    }
+                }
+                for (i, g) in pred.iter().enumerate() {
+                    let mut q = g.joints.clone();
+                    hand.clamp(&mut q);
+                    let pen = planner.penetration_at(&q, &poses[i])?;
+                    let depth = pen.object.max(pen.table);
+                    tallies[mi][0].add(&q, &labels[i].1, depth, a.collision);
+                    if ambiguous[i] {
+                        tallies[mi][1].add(&q, &labels[i].1, depth, a.collision);
+                    }
+                }
+            }
+        }
+    }
+    pb.finish_and_clear();
+    if objects == 0 {
+        bail!("no object of split {:?} has labels in {} ({skipped} skipped)", a.split, a.labels.display());
+    }
+    println!(
+        "{objects} objects ({skipped} without labels), {} labelled poses x views; the labels themselves: \
+         {:.1} % colliding\n\
+         | model | heads | poses | joint RMSE (rad) | colliding % | mean penetration (mm) | ambiguous poses | \
+         ambiguous: joint RMSE | ambiguous: colliding % |\n|---|---|---|---|---|---|---|---|---|",
+        tallies[0][0].poses,
+        100.0 * labels_tally.colliding as f64 / labels_tally.poses.max(1) as f64
+    );
+    let mut report = Vec::new();
+    for (mi, model) in models.iter().enumerate() {
+        let [all, amb] = &tallies[mi];
+        let (s, sa) = (all.summary(), amb.summary());
+        println!(
+            "| {} | {} | {} | {:.3} | {:.1} | {:.2} | {} | {:.3} | {:.1} |",
+            a.models[mi].display(),
+            model.config().heads,
+            all.poses,
+            s["joint_rmse_rad"].as_f64().unwrap_or(0.0),
+            100.0 * s["colliding"].as_f64().unwrap_or(0.0),
+            s["mean_penetration_mm"].as_f64().unwrap_or(0.0),
+            amb.poses,
+            sa["joint_rmse_rad"].as_f64().unwrap_or(0.0),
+            100.0 * sa["colliding"].as_f64().unwrap_or(0.0),
+        );
+        report.push(serde_json::json!({
+            "model": a.models[mi], "heads": model.config().heads, "all": s, "ambiguous": sa,
+        }));
+    }
+    if let Some(out) = &a.out {
+        let j = serde_json::json!({
+            "objects": objects, "skipped": skipped, "split": a.split, "views": a.views,
+            "labels": labels_tally.summary(), "models": report,
+            "ambiguity": {"min_probability": a.min_probability, "spread_rad": a.spread},
+        });
+        util::write_json(&j, Some(out))?;
+    }
+    Ok(())
+}
