@@ -93,6 +93,9 @@ pub struct ClosedGrasp {
     pub penetration: Penetration,
     /// Closing steps taken over all fingers (a cost diagnostic).
     pub steps: usize,
+    /// The configuration the closing started from (after clamping to the limits): re-closing
+    /// from it reproduces the grasp (the robustness check does, on shifted objects).
+    pub q_start: Vec<f32>,
 }
 
 impl ClosedGrasp {
@@ -201,6 +204,7 @@ impl Hand {
         self.check_config(q_start)?;
         let mut q = q_start.to_vec();
         self.clamp(&mut q);
+        let q_start = q.clone();
         let Some((palm, backoff)) = self.back_off(scene, palm_pose, &q, params)? else { return Ok(None) };
         let mut poses = vec![Pose::IDENTITY; self.links.len()];
         let mut active = vec![false; self.dof()];
@@ -233,7 +237,16 @@ impl Hand {
             }
         }
         let penetration = self.penetration(&poses, scene);
-        Ok(Some(ClosedGrasp { palm_pose: palm, backoff, q, contacts, finger_contact, penetration, steps }))
+        Ok(Some(ClosedGrasp {
+            palm_pose: palm,
+            backoff,
+            q,
+            contacts,
+            finger_contact,
+            penetration,
+            steps,
+            q_start,
+        }))
     }
 
     /// Closes finger `fi` in place (conservative advancement). Scratch buffers are passed in so
@@ -431,10 +444,38 @@ impl Hand {
     /// grasp centre lies `standoff` metres before `target` (i.e. at `target - standoff * dir`),
     /// rotated by `roll` radians about `dir`.
     pub fn pose_facing(&self, target: Vec3, dir: Vec3, roll: f32, standoff: f32) -> Pose {
+        self.pose_facing_center(self.grasp_center, target, dir, roll, standoff)
+    }
+
+    /// [`Hand::pose_facing`] with another grasp centre (palm frame, metres), e.g. a
+    /// [`crate::Posture`]'s.
+    pub fn pose_facing_center(
+        &self,
+        grasp_center: Vec3,
+        target: Vec3,
+        dir: Vec3,
+        roll: f32,
+        standoff: f32,
+    ) -> Pose {
+        self.pose_facing_posture(grasp_center, self.approach, target, dir, roll, standoff)
+    }
+
+    /// [`Hand::pose_facing`] with another grasp centre and approach axis (both palm frame; the
+    /// axis unit), e.g. a [`crate::Posture`]'s: the palm is turned so that `approach` points
+    /// along `dir`.
+    pub fn pose_facing_posture(
+        &self,
+        grasp_center: Vec3,
+        approach: Vec3,
+        target: Vec3,
+        dir: Vec3,
+        roll: f32,
+        standoff: f32,
+    ) -> Pose {
         let dir = dir.normalize_or(Vec3::NEG_Z);
         let rot = shapegrasp_geometry::math::Quat::from_axis_angle(dir, roll)
-            * shapegrasp_geometry::math::Quat::from_rotation_arc(self.approach, dir);
+            * shapegrasp_geometry::math::Quat::from_rotation_arc(approach, dir);
         let center = target - standoff * dir;
-        Pose::from_parts(center - rot * self.grasp_center, rot)
+        Pose::from_parts(center - rot * grasp_center, rot)
     }
 }

@@ -190,8 +190,28 @@ pub struct Hand {
     pub grasp_center: Vec3,
     /// Pre-grasp (open) posture, one value per dof, within the limits.
     pub pregrasp: Vec<f32>,
+    /// Pre-grasp postures a planner may start from: `postures[0]` is the main one (`pregrasp`
+    /// with `grasp_center`, named `"open"`), then the sidecar's `postures` in file order (e.g. a
+    /// fingertip pinch for objects too small or flat for the open hand).
+    pub postures: Vec<Posture>,
     /// Directory the hand was loaded from (mesh file names are relative to it).
     pub source: PathBuf,
+}
+
+/// A pre-grasp posture with its own grasp centre (sidecar `postures`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Posture {
+    /// Name of the posture (`"open"` for the main pre-grasp).
+    pub name: String,
+    /// Joint values, one per dof, within the limits (radians).
+    pub q: Vec<f32>,
+    /// Where the planner places the object in the palm frame for this posture (metres), e.g.
+    /// between the fingertips of a pinch.
+    pub grasp_center: Vec3,
+    /// Unit direction (palm frame) along which a planner approaches with this posture (the
+    /// hand's `approach` unless the sidecar gives one: e.g. tilted so that a pinch's fingertips
+    /// are level when this direction points down). Backing off still uses the hand's `approach`.
+    pub approach: Vec3,
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -207,6 +227,8 @@ struct Sidecar {
     grasp_center: Option<[f32; 3]>,
     #[serde(default)]
     pregrasp: BTreeMap<String, f32>,
+    #[serde(default)]
+    postures: Vec<PostureSpec>,
     #[serde(default)]
     fingers: Vec<FingerSpec>,
     #[serde(default)]
@@ -225,6 +247,17 @@ struct PalmSpec {
     xyz: [f32; 3],
     #[serde(default)]
     rpy: [f32; 3],
+}
+
+/// An extra pre-grasp posture: joints not listed keep their `pregrasp` value; without a
+/// `grasp_center`, the main one.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PostureSpec {
+    name: String,
+    joints: BTreeMap<String, f32>,
+    grasp_center: Option<[f32; 3]>,
+    approach: Option<[f32; 3]>,
 }
 
 #[derive(Deserialize)]
@@ -708,6 +741,48 @@ impl Hand {
             }
             pregrasp[di] = v.clamp(dofs[di].lower, dofs[di].upper);
         }
+        let mut postures = vec![Posture { name: "open".into(), q: pregrasp.clone(), grasp_center, approach }];
+        for (pi, spec) in sc.postures.iter().enumerate() {
+            let mut q = pregrasp.clone();
+            for (name, &v) in &spec.joints {
+                let field = format!("postures[{pi}].joints.{name}");
+                let di = *dof_index.get(name.as_str()).ok_or_else(|| {
+                    HandError::element(sc_path, field.clone(), "not an actuated joint of the URDF")
+                })?;
+                if !v.is_finite() {
+                    return Err(HandError::element(sc_path, field, "not a finite number"));
+                }
+                q[di] = v.clamp(dofs[di].lower, dofs[di].upper);
+            }
+            let center = match spec.grasp_center {
+                Some(g) if g.iter().all(|v| v.is_finite()) => v3(g),
+                Some(_) => {
+                    return Err(HandError::element(
+                        sc_path,
+                        format!("postures[{pi}].grasp_center"),
+                        "is not finite",
+                    ));
+                }
+                None => grasp_center,
+            };
+            let posture_approach = match spec.approach {
+                Some(a) if a.iter().all(|v| v.is_finite()) && v3(a).length() > 1e-6 => v3(a).normalize(),
+                Some(_) => {
+                    return Err(HandError::element(
+                        sc_path,
+                        format!("postures[{pi}].approach"),
+                        "is not a finite non-zero vector",
+                    ));
+                }
+                None => approach,
+            };
+            postures.push(Posture {
+                name: spec.name.clone(),
+                q,
+                grasp_center: center,
+                approach: posture_approach,
+            });
+        }
         // Fingers.
         let mut fingers = Vec::new();
         if sc.fingers.is_empty() {
@@ -784,6 +859,7 @@ impl Hand {
             approach,
             grasp_center,
             pregrasp,
+            postures,
             source: base.to_path_buf(),
         })
     }

@@ -111,3 +111,25 @@ fn dlr_hand_mesh_spans_the_hand() {
     assert!((b.min.y + 0.026).abs() < 1e-4, "{:?}", b);
     assert!((b.max.y - (0.1345 + 0.18695)).abs() < 2e-3, "{:?}", b);
 }
+
+/// The sidecar's pinch posture: with its approach pointing down, the middle fingertip and the
+/// thumb tip are level (within 1 cm) and about 20 cm apart, so that the pinch closes on objects
+/// lying flat on the table (the open pre-grasp's thumb reaches 16 cm past the fingertips).
+#[test]
+fn dlr_pinch_posture_has_level_fingertips() {
+    let h = dlr();
+    assert_eq!(h.postures.len(), 2);
+    let p = &h.postures[1];
+    assert_eq!(p.name, "pinch");
+    assert!(h.within_limits(&p.q, 1e-6));
+    let poses = h.forward(&p.q, &Pose::IDENTITY).unwrap();
+    let tip = |name: &str| poses[h.link_index(name).unwrap()].transform_point(Vec3::new(0.0, 0.0466, 0.0));
+    let (finger, thumb) = (tip("middle_distal"), tip("thumb_distal"));
+    let depth = |v: Vec3| v.dot(p.approach);
+    assert!((depth(finger) - depth(thumb)).abs() < 0.01, "{} vs {}", depth(finger), depth(thumb));
+    let across = (finger - thumb) - p.approach * (finger - thumb).dot(p.approach);
+    assert!((0.17..0.22).contains(&across.length()), "aperture {}", across.length());
+    // The grasp centre lies between the two tips.
+    let c = p.grasp_center;
+    assert!((c - finger).dot(across) < 0.0 && (c - thumb).dot(across) > 0.0);
+}

@@ -184,3 +184,50 @@ fn cylinder_becomes_capsule_and_mesh_fit_encloses() {
         assert!((p - a.lerp(b, t)).length() <= radius + 1e-5);
     }
 }
+
+#[test]
+fn sidecar_postures_default_to_the_pregrasp_and_are_checked() {
+    // Without `postures`: one posture, the pre-grasp with the grasp centre and approach.
+    let h = arm(Some(r#"{"pregrasp": {"j1": 0.5}, "grasp_center": [0.1, 0, 0], "approach": [0, 0, 2]}"#))
+        .unwrap();
+    assert_eq!(h.postures.len(), 1);
+    assert_eq!(h.postures[0].name, "open");
+    assert_eq!(h.postures[0].q, h.pregrasp);
+    assert!(close(h.postures[0].grasp_center, Vec3::new(0.1, 0.0, 0.0)));
+    assert!(close(h.postures[0].approach, Vec3::Z));
+    // An extra posture: listed joints set (clamped into the limits), the others keep the
+    // pre-grasp value; its own grasp centre and (normalised) approach.
+    let h = arm(Some(
+        r#"{"pregrasp": {"j1": 0.5, "j2": 0.2}, "grasp_center": [0.1, 0, 0],
+            "postures": [{"name": "pinch", "joints": {"j2": 9.0}, "grasp_center": [0.2, 0, 0],
+                          "approach": [3, 4, 0]},
+                         {"name": "same", "joints": {}}]}"#,
+    ))
+    .unwrap();
+    assert_eq!(h.postures.len(), 3);
+    assert_eq!(h.postures[1].name, "pinch");
+    assert_eq!(h.postures[1].q, vec![0.5, 1.5, 0.0]);
+    assert!(close(h.postures[1].grasp_center, Vec3::new(0.2, 0.0, 0.0)));
+    assert!(close(h.postures[1].approach, Vec3::new(0.6, 0.8, 0.0)));
+    assert_eq!(h.postures[2].q, h.pregrasp);
+    assert!(close(h.postures[2].grasp_center, Vec3::new(0.1, 0.0, 0.0)));
+    // A posture's palm pose puts its grasp centre at the target, its approach along `dir`.
+    let pose = h.pose_facing_posture(
+        h.postures[1].grasp_center,
+        h.postures[1].approach,
+        Vec3::new(1.0, 2.0, 3.0),
+        Vec3::NEG_Z,
+        0.3,
+        0.0,
+    );
+    assert!(close(pose.transform_point(h.postures[1].grasp_center), Vec3::new(1.0, 2.0, 3.0)));
+    assert!(close(pose.rotation * h.postures[1].approach, Vec3::NEG_Z));
+    // Errors name the file and the element.
+    let e = arm(Some(r#"{"postures": [{"name": "p", "joints": {"j9": 0.1}}]}"#)).unwrap_err().to_string();
+    assert!(e.contains("hand.json") && e.contains("postures[0].joints.j9"), "{e}");
+    let e = arm(Some(r#"{"postures": [{"name": "p", "joints": {}, "approach": [0, 0, 0]}]}"#))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("postures[0].approach"), "{e}");
+    assert!(arm(Some(r#"{"postures": [{"joints": {}}]}"#)).is_err(), "a posture needs a name");
+}

@@ -57,17 +57,19 @@ fn main() {
         let pen_obj = grasps.iter().map(|g| g.closed.penetration.object).fold(0.0f32, f32::max);
         let pen_tab = grasps.iter().map(|g| g.closed.penetration.table).fold(0.0f32, f32::max);
         let robust = grasps.iter().filter(|g| g.robust == Some(true)).count();
+        let extra = fc.iter().filter(|g| g.posture > 0).count();
         if !fc.is_empty() {
             ok += 1;
         }
         println!(
-            "{name}: grasps {} force_closure {} robust {robust} best_eps {:.4} pen_obj_mm {:.2} pen_table_mm {:.2} evals {} s {:.1}",
+            "{name}: grasps {} force_closure {} (extra posture {extra}) robust {robust} best_eps {:.4} pen_obj_mm {:.2} pen_table_mm {:.2} evals {} fc_states {} s {:.1}",
             grasps.len(),
             fc.len(),
             grasps.iter().map(|g| g.epsilon).fold(0.0, f64::max),
             pen_obj * 1e3,
             pen_tab * 1e3,
             stats.evaluations,
+            stats.force_closure_states,
             t.elapsed().as_secs_f32()
         );
     }

@@ -55,6 +55,11 @@ impl Default for RobustnessParams {
     }
 }
 
+/// Closing-motion samples of [`Planner::lift_above_table`] after the start posture.
+pub const LIFT_SWEEP_STEPS: usize = 5;
+/// Step of the fastest joint per sample of [`Planner::lift_above_table`] (radians).
+pub const LIFT_SWEEP_STEP: f32 = 0.1;
+
 /// Parameters of the planner. Distances in metres, angles in radians.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PlanParams {
@@ -85,6 +90,9 @@ pub struct PlanParams {
     pub rotation_weight: f32,
     /// Deepest allowed penetration of the hand into the object or table (0.001 m).
     pub max_penetration: f32,
+    /// Extra pre-grasp postures ([`Hand::postures`] after the first) on a table start with the
+    /// hand this far above it (0.005 m; see [`Planner::candidate_from_above`]).
+    pub table_clearance: f32,
     /// Friction model of the final epsilon.
     pub friction: Friction,
     /// Friction cone edges during the search (4: a quarter of the hull work of 8).
@@ -110,6 +118,7 @@ impl Default for PlanParams {
             min_pose_distance: 0.015,
             rotation_weight: 0.03,
             max_penetration: 1e-3,
+            table_clearance: 5e-3,
             friction: Friction::default(),
             search_edges: 4,
             robustness: Some(RobustnessParams::default()),
@@ -134,6 +143,7 @@ impl PlanParams {
             self.min_pose_distance,
             self.rotation_weight,
             self.max_penetration,
+            self.table_clearance,
         ]
         .iter()
         .all(|x| x.is_finite() && *x >= 0.0);
@@ -164,6 +174,8 @@ pub struct PlannedGrasp {
     pub robust: Option<bool>,
     /// Which shifts failed (`[+x, -x, +y, -y, +z, -z]`), empty when skipped.
     pub failed_shifts: Vec<bool>,
+    /// The pre-grasp posture the grasp closed from (index into [`Hand::postures`]).
+    pub posture: usize,
 }
 
 /// One shift of the robustness check.
@@ -242,6 +254,8 @@ fn random_unit(r: &mut rng::Rng) -> Vec3 {
 struct State {
     /// The palm pose before closing (what the search moves).
     pose: Pose,
+    /// Index into [`Hand::postures`].
+    posture: usize,
     score: f64,
     closed: Option<ClosedGrasp>,
 }
@@ -253,6 +267,8 @@ pub struct Planner<'a> {
     object: Object,
     mass: MassProperties,
     table_z: Option<f32>,
+    /// Highest world z of the object (m).
+    top_z: f32,
     surface: SurfaceSampler,
     /// The parameters.
     pub params: PlanParams,
@@ -272,7 +288,8 @@ impl<'a> Planner<'a> {
         let mass = MassProperties::of_mesh(mesh, "object mesh")?;
         let surface =
             SurfaceSampler::new(mesh).map_err(|e| PlannerError::invalid("object mesh", e.to_string()))?;
-        Ok(Self { hand, mesh, object, mass, table_z, surface, params })
+        let top_z = mesh.aabb().map_or(0.0, |b| b.max.z);
+        Ok(Self { hand, mesh, object, mass, table_z, top_z, surface, params })
     }
 
     /// The object's mass properties.
@@ -299,11 +316,20 @@ impl<'a> Planner<'a> {
     /// Closes the hand from its pre-grasp posture at palm pose `pose` (world) on the unshifted
     /// object (backing off first when it collides); `None` when it cannot be freed.
     pub fn close_at(&self, pose: &Pose) -> Result<Option<ClosedGrasp>> {
-        self.close(&self.scene(Vec3::ZERO), pose)
+        self.close_at_posture(pose, 0)
     }
 
-    fn close(&self, scene: &Scene, pose: &Pose) -> Result<Option<ClosedGrasp>> {
-        let q = self.preshape(pose);
+    /// [`Planner::close_at`] from pre-grasp posture `posture` ([`Hand::postures`]; an index out
+    /// of range is an error).
+    pub fn close_at_posture(&self, pose: &Pose, posture: usize) -> Result<Option<ClosedGrasp>> {
+        if posture >= self.hand.postures.len() {
+            return Err(PlannerError::invalid("posture", format!("{posture} out of range")));
+        }
+        self.close(&self.scene(Vec3::ZERO), pose, posture)
+    }
+
+    fn close(&self, scene: &Scene, pose: &Pose, posture: usize) -> Result<Option<ClosedGrasp>> {
+        let q = self.preshape_posture(pose, posture);
         self.hand
             .close(scene, pose, &q, &self.params.close)
             .map_err(|e| PlannerError::invalid("finger closing", e.to_string()))
@@ -316,7 +342,13 @@ impl<'a> Planner<'a> {
     /// table. Depends on the palm pose and the table only (not on the object), so the robustness
     /// check re-closes from the same posture.
     pub fn preshape(&self, pose: &Pose) -> Vec<f32> {
-        let mut q = self.hand.pregrasp.clone();
+        self.preshape_posture(pose, 0)
+    }
+
+    /// [`Planner::preshape`] from pre-grasp posture `posture` (index into [`Hand::postures`],
+    /// which must be in range).
+    pub fn preshape_posture(&self, pose: &Pose, posture: usize) -> Vec<f32> {
+        let mut q = self.hand.postures[posture].q.clone();
         let Some(z) = self.table_z else { return q };
         let scene = Scene::new(&self.object).with_table(z);
         let mut poses = vec![Pose::IDENTITY; self.hand.links.len()];
@@ -377,13 +409,19 @@ impl<'a> Planner<'a> {
     }
 
     /// Closes at `pose` and scores it for the search.
-    fn evaluate(&self, pose: Pose, eval: &mut QualityEvaluator, buf: &mut Vec<Contact>) -> Result<State> {
+    fn evaluate(
+        &self,
+        pose: Pose,
+        posture: usize,
+        eval: &mut QualityEvaluator,
+        buf: &mut Vec<Contact>,
+    ) -> Result<State> {
         let scene = self.scene(Vec3::ZERO);
-        let Some(closed) = self.close(&scene, &pose)? else {
-            return Ok(State { pose, score: -1.0, closed: None });
+        let Some(closed) = self.close(&scene, &pose, posture)? else {
+            return Ok(State { pose, posture, score: -1.0, closed: None });
         };
         if !self.admissible(&closed) {
-            return Ok(State { pose, score: -1.0, closed: None });
+            return Ok(State { pose, posture, score: -1.0, closed: None });
         }
         let touching = closed.finger_contact.iter().filter(|&&t| t).count();
         let nf = closed.finger_contact.len().max(1);
@@ -401,14 +439,23 @@ impl<'a> Planner<'a> {
                 score = q.epsilon;
             }
         }
-        Ok(State { pose, score, closed: Some(closed) })
+        Ok(State { pose, posture, score, closed: Some(closed) })
     }
 
     /// A candidate palm pose (see the module docs). With a table, up to 16 draws are made until
     /// the open hand clears the table both at the pose and with its grasp centre at the surface
     /// point (closing backs it off between the two): approaches from below the table or whose
     /// thumb would dig into it are not worth a closing.
-    fn candidate(&self, r: &mut rng::Rng) -> Pose {
+    ///
+    /// Extra postures (`posture > 0`, e.g. a fingertip pinch for objects that are small next to
+    /// the hand) on a table approach from above instead ([`Planner::candidate_from_above`]).
+    fn candidate(&self, r: &mut rng::Rng, posture: usize) -> Pose {
+        let center = self.hand.postures[posture].grasp_center;
+        if posture > 0
+            && let Some(z) = self.table_z
+        {
+            return self.candidate_from_above(r, posture, z);
+        }
         let mut poses = vec![Pose::IDENTITY; self.hand.links.len()];
         let mut pose = Pose::IDENTITY;
         for _ in 0..16 {
@@ -420,45 +467,101 @@ impl<'a> Planner<'a> {
             let dir = Quat::from_axis_angle(axis, tilt) * inward;
             let roll = std::f32::consts::TAU * r.random::<f32>();
             let depth = self.params.max_depth * self.mass.radius as f32 * r.random::<f32>();
-            pose = self.hand.pose_facing(p, dir, roll, -depth);
+            pose = self.hand.pose_facing_center(center, p, dir, roll, -depth);
             let Some(z) = self.table_z else { return pose };
             let clear = |pose: &Pose, poses: &mut [Pose]| {
-                self.hand.forward_into(&self.preshape(pose), pose, poses);
+                self.hand.forward_into(&self.preshape_posture(pose, posture), pose, poses);
                 let scene = Scene::new(&self.object).with_table(z);
                 (0..poses.len())
                     .all(|l| self.hand.link_table_gap(l, &poses[l], &scene) >= -self.params.max_penetration)
             };
-            if clear(&pose, &mut poses) && clear(&self.hand.pose_facing(p, dir, roll, 0.0), &mut poses) {
+            let at_surface = self.hand.pose_facing_center(center, p, dir, roll, 0.0);
+            if clear(&pose, &mut poses) && (posture > 0 || clear(&at_surface, &mut poses)) {
                 return pose;
             }
         }
         pose
     }
 
-    fn perturb(&self, pose: &Pose, scale: f32, r: &mut rng::Rng) -> Pose {
-        let center = pose.transform_point(self.hand.grasp_center);
+    /// A candidate of an extra posture on a table: from above (the approach tilted from straight
+    /// down by up to `approach_jitter`, random roll), the grasp centre above the centre of mass
+    /// (offset horizontally by a normal sample of 0.2 object radii per axis) at the object's top,
+    /// then lifted until the hand clears the table ([`Planner::lift_above_table`]): the fingertips
+    /// close around the object just above the table.
+    fn candidate_from_above(&self, r: &mut rng::Rng, posture: usize, table_z: f32) -> Pose {
+        let mut poses = vec![Pose::IDENTITY; self.hand.links.len()];
+        let (center, approach) =
+            (self.hand.postures[posture].grasp_center, self.hand.postures[posture].approach);
+        let tilt = self.params.approach_jitter * r.random::<f32>().sqrt();
+        let axis = Quat::from_rotation_z(std::f32::consts::TAU * r.random::<f32>()) * Vec3::X;
+        let dir = Quat::from_axis_angle(axis, tilt) * Vec3::NEG_Z;
+        let roll = std::f32::consts::TAU * r.random::<f32>();
+        let com = self.mass.center_of_mass.as_vec3();
+        let spread = 0.2 * self.mass.radius as f32;
+        let target = Vec3::new(com.x + spread * gauss(r), com.y + spread * gauss(r), self.top_z);
+        let pose = self.hand.pose_facing_posture(center, approach, target, dir, roll, 0.0);
+        self.lift_above_table(pose, posture, table_z, &mut poses)
+    }
+
+    /// `pose` moved up or down (world z) so that the hand at posture `posture`, and along the
+    /// first [`LIFT_SWEEP_STEPS`] x [`LIFT_SWEEP_STEP`] radians of its closing motion, clears the
+    /// table at `table_z` by `table_clearance`: the fingertips then close around the object just
+    /// above the table. (Without the sweep, fingertips that dip while closing touch the table
+    /// first and stop, short of the object.)
+    fn lift_above_table(&self, pose: Pose, posture: usize, table_z: f32, poses: &mut [Pose]) -> Pose {
+        let scene = Scene::new(&self.object).with_table(table_z);
+        let mut gap = f32::INFINITY;
+        let mut q = self.hand.postures[posture].q.clone();
+        for k in 0..=LIFT_SWEEP_STEPS {
+            if k > 0 {
+                for finger in &self.hand.fingers {
+                    let vmax = finger.closing.iter().map(|&(_, v)| v.abs()).fold(0.0f32, f32::max);
+                    if vmax <= 0.0 {
+                        continue;
+                    }
+                    for &(d, v) in &finger.closing {
+                        let dof = &self.hand.dofs[d];
+                        q[d] = (q[d] + LIFT_SWEEP_STEP * v / vmax).clamp(dof.lower, dof.upper);
+                    }
+                }
+            }
+            self.hand.forward_into(&q, &pose, poses);
+            for (l, p) in poses.iter().enumerate() {
+                gap = gap.min(self.hand.link_table_gap(l, p, &scene));
+            }
+        }
+        let want = self.params.table_clearance;
+        Pose::from_parts(pose.translation + Vec3::Z * (want - gap), pose.rotation)
+    }
+
+    fn perturb(&self, pose: &Pose, posture: usize, scale: f32, r: &mut rng::Rng) -> Pose {
+        let grasp_center = self.hand.postures[posture].grasp_center;
+        let center = pose.transform_point(grasp_center);
         let dt = self.params.step_translation * scale * Vec3::new(gauss(r), gauss(r), gauss(r));
         let dq = Quat::from_axis_angle(random_unit(r), self.params.step_rotation * scale * gauss(r));
         let rotation = (dq * pose.rotation).normalize();
         let new_center = center + dt;
-        Pose::from_parts(new_center - rotation * self.hand.grasp_center, rotation)
+        Pose::from_parts(new_center - rotation * grasp_center, rotation)
     }
 
-    /// One annealing chain; returns every admissible force-closure state it visited.
+    /// One annealing chain; returns every admissible force-closure state it visited. Chain
+    /// `index` starts from posture `index % postures` ([`Hand::postures`]) and keeps it.
     fn chain(&self, seed: u64, index: usize) -> Result<(Vec<State>, usize)> {
         let mut r = rng::stream(seed, index as u64);
+        let posture = index % self.hand.postures.len();
         let mut eval =
             QualityEvaluator::new(Friction { mu: self.params.friction.mu, edges: self.params.search_edges });
         let mut buf = Vec::new();
         let mut out = Vec::new();
-        let mut cur = self.evaluate(self.candidate(&mut r), &mut eval, &mut buf)?;
+        let mut poses = vec![Pose::IDENTITY; self.hand.links.len()];
+        let mut cur = self.evaluate(self.candidate(&mut r, posture), posture, &mut eval, &mut buf)?;
         let mut evaluations = 1;
         // Infeasible start (cannot be freed or penetrates): try a few fresh candidates.
         for _ in 0..3 {
             if cur.closed.is_some() {
                 break;
             }
-            cur = self.evaluate(self.candidate(&mut r), &mut eval, &mut buf)?;
+            cur = self.evaluate(self.candidate(&mut r, posture), posture, &mut eval, &mut buf)?;
             evaluations += 1;
         }
         if cur.score > 0.0 {
@@ -467,7 +570,13 @@ impl<'a> Planner<'a> {
         let mut t = self.params.temperature;
         for _ in 0..self.params.steps {
             let scale = (t / self.params.temperature).sqrt().max(0.2) as f32;
-            let next = self.evaluate(self.perturb(&cur.pose, scale, &mut r), &mut eval, &mut buf)?;
+            let mut pose = self.perturb(&cur.pose, posture, scale, &mut r);
+            if posture > 0
+                && let Some(z) = self.table_z
+            {
+                pose = self.lift_above_table(pose, posture, z, &mut poses);
+            }
+            let next = self.evaluate(pose, posture, &mut eval, &mut buf)?;
             evaluations += 1;
             if next.score > 0.0 {
                 out.push(next.clone());
@@ -503,7 +612,12 @@ impl<'a> Planner<'a> {
                 let mut shift = Vec3::ZERO;
                 shift[axis] = sign * rp.shift;
                 let scene = self.scene(shift);
-                let check = match self.close(&scene, &closed.palm_pose)? {
+                // Re-closed from the grasp's own start posture at its (backed-off) palm pose.
+                let again = self
+                    .hand
+                    .close(&scene, &closed.palm_pose, &closed.q_start, &self.params.close)
+                    .map_err(|e| PlannerError::invalid("finger closing", e.to_string()))?;
+                let check = match again {
                     None => ShiftCheck {
                         shift,
                         freed: false,
@@ -548,6 +662,16 @@ impl<'a> Planner<'a> {
 
     /// Scores a closed grasp with the full friction model and the robustness check.
     pub fn score(&self, closed: ClosedGrasp, eval: &mut QualityEvaluator) -> Result<PlannedGrasp> {
+        self.score_posture(closed, 0, eval)
+    }
+
+    /// [`Planner::score`] of a grasp closed from posture `posture` (recorded in the result).
+    pub fn score_posture(
+        &self,
+        closed: ClosedGrasp,
+        posture: usize,
+        eval: &mut QualityEvaluator,
+    ) -> Result<PlannedGrasp> {
         let mut buf = Vec::new();
         Self::contacts(&closed, &mut buf);
         let q = quality_or_zero(eval.evaluate(&buf, &self.mass))?;
@@ -569,6 +693,7 @@ impl<'a> Planner<'a> {
             quality: q.epsilon * factor,
             robust,
             failed_shifts,
+            posture,
         })
     }
 
@@ -585,15 +710,15 @@ impl<'a> Planner<'a> {
         stats.force_closure_states = states.len();
         // Stable sort: ties keep chain order, so the result is deterministic.
         states.sort_by(|a, b| b.score.total_cmp(&a.score));
-        let mut picked: Vec<ClosedGrasp> = Vec::new();
+        let mut picked: Vec<(ClosedGrasp, usize)> = Vec::new();
         for s in states {
             let closed = s.closed.expect("force-closure states are closed");
-            let far = picked.iter().all(|p| {
+            let far = picked.iter().all(|(p, _)| {
                 pose_distance(&p.palm_pose, &closed.palm_pose, self.params.rotation_weight)
                     >= self.params.min_pose_distance
             });
             if far {
-                picked.push(closed);
+                picked.push((closed, s.posture));
                 if picked.len() == self.params.num_grasps {
                     break;
                 }
@@ -602,7 +727,10 @@ impl<'a> Planner<'a> {
         stats.checked = picked.len();
         let mut grasps: Vec<PlannedGrasp> = picked
             .into_par_iter()
-            .map_init(|| QualityEvaluator::new(self.params.friction), |eval, c| self.score(c, eval))
+            .map_init(
+                || QualityEvaluator::new(self.params.friction),
+                |eval, (c, p)| self.score_posture(c, p, eval),
+            )
             .collect::<Result<_>>()?;
         grasps.sort_by(|a, b| b.quality.total_cmp(&a.quality));
         Ok((grasps, stats))

@@ -147,3 +147,48 @@ fn robustness_rules_follow_the_touching_fingers() {
     }
     assert!(checked > 0);
 }
+
+/// A 9 x 6 x 2.5 cm box lying flat on the table: the open DLR pre-grasp cannot hold it (its
+/// thumb reaches 16 cm past the fingertips, so from above it stands on the table or lands on
+/// the box top), the sidecar's pinch posture closes the fingertips on its sides just above the
+/// table. Every returned grasp is within the 1 mm penetration limit of object and table.
+#[test]
+fn dlr_pinches_a_flat_box_on_the_table() {
+    let hand = dlr();
+    let mesh = primitives::cuboid(Vec3::new(0.09, 0.06, 0.025));
+    let mesh = mesh.transformed(&Mat4::from_translation(Vec3::new(0.0, 0.0, 0.0125)));
+    let params = PlanParams { num_grasps: 3, chains: 12, robustness: None, ..PlanParams::default() };
+    let planner = Planner::new(&hand, &mesh, Some(0.0), params.clone()).unwrap();
+    let (grasps, stats) = planner.plan(3).unwrap();
+    let pinches: Vec<_> = grasps.iter().filter(|g| g.epsilon > 0.0 && g.posture == 1).collect();
+    assert!(!pinches.is_empty(), "no pinch grasp: {stats:?}");
+    for g in &grasps {
+        assert!(g.closed.penetration.table <= 1e-3 && g.closed.penetration.object <= 1e-3);
+    }
+    // The open posture alone: no force closure on this box.
+    let mut open = hand.clone();
+    open.postures.truncate(1);
+    let (grasps, _) = Planner::new(&open, &mesh, Some(0.0), params).unwrap().plan(3).unwrap();
+    assert!(grasps.is_empty(), "{} force-closure grasps without the pinch", grasps.len());
+}
+
+/// Re-closing a planned grasp on the unshifted object (the robustness check with a zero shift)
+/// reproduces it exactly: the check re-closes from the grasp's own start posture.
+#[test]
+fn zero_shift_recloses_to_the_same_grasp() {
+    let hand = dlr();
+    let mesh = primitives::cylinder(0.033, 0.10, 48);
+    let b = mesh.aabb().unwrap();
+    let mesh = mesh.transformed(&Mat4::from_translation(Vec3::new(0.0, 0.0, -b.min.z)));
+    let params = PlanParams { num_grasps: 4, chains: 8, robustness: None, ..PlanParams::default() };
+    let planner = Planner::new(&hand, &mesh, Some(0.0), params).unwrap();
+    let (grasps, _) = planner.plan(2).unwrap();
+    assert!(!grasps.is_empty());
+    let rp = shapegrasp_planner::plan::RobustnessParams { shift: 0.0, ..Default::default() };
+    for g in &grasps {
+        for c in planner.robustness_checks(&g.closed, &rp).unwrap() {
+            assert!(c.freed && c.lost_fingers.is_empty(), "{c:?}");
+            assert!(c.max_joint_change < 1e-4, "{c:?}");
+        }
+    }
+}
