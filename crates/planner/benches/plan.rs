@@ -6,12 +6,17 @@
 //!   re-closings of the robustness check); grasps/s = 10 / time.
 //! - `close_32_candidates_1_thread`: 32 finger closings from planner-like candidate poses
 //!   (surface point, inward approach, random roll, grasp centre up to one radius inside).
+//! - `robust_grasps_per_second`: the speed target (>= 20 per second per core): each
+//!   element is one robustness-checked grasp = close the hand at a grasp's palm pose, epsilon
+//!   with the full friction model (8 cone edges), and the 6 shifted re-closings of the
+//!   robustness check; over the 8 best grasps of a plan (both postures as planned), one thread.
+//!   Criterion's throughput line gives grasps/s directly.
 //!
 //! Run: `cargo bench -p shapegrasp-planner --bench plan -- --warm-up-time 1 --measurement-time 3`.
 
 use std::path::PathBuf;
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rand::RngExt;
 use shapegrasp_geometry::io::load_mesh;
 use shapegrasp_geometry::math::{Mat4, Vec3};
@@ -19,6 +24,7 @@ use shapegrasp_geometry::sample::SurfaceSampler;
 use shapegrasp_geometry::{primitives, rng};
 use shapegrasp_hand::Hand;
 use shapegrasp_planner::plan::{PlanParams, Planner};
+use shapegrasp_planner::quality::QualityEvaluator;
 
 fn bench(c: &mut Criterion) {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
@@ -58,6 +64,28 @@ fn bench(c: &mut Criterion) {
     c.bench_function("close_32_candidates_1_thread", |b| {
         b.iter(|| pool.install(|| poses.iter().filter(|p| planner.close_at(p).unwrap().is_some()).count()))
     });
+    // Palm poses and postures of planned grasps (the pre-closing pose is the returned palm pose:
+    // closing there again needs no back-off, as for a predicted grasp being verified).
+    let (grasps, _) = planner.plan(1).unwrap();
+    let grasps: Vec<_> = grasps.iter().take(8).map(|g| (g.closed.palm_pose, g.posture)).collect();
+    assert!(!grasps.is_empty(), "the plan found no grasp to re-check");
+    let mut group = c.benchmark_group("robust");
+    group.throughput(Throughput::Elements(grasps.len() as u64));
+    let mut eval = QualityEvaluator::new(planner.params.friction);
+    group.bench_function("robust_grasps_per_second", |b| {
+        b.iter(|| {
+            pool.install(|| {
+                let mut robust = 0;
+                for (pose, posture) in &grasps {
+                    let closed = planner.close_at_posture(pose, *posture).unwrap().expect("closes");
+                    let g = planner.score_posture(closed, *posture, &mut eval).unwrap();
+                    robust += usize::from(g.robust == Some(true));
+                }
+                robust
+            })
+        })
+    });
+    group.finish();
 }
 
 criterion_group! {
