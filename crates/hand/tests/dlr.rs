@@ -133,3 +133,22 @@ fn dlr_pinch_posture_has_level_fingertips() {
     let c = p.grasp_center;
     assert!((c - finger).dot(across) < 0.0 && (c - thumb).dot(across) > 0.0);
 }
+
+/// Central contact points (what the pose-uncertainty check requires a finger to keep touching):
+/// every phalanx has several along its palmar centre line (spec: "a few of them near the
+/// phalanx centre line"), none off it, so a contact anywhere along the centre line of a
+/// phalanx (within `central_radius` of one) is central.
+#[test]
+fn dlr_central_contact_points_lie_along_each_phalanx_centre_line() {
+    let h = dlr();
+    for l in h.links.iter().filter(|l| l.finger.is_some() && !l.contact_points.is_empty()) {
+        let central: Vec<_> = l.contact_points.iter().filter(|c| c.central).collect();
+        assert!(central.len() >= 2, "{}: {} central points", l.name, central.len());
+        for c in &central {
+            assert!(c.position.z.abs() < 1e-6 && c.position.x < 0.0, "{} {:?}", l.name, c.position);
+        }
+        let span = central.iter().map(|c| c.position.y).fold(f32::NEG_INFINITY, f32::max)
+            - central.iter().map(|c| c.position.y).fold(f32::INFINITY, f32::min);
+        assert!(span >= 0.014, "{}: central points span {span} m", l.name);
+    }
+}

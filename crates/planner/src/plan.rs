@@ -193,6 +193,8 @@ pub struct ShiftCheck {
     pub lost_fingers: Vec<usize>,
     /// Per finger: whether it touches the object after the shift (at any point).
     pub touching: Vec<bool>,
+    /// The configuration after re-closing (empty when the hand could not be freed).
+    pub q: Vec<f32>,
 }
 
 impl ShiftCheck {
@@ -625,6 +627,7 @@ impl<'a> Planner<'a> {
                         worst_dof: None,
                         lost_fingers: vec![],
                         touching: vec![],
+                        q: vec![],
                     },
                     Some(again) => {
                         let (mut worst, mut worst_dof) = (0.0f32, None);
@@ -650,6 +653,7 @@ impl<'a> Planner<'a> {
                             worst_dof,
                             lost_fingers,
                             touching: again.finger_contact.clone(),
+                            q: again.q.clone(),
                         }
                     }
                 };

@@ -192,3 +192,32 @@ fn zero_shift_recloses_to_the_same_grasp() {
         }
     }
 }
+
+/// The DLR hand's fingertip pinch on the edges of a thin box lying on the table (12 x 7 x 1.8
+/// cm) holds it (epsilon > 0) but is devalued: shifted 2 cm sideways, the box leaves the
+/// rising sweep of the fingertips on one side, which close past it to their limits.
+#[test]
+fn dlr_fingertip_pinch_on_a_thin_box_is_devalued() {
+    let hand = dlr();
+    let mesh = primitives::cuboid(Vec3::new(0.12, 0.07, 0.018));
+    let mesh = mesh.transformed(&Mat4::from_translation(Vec3::new(0.0, 0.0, 0.009)));
+    let params = PlanParams { num_grasps: 4, chains: 12, ..PlanParams::default() };
+    let planner = Planner::new(&hand, &mesh, Some(0.0), params).unwrap();
+    let (grasps, stats) = planner.plan(5).unwrap();
+    let rp = shapegrasp_planner::plan::RobustnessParams::default();
+    let pinches: Vec<_> = grasps.iter().filter(|g| g.posture == 1 && g.epsilon > 0.0).collect();
+    assert!(!pinches.is_empty(), "{stats:?}");
+    for g in pinches {
+        // Only fingertips touch: no proximal phalanx and no palm contact.
+        for c in &g.closed.contacts {
+            let name = &hand.links[c.link].name;
+            assert!(name.ends_with("distal") || name.ends_with("medial"), "{name}");
+        }
+        assert_eq!(g.robust, Some(false));
+        assert!((g.quality - 0.3 * g.epsilon).abs() < 1e-12);
+        let checks = planner.robustness_checks(&g.closed, &rp).unwrap();
+        // A horizontal shift after which a finger that held the box closes past it.
+        let swept_past = checks[..4].iter().any(|c| c.lost_fingers.iter().any(|&f| !c.touching[f]));
+        assert!(swept_past, "{checks:?}");
+    }
+}
