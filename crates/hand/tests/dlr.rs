@@ -111,3 +111,44 @@ fn dlr_hand_mesh_spans_the_hand() {
     assert!((b.min.y + 0.026).abs() < 1e-4, "{:?}", b);
     assert!((b.max.y - (0.1345 + 0.18695)).abs() < 2e-3, "{:?}", b);
 }
+
+/// The sidecar's pinch posture: with its approach pointing down, the middle fingertip and the
+/// thumb tip are level (within 1 cm) and about 20 cm apart, so that the pinch closes on objects
+/// lying flat on the table (the open pre-grasp's thumb reaches 16 cm past the fingertips).
+#[test]
+fn dlr_pinch_posture_has_level_fingertips() {
+    let h = dlr();
+    assert_eq!(h.postures.len(), 2);
+    let p = &h.postures[1];
+    assert_eq!(p.name, "pinch");
+    assert!(h.within_limits(&p.q, 1e-6));
+    let poses = h.forward(&p.q, &Pose::IDENTITY).unwrap();
+    let tip = |name: &str| poses[h.link_index(name).unwrap()].transform_point(Vec3::new(0.0, 0.0466, 0.0));
+    let (finger, thumb) = (tip("middle_distal"), tip("thumb_distal"));
+    let depth = |v: Vec3| v.dot(p.approach);
+    assert!((depth(finger) - depth(thumb)).abs() < 0.01, "{} vs {}", depth(finger), depth(thumb));
+    let across = (finger - thumb) - p.approach * (finger - thumb).dot(p.approach);
+    assert!((0.17..0.22).contains(&across.length()), "aperture {}", across.length());
+    // The grasp centre lies between the two tips.
+    let c = p.grasp_center;
+    assert!((c - finger).dot(across) < 0.0 && (c - thumb).dot(across) > 0.0);
+}
+
+/// Central contact points (what the pose-uncertainty check requires a finger to keep touching):
+/// every phalanx has several along its palmar centre line (spec: "a few of them near the
+/// phalanx centre line"), none off it, so a contact anywhere along the centre line of a
+/// phalanx (within `central_radius` of one) is central.
+#[test]
+fn dlr_central_contact_points_lie_along_each_phalanx_centre_line() {
+    let h = dlr();
+    for l in h.links.iter().filter(|l| l.finger.is_some() && !l.contact_points.is_empty()) {
+        let central: Vec<_> = l.contact_points.iter().filter(|c| c.central).collect();
+        assert!(central.len() >= 2, "{}: {} central points", l.name, central.len());
+        for c in &central {
+            assert!(c.position.z.abs() < 1e-6 && c.position.x < 0.0, "{} {:?}", l.name, c.position);
+        }
+        let span = central.iter().map(|c| c.position.y).fold(f32::NEG_INFINITY, f32::max)
+            - central.iter().map(|c| c.position.y).fold(f32::INFINITY, f32::min);
+        assert!(span >= 0.014, "{}: central points span {span} m", l.name);
+    }
+}
