@@ -5,7 +5,10 @@
 //!    approaching along the inward normal tilted by up to `approach_jitter`, a random roll about
 //!    the approach axis, the hand's grasp centre a random depth (up to `max_depth` object radii)
 //!    behind the point ([`Hand::pose_facing`]), from where closing backs the hand off to first
-//!    contact.
+//!    contact. Hands with extra pre-grasp postures ([`Hand::postures`], e.g. the DLR hand's
+//!    fingertip pinch for objects low on the table) start chain `i` from posture
+//!    `i % postures`; on a table, extra postures approach from above with the hand held just
+//!    above the table (`Planner::candidate_from_above` (private)).
 //! 2. **Search**: `chains` independent simulated-annealing chains (GraspIt's planner, shortened):
 //!    each step perturbs the palm pose (a translation and a rotation about the grasp centre,
 //!    scaled by the temperature), closes the fingers from the pre-grasp posture (the hand backs
@@ -55,9 +58,9 @@ impl Default for RobustnessParams {
     }
 }
 
-/// Closing-motion samples of [`Planner::lift_above_table`] after the start posture.
+/// Closing-motion samples of `Planner::lift_above_table` (private) after the start posture.
 pub const LIFT_SWEEP_STEPS: usize = 5;
-/// Step of the fastest joint per sample of [`Planner::lift_above_table`] (radians).
+/// Step of the fastest joint per sample of `Planner::lift_above_table` (private) (radians).
 pub const LIFT_SWEEP_STEP: f32 = 0.1;
 
 /// Parameters of the planner. Distances in metres, angles in radians.
@@ -91,7 +94,7 @@ pub struct PlanParams {
     /// Deepest allowed penetration of the hand into the object or table (0.001 m).
     pub max_penetration: f32,
     /// Extra pre-grasp postures ([`Hand::postures`] after the first) on a table start with the
-    /// hand this far above it (0.005 m; see [`Planner::candidate_from_above`]).
+    /// hand this far above it (0.005 m; see `Planner::candidate_from_above` (private)).
     pub table_clearance: f32,
     /// Friction model of the final epsilon.
     pub friction: Friction,
@@ -450,7 +453,7 @@ impl<'a> Planner<'a> {
     /// thumb would dig into it are not worth a closing.
     ///
     /// Extra postures (`posture > 0`, e.g. a fingertip pinch for objects that are small next to
-    /// the hand) on a table approach from above instead ([`Planner::candidate_from_above`]).
+    /// the hand) on a table approach from above instead (`Planner::candidate_from_above` (private)).
     fn candidate(&self, r: &mut rng::Rng, posture: usize) -> Pose {
         let center = self.hand.postures[posture].grasp_center;
         if posture > 0
@@ -488,7 +491,7 @@ impl<'a> Planner<'a> {
     /// A candidate of an extra posture on a table: from above (the approach tilted from straight
     /// down by up to `approach_jitter`, random roll), the grasp centre above the centre of mass
     /// (offset horizontally by a normal sample of 0.2 object radii per axis) at the object's top,
-    /// then lifted until the hand clears the table ([`Planner::lift_above_table`]): the fingertips
+    /// then lifted until the hand clears the table (`Planner::lift_above_table` (private)): the fingertips
     /// close around the object just above the table.
     fn candidate_from_above(&self, r: &mut rng::Rng, posture: usize, table_z: f32) -> Pose {
         let mut poses = vec![Pose::IDENTITY; self.hand.links.len()];
