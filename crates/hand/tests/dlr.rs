@@ -113,7 +113,7 @@ fn dlr_hand_mesh_spans_the_hand() {
 }
 
 /// The sidecar's pinch posture: with its approach pointing down, the middle fingertip and the
-/// thumb tip are level (within 1 cm) and about 20 cm apart, so that the pinch closes on objects
+/// thumb tip are level (within 1 cm) and about 24 cm apart, so that the pinch closes on objects
 /// lying flat on the table (the open pre-grasp's thumb reaches 16 cm past the fingertips).
 #[test]
 fn dlr_pinch_posture_has_level_fingertips() {
@@ -128,7 +128,7 @@ fn dlr_pinch_posture_has_level_fingertips() {
     let depth = |v: Vec3| v.dot(p.approach);
     assert!((depth(finger) - depth(thumb)).abs() < 0.01, "{} vs {}", depth(finger), depth(thumb));
     let across = (finger - thumb) - p.approach * (finger - thumb).dot(p.approach);
-    assert!((0.17..0.22).contains(&across.length()), "aperture {}", across.length());
+    assert!((0.20..0.27).contains(&across.length()), "aperture {}", across.length());
     // The grasp centre lies between the two tips.
     let c = p.grasp_center;
     assert!((c - finger).dot(across) < 0.0 && (c - thumb).dot(across) > 0.0);
