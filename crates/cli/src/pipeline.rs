@@ -128,13 +128,25 @@ pub fn complete_cloud(
     let (r0, steps) = mise_levels(opts.resolution)?;
     let cube = Aabb { min: Vec3::splat(-0.5), max: Vec3::splat(0.5) };
     // MISE wants an infallible function: the points it asks for are grid points, always finite.
+    let decode_s = std::cell::Cell::new(0.0f64);
     let (mut mesh, stats) = mise::extract(
-        |pts: &[Vec3]| model.decode(&encoded.latent, pts).unwrap_or_else(|_| vec![0.0; pts.len()]),
+        |pts: &[Vec3]| {
+            let t = Instant::now();
+            let p = model.decode(&encoded.latent, pts).unwrap_or_else(|_| vec![0.0; pts.len()]);
+            decode_s.set(decode_s.get() + t.elapsed().as_secs_f64());
+            p
+        },
         cube,
         r0,
         steps,
         opts.threshold,
     )?;
+    tracing::debug!(
+        evaluations = stats.evaluations,
+        decode_s = decode_s.get(),
+        extract_s = t.elapsed().as_secs_f64(),
+        "mesh extraction"
+    );
     let world_from_norm: Mat4 = encoded.norm.matrix().inverse();
     mesh.transform(&world_from_norm);
     let timings = Timings { cloud_s: 0.0, encode_s: encoded.encode_s, mesh_s: t.elapsed().as_secs_f64() };

@@ -10,6 +10,7 @@ use shapegrasp_geometry::rng;
 
 use crate::config::VqdifConfig;
 use crate::error::{CompletionError, Result};
+use crate::host::{HostMlp, cell_major};
 use crate::model::Vqdif;
 use crate::store;
 
@@ -27,6 +28,8 @@ pub struct CompletionModel {
     config: VqdifConfig,
     net: Vqdif,
     device: Device,
+    /// The implicit decoder's weights on the host (the fast decoding path).
+    host: HostMlp,
 }
 
 /// The latent of one object: the code of every latent cell and the decoded feature grid.
@@ -36,6 +39,10 @@ pub struct Latent {
     pub codes: Vec<i64>,
     /// Decoded feature grid `[1, F, R, R, R]`.
     features: Tensor<5>,
+    /// The same grid on the host, `[R^3, F]` cell-major (for [`host`](crate::host) decoding).
+    host_grid: Vec<f32>,
+    /// Resolution of the feature grid.
+    host_res: usize,
 }
 
 /// Checks that a point set is non-empty and finite; `what` names it in the error.
@@ -64,7 +71,9 @@ pub fn subsample(cloud: &[Vec3], max: usize, seed: u64) -> Vec<Vec3> {
 impl CompletionModel {
     /// Wraps a network (moved to inference mode on `device`).
     pub fn new(config: VqdifConfig, net: Vqdif, device: &Device) -> Self {
-        Self { config, net: net.valid().to_device(device), device: device.clone() }
+        let net = net.valid().to_device(device);
+        let host = net.implicit_host();
+        Self { config, net, device: device.clone(), host }
     }
 
     /// Loads `dir/config.json` and `dir/model.bpk` onto `device`.
@@ -108,11 +117,23 @@ impl CompletionModel {
         let q = self.net.quantize(z);
         let codes = q.indices.into_data().try_into_vec_as::<i64>().unwrap_or_default();
         let features = self.net.decode_features(q.grid);
-        Ok(Latent { codes, features })
+        let [_, f, g, _, _] = features.dims();
+        let values: Vec<f32> = features.clone().into_data().iter::<f32>().collect();
+        Ok(Latent { codes, features, host_grid: cell_major(&values, f, g), host_res: g })
     }
 
-    /// Occupancy probabilities of `points` (normalised frame) given a latent, decoded in chunks.
+    /// Occupancy probabilities of `points` (normalised frame) given a latent, on the host
+    /// decoder (the same function as the network's tensor decoder, [`Self::decode_network`]).
     pub fn decode(&self, latent: &Latent, points: &[Vec3]) -> Result<Vec<f32>> {
+        if let Some(i) = points.iter().position(|p| !p.is_finite()) {
+            return Err(CompletionError::Input(format!("query point {i} is not finite ({:?})", points[i])));
+        }
+        Ok(self.host.decode(&latent.host_grid, latent.host_res, points))
+    }
+
+    /// Occupancy probabilities through the network's tensor ops, decoded in chunks (the
+    /// reference for [`Self::decode`]; slower).
+    pub fn decode_network(&self, latent: &Latent, points: &[Vec3]) -> Result<Vec<f32>> {
         if let Some(i) = points.iter().position(|p| !p.is_finite()) {
             return Err(CompletionError::Input(format!("query point {i} is not finite ({:?})", points[i])));
         }

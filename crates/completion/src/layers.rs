@@ -48,6 +48,18 @@ pub fn linear(d_in: usize, d_out: usize, bias: bool, rng: &mut Rng, device: &Dev
     }
 }
 
+/// A linear layer's weights on the host (`[d_in, d_out]` row-major and the bias).
+pub(crate) fn host_linear(l: &Linear) -> crate::host::HostLinear {
+    let [d_in, d_out] = l.weight.val().dims();
+    let values = |t: Tensor<1>| t.into_data().iter::<f32>().collect::<Vec<_>>();
+    crate::host::HostLinear {
+        d_in,
+        d_out,
+        w: l.weight.val().into_data().iter::<f32>().collect(),
+        b: l.bias.as_ref().map(|b| values(b.val())),
+    }
+}
+
 /// A Conv3d `c_in -> c_out` with a cubic kernel `k`, stride `s` and symmetric padding `p`.
 pub fn conv3d(
     c_in: usize,
@@ -103,6 +115,15 @@ impl ResBlockFc {
             fc0: linear(d_in, h, true, rng, device),
             fc1: linear(h, d_out, true, rng, device),
             shortcut: (d_in != d_out).then(|| linear(d_in, d_out, false, rng, device)),
+        }
+    }
+
+    /// The block's weights on the host (inference).
+    pub(crate) fn to_host(&self) -> crate::host::HostResBlock {
+        crate::host::HostResBlock {
+            fc0: host_linear(&self.fc0),
+            fc1: host_linear(&self.fc1),
+            shortcut: self.shortcut.as_ref().map(host_linear),
         }
     }
 

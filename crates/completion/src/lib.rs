@@ -17,6 +17,7 @@
 pub mod config;
 pub mod error;
 pub mod grid;
+mod host;
 pub mod inference;
 pub mod layers;
 pub mod model;

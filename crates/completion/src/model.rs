@@ -116,6 +116,15 @@ impl ImplicitDecoder {
         }
     }
 
+    /// The decoder's weights on the host (inference).
+    pub(crate) fn to_host(&self) -> crate::host::HostMlp {
+        crate::host::HostMlp {
+            fc_in: crate::layers::host_linear(&self.fc_in),
+            blocks: self.blocks.iter().map(ResBlockFc::to_host).collect(),
+            fc_out: crate::layers::host_linear(&self.fc_out),
+        }
+    }
+
     /// `features`: `[Q, F]`, `points`: `[Q, 3]` -> logits `[Q]`.
     pub fn forward(&self, features: Tensor<2>, points: Tensor<2>) -> Tensor<1> {
         let mut x = self.fc_in.forward(Tensor::cat(vec![features, points], 1));
@@ -250,6 +259,11 @@ impl Vqdif {
             }
         }
         x
+    }
+
+    /// The implicit decoder's weights on the host (inference without tensors).
+    pub(crate) fn implicit_host(&self) -> crate::host::HostMlp {
+        self.implicit.to_host()
     }
 
     /// Occupancy logits `[Q]` of `queries` (query `j` of example `batch[j]`) from the feature grid.

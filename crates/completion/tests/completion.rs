@@ -345,6 +345,33 @@ fn latent_depends_on_the_input_after_training() {
     assert!(pb - pa > 0.05, "small sphere {pa}, large sphere {pb} at r = 0.28");
 }
 
+/// The host decoder (the inference path) computes the network's own decoder function: a random
+/// tiny model and the shipped `cpu` model, on points inside, on the faces of and outside the
+/// unit cube (where interpolation clamps).
+#[test]
+fn host_decoder_matches_the_network() {
+    let tiny = VqdifConfig::tiny();
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/completion-cpu");
+    let models = [
+        CompletionModel::new(tiny.clone(), Vqdif::new(&tiny, 11, &dev()), &dev()),
+        CompletionModel::load(&shipped).expect("shipped model"),
+    ];
+    let mut r = rng::seeded(4);
+    let mut pts: Vec<Vec3> = (0..3000).map(|_| random_unit(&mut r) * 0.6 * r.random::<f32>()).collect();
+    pts.extend([Vec3::splat(-0.5), Vec3::splat(0.5), Vec3::new(0.5, -0.5, 0.0), Vec3::splat(0.7)]);
+    let src = Spheres::one();
+    let ex = src.example(0, 3).unwrap();
+    for m in &models {
+        let latent = m.encode(&ex.cloud).unwrap();
+        let (fast, reference) = (m.decode(&latent, &pts).unwrap(), m.decode_network(&latent, &pts).unwrap());
+        let worst = fast.iter().zip(&reference).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        assert!(worst < 1e-5, "host and tensor decoders differ by {worst}");
+        let spread =
+            reference.iter().fold(0.0f32, |a, &b| a.max(b)) - reference.iter().fold(1.0f32, |a, &b| a.min(b));
+        assert!(spread > 1e-3, "degenerate decoder output (spread {spread})");
+    }
+}
+
 #[test]
 fn save_then_load_gives_identical_outputs_and_bad_files_give_errors() {
     let cfg = VqdifConfig::tiny();

@@ -88,6 +88,7 @@ struct GraspReport {
     verified: usize,
     force_closure_rate: f64,
     collision_free_rate: f64,
+    approach_free_rate: f64,
     mean_epsilon: f64,
     mean_robust_quality: f64,
 }
@@ -149,6 +150,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
         verified: checks.len(),
         force_closure_rate: checks.iter().filter(|(v, _)| v.epsilon > 0.0).count() as f64 / k,
         collision_free_rate: checks.iter().filter(|(v, _)| v.collision_free).count() as f64 / k,
+        approach_free_rate: checks.iter().filter(|(v, _)| v.approach_free).count() as f64 / k,
         mean_epsilon: checks.iter().map(|(v, _)| v.epsilon).sum::<f64>() / k,
         mean_robust_quality: checks.iter().map(|(v, _)| v.quality).sum::<f64>() / k,
     };
@@ -202,11 +204,12 @@ pub fn run(a: DemoArgs) -> Result<()> {
         c.encoded.cloud.len()
     );
     println!(
-        "  top {} grasps on the true mesh: force closure {:.0} %, collision-free {:.0} %, mean epsilon {:.3}, \
-         mean robust quality {:.3}",
+        "  top {} grasps on the true mesh: force closure {:.0} %, predicted fingers collision-free {:.0} %, \
+         open-hand approach collision-free {:.0} %, mean epsilon {:.3}, mean robust quality {:.3}",
         report.grasps.verified,
         100.0 * report.grasps.force_closure_rate,
         100.0 * report.grasps.collision_free_rate,
+        100.0 * report.grasps.approach_free_rate,
         report.grasps.mean_epsilon,
         report.grasps.mean_robust_quality
     );

@@ -20,8 +20,9 @@ pub enum EvalCmd {
     /// folder of meshes seen by simulated Kinect views.
     Completion(crate::cmd::completion::EvalCompletionArgs),
     /// Grasp success of a grasp model on held-out objects: the top-K predicted grasps per view
-    /// checked on the true mesh (force closure after finger closing, collision of the predicted
-    /// configuration, robust quality), and the time per view.
+    /// checked on the true mesh (force closure after closing the fingers from the pre-grasp
+    /// posture nearest the prediction, collision of the predicted configuration, collision of
+    /// the open hand at the predicted pose, robust quality), and the time per view.
     Grasp(crate::cmd::grasp::EvalGraspArgs),
     /// Stage 2 alone at the planner's labelled poses of held-out objects, for comparing grasp
     /// models (e.g. 5 heads vs 1): joint error of the chosen head, and how often its

@@ -367,6 +367,21 @@ pub struct Verified {
     pub collision_free: bool,
     /// Deepest penetration of the predicted configuration (m).
     pub penetration: f32,
+    /// Whether the open hand (the pre-grasp posture nearest the predicted joints, as the
+    /// planner pre-shapes it over the table) at the predicted palm pose is free of the object
+    /// and the table (<= 2 mm): the hand can be brought there before closing.
+    pub approach_free: bool,
+    /// The pre-grasp posture the fingers were closed from (index into the hand's postures).
+    pub posture: usize,
+}
+
+/// The hand's pre-grasp posture nearest `q` in joint space (the grasp type the prediction is
+/// of, e.g. the DLR hand's power pre-grasp or its pinch from above).
+pub fn nearest_posture(hand: &Hand, q: &[f32]) -> usize {
+    let d = |p: &[f32]| p.iter().zip(q).map(|(a, b)| (a - b) * (a - b)).sum::<f32>();
+    (0..hand.postures.len())
+        .min_by(|&a, &b| d(&hand.postures[a].q).total_cmp(&d(&hand.postures[b].q)))
+        .unwrap_or(0)
 }
 
 /// Checks predicted grasps on a mesh (world frame, above the table z = `table_z`, if any): the predicted
@@ -390,7 +405,10 @@ pub fn verify(
                 hand.clamp(&mut q);
                 let pen = planner.penetration_at(&q, &pose)?;
                 let penetration = pen.object.max(pen.table);
-                let (epsilon, quality, record) = match planner.close_at(&pose)? {
+                let posture = nearest_posture(hand, &q);
+                let open = planner.penetration_at(&planner.preshape_posture(&pose, posture), &pose)?;
+                let approach_free = open.object.max(open.table) <= 2e-3;
+                let (epsilon, quality, record) = match planner.close_at_posture(&pose, posture)? {
                     Some(closed) => {
                         let pg = planner.score(closed, eval)?;
                         let rec = planner.to_file(std::slice::from_ref(&pg)).grasps.pop();
@@ -398,7 +416,11 @@ pub fn verify(
                     }
                     None => (0.0, 0.0, None),
                 };
-                Ok((Verified { epsilon, quality, collision_free: penetration <= 2e-3, penetration }, record))
+                let collision_free = penetration <= 2e-3;
+                Ok((
+                    Verified { epsilon, quality, collision_free, penetration, approach_free, posture },
+                    record,
+                ))
             },
         )
         .collect()
@@ -676,6 +698,8 @@ struct GraspEvalRow {
     force_closure: f64,
     collision_free: f64,
     force_closure_and_free: f64,
+    approach_free: f64,
+    force_closure_and_approach_free: f64,
     mean_robust_quality: f64,
     best_robust_quality: f64,
     seconds: f64,
@@ -710,6 +734,8 @@ pub fn run_eval(a: EvalGraspArgs) -> Result<()> {
             force_closure: frac(&|v| v.epsilon > 0.0),
             collision_free: frac(&|v| v.collision_free),
             force_closure_and_free: frac(&|v| v.epsilon > 0.0 && v.collision_free),
+            approach_free: frac(&|v| v.approach_free),
+            force_closure_and_approach_free: frac(&|v| v.epsilon > 0.0 && v.approach_free),
             mean_robust_quality: checks.iter().map(|(v, _)| v.quality).sum::<f64>() / k,
             best_robust_quality: checks.iter().map(|(v, _)| v.quality).fold(0.0, f64::max),
             seconds,
@@ -725,14 +751,16 @@ pub fn run_eval(a: EvalGraspArgs) -> Result<()> {
         "views": rows.len(), "skipped": skipped, "top": a.top, "poses": a.n,
         "force_closure": mean(|r| r.force_closure), "collision_free": mean(|r| r.collision_free),
         "force_closure_and_collision_free": mean(|r| r.force_closure_and_free),
+        "approach_free": mean(|r| r.approach_free),
+        "force_closure_and_approach_free": mean(|r| r.force_closure_and_approach_free),
         "mean_robust_quality": mean(|r| r.mean_robust_quality),
         "best_robust_quality": mean(|r| r.best_robust_quality),
         "seconds_per_view": mean(|r| r.seconds),
     });
     println!(
         "{} views ({} skipped), top {} of {} poses each, checked on the true meshes:\n\
-         | force closure % | collision-free % | both % | mean robust quality | best robust quality | s / view |\n\
-         |---|---|---|---|---|---|\n| {:.1} | {:.1} | {:.1} | {:.4} | {:.4} | {:.2} |",
+         | force closure % | collision-free % | both % | approach-free % | force closure and approach-free % | mean robust quality | best robust quality | s / view |\n\
+         |---|---|---|---|---|---|---|---|\n| {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.4} | {:.4} | {:.2} |",
         rows.len(),
         skipped,
         a.top,
@@ -740,6 +768,8 @@ pub fn run_eval(a: EvalGraspArgs) -> Result<()> {
         100.0 * mean(|r| r.force_closure),
         100.0 * mean(|r| r.collision_free),
         100.0 * mean(|r| r.force_closure_and_free),
+        100.0 * mean(|r| r.approach_free),
+        100.0 * mean(|r| r.force_closure_and_approach_free),
         mean(|r| r.mean_robust_quality),
         mean(|r| r.best_robust_quality),
         mean(|r| r.seconds)
@@ -748,4 +778,22 @@ pub fn run_eval(a: EvalGraspArgs) -> Result<()> {
         util::write_json(&serde_json::json!({"summary": summary, "rows": rows}), Some(out))?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nearest_posture_recognises_each_pre_grasp() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../hands/dlr_hand2");
+        let hand = Hand::load(&dir).unwrap();
+        assert!(hand.postures.len() >= 2, "the DLR hand has a power and a pinch pre-grasp");
+        for (i, p) in hand.postures.iter().enumerate() {
+            assert_eq!(nearest_posture(&hand, &p.q), i, "posture {}", p.name);
+            // A small perturbation keeps the type.
+            let q: Vec<f32> = p.q.iter().map(|x| x + 0.02).collect();
+            assert_eq!(nearest_posture(&hand, &q), i);
+        }
+    }
 }
