@@ -181,16 +181,21 @@ pub fn mesh_sdf(sdf: &Sdf, min_feature: f32, opts: &MeshOptions) -> Result<Meshe
         return Err(ObjectsError::Invalid(format!("marching cubes gave an open mesh: {report:?}")));
     }
     let raw_triangles = raw.faces.len();
-    // Quadric collapse can, rarely, join the two sides of a thin wall into a non-manifold edge;
-    // then a gentler target is tried (x2, x4, x8) before keeping the undecimated mesh.
-    let mut decimated = None;
+    // Quadric collapse can, rarely, join the two sides of a thin wall into a non-manifold edge,
+    // or line vertices up into slivers that cannot be split; then a gentler target is tried (x2,
+    // x4, x8) before keeping the undecimated mesh.
     for factor in [1, 2, 4, 8] {
         let target = MeshOptions { target_triangles: opts.target_triangles * factor, ..*opts };
         match decimate(&raw, &target) {
-            Some(m) if topology::edge_report(&m).is_watertight() => {
-                decimated = Some(m);
-                break;
-            }
+            Some(m) if topology::edge_report(&m).is_watertight() => match finish(m) {
+                Some((mesh, offset)) => {
+                    return Ok(Meshed { mesh, voxel: grid.voxel, raw_triangles, decimated: true, offset });
+                }
+                None => tracing::debug!(
+                    "decimation to {} triangles left unsplittable slivers; retrying",
+                    target.target_triangles
+                ),
+            },
             Some(_) => tracing::debug!(
                 "decimation to {} triangles broke the mesh; retrying",
                 target.target_triangles
@@ -198,18 +203,21 @@ pub fn mesh_sdf(sdf: &Sdf, min_feature: f32, opts: &MeshOptions) -> Result<Meshe
             None => break,
         }
     }
-    let (mut mesh, decimated) = match decimated {
-        Some(m) => (m, true),
-        None => (raw, false),
-    };
-    let offset = place_on_table(&mut mesh);
-    // Exactly collinear slivers (decimation lines vertices up on flat faces) are valid topology,
-    // but the project's loader drops zero-area faces, which would open the mesh on reload. Done
-    // after placement, since moving the vertices changes the rounding.
-    if !split_slivers(&mut mesh) || !topology::edge_report(&mesh).is_watertight() {
-        return Err(ObjectsError::Invalid("could not remove zero-area triangles".into()));
+    match finish(raw) {
+        Some((mesh, offset)) => {
+            Ok(Meshed { mesh, voxel: grid.voxel, raw_triangles, decimated: false, offset })
+        }
+        None => Err(ObjectsError::Invalid("could not remove zero-area triangles".into())),
     }
-    Ok(Meshed { mesh, voxel: grid.voxel, raw_triangles, decimated, offset })
+}
+
+/// Puts a closed mesh on the table and splits its exactly collinear slivers (decimation lines
+/// vertices up on flat faces: valid topology, but the project's loader drops zero-area faces,
+/// which would open the mesh on reload; done after placement, since moving the vertices changes
+/// the rounding). `None` when that leaves the mesh open.
+fn finish(mut mesh: Mesh) -> Option<(Mesh, Vec3)> {
+    let offset = place_on_table(&mut mesh);
+    (split_slivers(&mut mesh) && topology::edge_report(&mesh).is_watertight()).then_some((mesh, offset))
 }
 
 /// meshopt quadric edge collapse towards `opts.target_triangles`; `None` when off or when it

@@ -125,3 +125,15 @@ fn deterministic_per_seed() {
     assert_eq!(seeds.len(), 1000);
     assert_ne!(object_seed(1, 0), object_seed(2, 0));
 }
+
+/// A box whose decimation lined vertices up into slivers that could not be split (found by `data
+/// make --procedural 400 --seed 1`, object 52): a gentler decimation is used instead of failing.
+#[test]
+fn box_with_unsplittable_slivers_falls_back_to_a_gentler_decimation() {
+    let seed = 13_348_871_268_624_874_192;
+    let g = generate(Category::Box, seed, &MeshOptions::default()).expect("box 52 of the seed-1 library");
+    let mut cleaned = g.mesh.clone();
+    assert_eq!(shapegrasp_geometry::io::clean::clean(&mut cleaned), Default::default());
+    assert!(topology::edge_report(&g.mesh).is_watertight());
+    assert!(g.mesh.signed_volume() > 0.0);
+}

@@ -326,8 +326,10 @@ pub struct CompleteArgs {
     /// Model directory (config.json + model.bpk).
     #[arg(long, default_value = DEFAULT_MODEL)]
     model: PathBuf,
-    /// Final resolution of the mesh extraction (MISE from a 16..31 coarse grid).
-    #[arg(long, default_value_t = 128)]
+    /// Final resolution of the mesh extraction (MISE from a 16..31 coarse grid). 64 by default:
+    /// the shipped model's feature grid is 32^3, and 128 gave the same YCB IoU (41.6 vs 41.5 %)
+    /// and Chamfer (0.604 vs 0.605 x10) at 4x the time (docs/RESULTS.md).
+    #[arg(long, default_value_t = 64)]
     resolution: usize,
     /// Resolution of the dense probability grid written to occupancy.npy.
     #[arg(long, default_value_t = 32)]
