@@ -36,6 +36,25 @@ pub fn axis_weights(x: f32, g: usize) -> (usize, f32) {
     (i0, u - i0 as f32)
 }
 
+/// The 8 corner cells (flat index `(x * g + y) * g + z` in a `g^3` grid) and trilinear weights
+/// of `p` (normalised frame), corner `c` taking the upper cell along x, y, z where bits 4, 2, 1
+/// of `c` are set; the weights sum to 1.
+#[inline]
+pub fn corners(p: Vec3, g: usize) -> [(usize, f32); 8] {
+    let (x0, tx) = axis_weights(p.x, g);
+    let (y0, ty) = axis_weights(p.y, g);
+    let (z0, tz) = axis_weights(p.z, g);
+    let step = |i0: usize, t: f32, hi: bool| -> (usize, f32) {
+        if hi { ((i0 + 1).min(g - 1), t) } else { (i0, 1.0 - t) }
+    };
+    std::array::from_fn(|c| {
+        let (ix, wx) = step(x0, tx, c & 4 != 0);
+        let (iy, wy) = step(y0, ty, c & 2 != 0);
+        let (iz, wz) = step(z0, tz, c & 1 != 0);
+        ((ix * g + iy) * g + iz, wx * wy * wz)
+    })
+}
+
 /// Host-side plan of a trilinear interpolation: for each query the 8 corner cells and weights.
 #[derive(Debug, Clone)]
 pub struct TrilinearPlan {
@@ -55,18 +74,9 @@ impl TrilinearPlan {
         let mut indices = vec![0i64; 8 * q];
         let mut weights = vec![0f32; 8 * q];
         for (j, (p, &b)) in points.iter().zip(batch).enumerate() {
-            let (x0, tx) = axis_weights(p.x, g);
-            let (y0, ty) = axis_weights(p.y, g);
-            let (z0, tz) = axis_weights(p.z, g);
-            let step = |i0: usize, t: f32, hi: bool| -> (usize, f32) {
-                if hi { ((i0 + 1).min(g - 1), t) } else { (i0, 1.0 - t) }
-            };
-            for c in 0..8 {
-                let (ix, wx) = step(x0, tx, c & 4 != 0);
-                let (iy, wy) = step(y0, ty, c & 2 != 0);
-                let (iz, wz) = step(z0, tz, c & 1 != 0);
-                indices[c * q + j] = (((b * g + ix) * g + iy) * g + iz) as i64;
-                weights[c * q + j] = wx * wy * wz;
+            for (c, (cell, w)) in corners(*p, g).into_iter().enumerate() {
+                indices[c * q + j] = (b * g * g * g + cell) as i64;
+                weights[c * q + j] = w;
             }
         }
         Self { indices, weights, queries: q }

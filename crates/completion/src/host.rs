@@ -11,7 +11,7 @@
 use rayon::prelude::*;
 use shapegrasp_geometry::math::Vec3;
 
-use crate::grid::axis_weights;
+use crate::grid::corners;
 
 /// Points per parallel task.
 const CHUNK: usize = 512;
@@ -128,23 +128,12 @@ impl HostMlp {
     }
 }
 
-/// Trilinear interpolation of the `[G^3, F]` grid at `p`, with the same corner and weight
-/// convention as [`crate::grid::TrilinearPlan`].
+/// Trilinear interpolation of the `[G^3, F]` grid at `p` (the corners of
+/// [`crate::grid::corners`], as the tensor path's [`crate::grid::TrilinearPlan`]).
 #[inline]
 fn interpolate(grid: &[f32], g: usize, f: usize, p: Vec3, out: &mut [f32]) {
     out.fill(0.0);
-    let (x0, tx) = axis_weights(p.x, g);
-    let (y0, ty) = axis_weights(p.y, g);
-    let (z0, tz) = axis_weights(p.z, g);
-    let step = |i0: usize, t: f32, hi: bool| -> (usize, f32) {
-        if hi { ((i0 + 1).min(g - 1), t) } else { (i0, 1.0 - t) }
-    };
-    for c in 0..8 {
-        let (ix, wx) = step(x0, tx, c & 4 != 0);
-        let (iy, wy) = step(y0, ty, c & 2 != 0);
-        let (iz, wz) = step(z0, tz, c & 1 != 0);
-        let w = wx * wy * wz;
-        let cell = (ix * g + iy) * g + iz;
+    for (cell, w) in corners(p, g) {
         for (o, &v) in out.iter_mut().zip(&grid[cell * f..(cell + 1) * f]) {
             *o += w * v;
         }

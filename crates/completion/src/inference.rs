@@ -56,6 +56,14 @@ pub fn check_points(points: &[Vec3], what: &str) -> Result<()> {
     Ok(())
 }
 
+/// Errors on the first non-finite query point.
+fn check_finite_queries(points: &[Vec3]) -> Result<()> {
+    match points.iter().position(|p| !p.is_finite()) {
+        Some(i) => Err(CompletionError::Input(format!("query point {i} is not finite ({:?})", points[i]))),
+        None => Ok(()),
+    }
+}
+
 /// At most `max` points of `cloud`, a seeded random subset when it has more.
 pub fn subsample(cloud: &[Vec3], max: usize, seed: u64) -> Vec<Vec3> {
     if cloud.len() <= max {
@@ -125,18 +133,14 @@ impl CompletionModel {
     /// Occupancy probabilities of `points` (normalised frame) given a latent, on the host
     /// decoder (the same function as the network's tensor decoder, [`Self::decode_network`]).
     pub fn decode(&self, latent: &Latent, points: &[Vec3]) -> Result<Vec<f32>> {
-        if let Some(i) = points.iter().position(|p| !p.is_finite()) {
-            return Err(CompletionError::Input(format!("query point {i} is not finite ({:?})", points[i])));
-        }
+        check_finite_queries(points)?;
         Ok(self.host.decode(&latent.host_grid, latent.host_res, points))
     }
 
     /// Occupancy probabilities through the network's tensor ops, decoded in chunks (the
     /// reference for [`Self::decode`]; slower).
     pub fn decode_network(&self, latent: &Latent, points: &[Vec3]) -> Result<Vec<f32>> {
-        if let Some(i) = points.iter().position(|p| !p.is_finite()) {
-            return Err(CompletionError::Input(format!("query point {i} is not finite ({:?})", points[i])));
-        }
+        check_finite_queries(points)?;
         let mut out = Vec::with_capacity(points.len());
         for chunk in points.chunks(DECODE_CHUNK) {
             let batch = vec![0usize; chunk.len()];

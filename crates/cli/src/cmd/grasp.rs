@@ -182,7 +182,21 @@ pub fn run_data(a: GraspTrainDataArgs) -> Result<()> {
 }
 
 /// A planner label: palm pose (world), joint angles, robust quality.
-type Label = (Pose, Vec<f32>, f32);
+pub type Label = (Pose, Vec<f32>, f32);
+
+/// The grasps of a `data grasps` file as labels (joints in `hand`'s dof order).
+pub fn read_labels(hand: &Hand, file: &Path) -> Result<Vec<Label>> {
+    GraspFile::read(file)?
+        .grasps
+        .iter()
+        .map(|r| {
+            let q = hand.config_from_map(&r.joints)?;
+            let rotation = shapegrasp_geometry::math::Quat::from_array(r.orientation).normalize();
+            Ok((Pose::from_parts(Vec3::from_array(r.position), rotation), q, r.quality as f32))
+        })
+        .collect::<Result<_>>()
+        .with_context(|| format!("{}: bad grasp labels", file.display()))
+}
 
 #[allow(clippy::too_many_arguments)]
 fn label_object(
@@ -210,15 +224,7 @@ fn label_object(
         let file = a.labels.as_ref().map(|d| d.join(format!("{}.json", obj.id))).filter(|f| f.is_file());
         let labels: Vec<Label> = match file {
             // `data grasps` labels the unaugmented pose only.
-            Some(f) if scale == 1.0 => GraspFile::read(&f)?
-                .grasps
-                .iter()
-                .map(|r| {
-                    let q = hand.config_from_map(&r.joints)?;
-                    let rotation = shapegrasp_geometry::math::Quat::from_array(r.orientation).normalize();
-                    Ok((Pose::from_parts(Vec3::from_array(r.position), rotation), q, r.quality as f32))
-                })
-                .collect::<Result<_>>()?,
+            Some(f) if scale == 1.0 => read_labels(hand, &f)?,
             _ => planner
                 .plan(seed)?
                 .0
@@ -595,20 +601,25 @@ pub fn load_models(
 ) -> Result<(CompletionModel, GraspPredictor, Hand)> {
     let c = CompletionModel::load(completion)
         .with_context(|| format!("loading completion model {}", completion.display()))?;
-    let g =
-        GraspPredictor::load(grasp).with_context(|| format!("loading grasp model {}", grasp.display()))?;
     let h = Hand::load(hand).with_context(|| format!("loading hand {}", hand.display()))?;
-    if g.meta().dof != h.dof() || g.meta().hand != h.name {
+    let g = load_grasp_model(grasp, &h)?;
+    Ok((c, g, h))
+}
+
+/// Loads a grasp model directory and checks it was trained for `hand`.
+pub fn load_grasp_model(dir: &Path, hand: &Hand) -> Result<GraspPredictor> {
+    let g = GraspPredictor::load(dir).with_context(|| format!("loading grasp model {}", dir.display()))?;
+    if g.meta().dof != hand.dof() || g.meta().hand != hand.name {
         bail!(
             "grasp model {} was trained for hand {} ({} dof), not {} ({} dof)",
-            grasp.display(),
+            dir.display(),
             g.meta().hand,
             g.meta().dof,
-            h.name,
-            h.dof()
+            hand.name,
+            hand.dof()
         );
     }
-    Ok((c, g, h))
+    Ok(g)
 }
 
 /// Runs `grasp`.

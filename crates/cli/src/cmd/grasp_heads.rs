@@ -15,14 +15,13 @@ use clap::Args;
 use serde::Serialize;
 use shapegrasp_completion::CompletionModel;
 use shapegrasp_datagen::read::{Dataset, InputDepth};
-use shapegrasp_geometry::math::{Pose, Quat, Vec3};
+use shapegrasp_geometry::math::Pose;
 use shapegrasp_grasp_net::GraspPredictor;
 use shapegrasp_hand::Hand;
-use shapegrasp_planner::format::GraspFile;
 use shapegrasp_planner::plan::{PlanParams, Planner};
 
 use crate::cmd::completion::DEFAULT_MODEL as DEFAULT_COMPLETION;
-use crate::cmd::grasp::{DEFAULT_HAND, occupancy_grid};
+use crate::cmd::grasp::{DEFAULT_HAND, load_grasp_model, occupancy_grid, read_labels};
 use crate::{pipeline, util};
 
 /// Arguments of `eval heads`.
@@ -86,13 +85,28 @@ impl Tally {
         self.colliding += usize::from(penetration > threshold);
     }
 
+    fn n(&self) -> f64 {
+        self.poses.max(1) as f64
+    }
+
+    fn joint_rmse(&self) -> f64 {
+        (self.joint_sq / self.n()).sqrt()
+    }
+
+    fn colliding(&self) -> f64 {
+        self.colliding as f64 / self.n()
+    }
+
+    fn mean_penetration_mm(&self) -> f64 {
+        1e3 * self.penetration / self.n()
+    }
+
     fn summary(&self) -> serde_json::Value {
-        let n = self.poses.max(1) as f64;
         serde_json::json!({
             "poses": self.poses,
-            "joint_rmse_rad": (self.joint_sq / n).sqrt(),
-            "colliding": self.colliding as f64 / n,
-            "mean_penetration_mm": 1e3 * self.penetration / n,
+            "joint_rmse_rad": self.joint_rmse(),
+            "colliding": self.colliding(),
+            "mean_penetration_mm": self.mean_penetration_mm(),
         })
     }
 }
@@ -102,23 +116,8 @@ pub fn run(a: EvalHeadsArgs) -> Result<()> {
     let hand = Hand::load(&a.hand).with_context(|| format!("loading hand {}", a.hand.display()))?;
     let completion = CompletionModel::load(&a.completion)
         .with_context(|| format!("loading completion model {}", a.completion.display()))?;
-    let models: Vec<GraspPredictor> = a
-        .models
-        .iter()
-        .map(|m| {
-            let g =
-                GraspPredictor::load(m).with_context(|| format!("loading grasp model {}", m.display()))?;
-            if g.meta().dof != hand.dof() || g.meta().hand != hand.name {
-                bail!(
-                    "grasp model {} was trained for hand {}, not {}",
-                    m.display(),
-                    g.meta().hand,
-                    hand.name
-                );
-            }
-            Ok(g)
-        })
-        .collect::<Result<_>>()?;
+    let models: Vec<GraspPredictor> =
+        a.models.iter().map(|m| load_grasp_model(m, &hand)).collect::<Result<_>>()?;
     let (res, half) = (models[0].meta().resolution, models[0].meta().half_extent);
     if models.iter().any(|m| m.meta().resolution != res || m.meta().half_extent != half) {
         bail!("the models expect different input grids; compare models trained on the same GDATA");
@@ -138,16 +137,7 @@ pub fn run(a: EvalHeadsArgs) -> Result<()> {
             skipped += 1;
             continue;
         }
-        let labels: Vec<(Pose, Vec<f32>)> = GraspFile::read(&file)?
-            .grasps
-            .iter()
-            .map(|r| {
-                let q = hand.config_from_map(&r.joints)?;
-                let rot = Quat::from_array(r.orientation).normalize();
-                Ok((Pose::from_parts(Vec3::from_array(r.position), rot), q))
-            })
-            .collect::<Result<_>>()
-            .with_context(|| format!("{}: bad grasp labels", file.display()))?;
+        let labels = read_labels(&hand, &file)?;
         // `data grasps` labels the unaugmented object only.
         let views: Vec<usize> = (0..obj.views.len()).filter(|&v| obj.views[v].scale_z == 1.0).collect();
         if labels.is_empty() || views.is_empty() {
@@ -157,8 +147,8 @@ pub fn run(a: EvalHeadsArgs) -> Result<()> {
         objects += 1;
         let mesh = ds.world_mesh(o, views[0])?;
         let planner = Planner::new(&hand, &mesh, Some(obj.views[views[0]].table_z), PlanParams::default())?;
-        let poses: Vec<Pose> = labels.iter().map(|(p, _)| *p).collect();
-        for (p, q) in &labels {
+        let poses: Vec<Pose> = labels.iter().map(|(p, _, _)| *p).collect();
+        for (p, q, _) in &labels {
             let pen = planner.penetration_at(q, p)?;
             labels_tally.add(q, q, pen.object.max(pen.table), a.collision);
         }
@@ -196,26 +186,25 @@ pub fn run(a: EvalHeadsArgs) -> Result<()> {
          | model | heads | poses | joint RMSE (rad) | colliding % | mean penetration (mm) | ambiguous poses | \
          ambiguous: joint RMSE | ambiguous: colliding % |\n|---|---|---|---|---|---|---|---|---|",
         tallies[0][0].poses,
-        100.0 * labels_tally.colliding as f64 / labels_tally.poses.max(1) as f64
+        100.0 * labels_tally.colliding()
     );
     let mut report = Vec::new();
     for (mi, model) in models.iter().enumerate() {
         let [all, amb] = &tallies[mi];
-        let (s, sa) = (all.summary(), amb.summary());
         println!(
             "| {} | {} | {} | {:.3} | {:.1} | {:.2} | {} | {:.3} | {:.1} |",
             a.models[mi].display(),
             model.config().heads,
             all.poses,
-            s["joint_rmse_rad"].as_f64().unwrap_or(0.0),
-            100.0 * s["colliding"].as_f64().unwrap_or(0.0),
-            s["mean_penetration_mm"].as_f64().unwrap_or(0.0),
+            all.joint_rmse(),
+            100.0 * all.colliding(),
+            all.mean_penetration_mm(),
             amb.poses,
-            sa["joint_rmse_rad"].as_f64().unwrap_or(0.0),
-            100.0 * sa["colliding"].as_f64().unwrap_or(0.0),
+            amb.joint_rmse(),
+            100.0 * amb.colliding(),
         );
         report.push(serde_json::json!({
-            "model": a.models[mi], "heads": model.config().heads, "all": s, "ambiguous": sa,
+            "model": a.models[mi], "heads": model.config().heads, "all": all.summary(), "ambiguous": amb.summary(),
         }));
     }
     if let Some(out) = &a.out {
