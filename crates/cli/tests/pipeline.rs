@@ -7,7 +7,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use shapegrasp_geometry::io::npy::read_npy;
+use shapegrasp_geometry::math::{Pose, Quat, Vec3};
 use shapegrasp_planner::format::GraspFile;
+use shapegrasp_planner::plan::{PlanParams, Planner};
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -262,4 +264,20 @@ fn demo_runs_with_the_shipped_weights() {
     assert!((0.1..=1.0).contains(&iou), "demo completion IoU {iou}");
     let fc = r["grasps"]["force_closure_rate"].as_f64().unwrap();
     assert!((0.0..=1.0).contains(&fc));
+
+    // The written grasps are the verified ones: fingers closed onto the completed mesh, so
+    // they are in force closure there with their own contacts and do not reach into it (the
+    // regressed joints usually do, by centimetres).
+    let hand = shapegrasp_hand::Hand::load(&repo().join("hands/dlr_hand2")).unwrap();
+    let completed = shapegrasp_geometry::io::load_mesh(&out.join("mesh.ply")).unwrap();
+    let planner = Planner::new(&hand, &completed, Some(0.0), PlanParams::default()).unwrap();
+    let closed: Vec<_> = g.grasps.iter().filter(|r| r.epsilon > 0.0).collect();
+    assert!(closed.len() >= 5, "{} of 10 written grasps in force closure on the completion", closed.len());
+    for r in closed {
+        assert!(r.contacts.len() >= 2, "force closure needs contacts");
+        let q = hand.config_from_map(&r.joints).unwrap();
+        let rot = Quat::from_array(r.orientation).normalize();
+        let pen = planner.penetration_at(&q, &Pose::from_parts(Vec3::from_array(r.position), rot)).unwrap();
+        assert!(pen.object <= 2e-3 && pen.table <= 2e-3, "written grasp penetrates the completion: {pen:?}");
+    }
 }

@@ -19,6 +19,8 @@ use shapegrasp_geometry::metrics::{ShapeEvalOptions, evaluate_shape};
 use shapegrasp_geometry::{Mesh, primitives};
 use shapegrasp_hand::render::{Camera as ViewCamera, render, write_png};
 use shapegrasp_objects::{Category, MeshOptions, generate};
+use shapegrasp_planner::format::GraspRecord;
+use shapegrasp_planner::plan::{PlanParams, Planner};
 use shapegrasp_sensor::Camera;
 use shapegrasp_sensor::camera::look_at;
 use shapegrasp_sensor::depth::save_depth_preview;
@@ -26,7 +28,8 @@ use shapegrasp_sensor::kinect::SensorMode;
 
 use crate::cmd::completion::DEFAULT_MODEL as DEFAULT_COMPLETION;
 use crate::cmd::grasp::{
-    DEFAULT_GRASP_MODEL, DEFAULT_HAND, PipelineOptions, load_models, run_pipeline, verify,
+    DEFAULT_GRASP_MODEL, DEFAULT_HAND, PipelineOptions, load_models, record_pose, records_collision_free,
+    run_pipeline, verify,
 };
 use crate::{pipeline, util};
 
@@ -89,6 +92,7 @@ struct GraspReport {
     force_closure_rate: f64,
     collision_free_rate: f64,
     approach_free_rate: f64,
+    refined_collision_free_rate: f64,
     mean_epsilon: f64,
     mean_robust_quality: f64,
 }
@@ -124,7 +128,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
     save_mesh(&a.out.join("gt_mesh.ply"), &gt)?;
 
     let (n, resolution) = if a.small { (100, 32) } else { (a.n, 128) };
-    let opts = PipelineOptions { n, top: a.top.max(1), verify: false, resolution, seed: a.seed };
+    let opts = PipelineOptions { n, top: a.top.max(1), verify: true, resolution, seed: a.seed };
     let mut run = run_pipeline(&depth, &camera, "demo depth", &cm, &gm, &hand, &opts)?;
     run.timings.insert("model_load_s".into(), load_s);
     run.file.timings = Some(run.timings.clone());
@@ -143,6 +147,8 @@ pub fn run(a: DemoArgs) -> Result<()> {
     };
     let m = evaluate_shape(&c.mesh, &gt, &eval).context("scoring the completion")?;
     let checks = verify(&hand, &gt, Some(0.0), &run.predicted)?;
+    let truth = Planner::new(&hand, &gt, Some(0.0), PlanParams::default())?;
+    let written_free = records_collision_free(&hand, &truth, &run.file.grasps)?;
     let eval_s = t.elapsed().as_secs_f64();
     let k = checks.len().max(1) as f64;
     let grasps = GraspReport {
@@ -151,13 +157,14 @@ pub fn run(a: DemoArgs) -> Result<()> {
         force_closure_rate: checks.iter().filter(|(v, _)| v.epsilon > 0.0).count() as f64 / k,
         collision_free_rate: checks.iter().filter(|(v, _)| v.collision_free).count() as f64 / k,
         approach_free_rate: checks.iter().filter(|(v, _)| v.approach_free).count() as f64 / k,
+        refined_collision_free_rate: written_free.iter().filter(|&&f| f).count() as f64 / k,
         mean_epsilon: checks.iter().map(|(v, _)| v.epsilon).sum::<f64>() / k,
         mean_robust_quality: checks.iter().map(|(v, _)| v.quality).sum::<f64>() / k,
     };
 
     let t = Instant::now();
     let (w, h) = if a.small { (160, 120) } else { (480, 360) };
-    scene_picture(&a, &hand, &gt, &run.predicted, w, h)?;
+    scene_picture(&a, &hand, &gt, &run.file.grasps, w, h)?;
     let picture_s = t.elapsed().as_secs_f64();
 
     let report = Report {
@@ -205,11 +212,13 @@ pub fn run(a: DemoArgs) -> Result<()> {
     );
     println!(
         "  top {} grasps on the true mesh: force closure {:.0} %, predicted fingers collision-free {:.0} %, \
-         open-hand approach collision-free {:.0} %, mean epsilon {:.3}, mean robust quality {:.3}",
+         open-hand approach collision-free {:.0} %, written grasps (fingers closed onto the completed mesh) \
+         collision-free {:.0} %, mean epsilon {:.3}, mean robust quality {:.3}",
         report.grasps.verified,
         100.0 * report.grasps.force_closure_rate,
         100.0 * report.grasps.collision_free_rate,
         100.0 * report.grasps.approach_free_rate,
+        100.0 * report.grasps.refined_collision_free_rate,
         report.grasps.mean_epsilon,
         report.grasps.mean_robust_quality
     );
@@ -221,12 +230,12 @@ pub fn run(a: DemoArgs) -> Result<()> {
 }
 
 /// `scene.png`: up to four panels, each the true object on the table with the hand at one of the
-/// best grasps (predicted joints and pose).
+/// best written grasps (joints closed onto the completed mesh, at their pose).
 fn scene_picture(
     a: &DemoArgs,
     hand: &shapegrasp_hand::Hand,
     gt: &Mesh,
-    grasps: &[shapegrasp_grasp_net::PredictedGrasp],
+    grasps: &[GraspRecord],
     w: u32,
     h: u32,
 ) -> Result<()> {
@@ -237,12 +246,8 @@ fn scene_picture(
     let mut image = vec![0u8; (w * h * 3) as usize * panels];
     let row = (w * 3) as usize;
     for (p, g) in grasps.iter().take(panels).enumerate() {
-        let mut q = hand.pregrasp.clone();
-        for (i, v) in g.joints.iter().enumerate().take(q.len()) {
-            q[i] = *v;
-        }
-        hand.clamp(&mut q);
-        let (hm, _) = hand.mesh_at(&q, &g.pose())?;
+        let q = hand.config_from_map(&g.joints)?;
+        let (hm, _) = hand.mesh_at(&q, &record_pose(g))?;
         let parts = [(gt, [200, 170, 120]), (&table, [150, 150, 160]), (&hm, [70, 110, 200])];
         let lo = b.min.min(hm.aabb().map(|x| x.min).unwrap_or(b.min));
         let hi = b.max.max(hm.aabb().map(|x| x.max).unwrap_or(b.max));

@@ -362,7 +362,7 @@ pub fn run_train(a: TrainGraspArgs) -> Result<()> {
 }
 
 /// A predicted grasp checked by the analytical model.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Default, Serialize)]
 pub struct Verified {
     /// Epsilon of the re-closed hand (0 without force closure).
     pub epsilon: f64,
@@ -458,7 +458,8 @@ fn record_of(hand: &Hand, meta: &GraspMeta, g: &PredictedGrasp) -> Result<GraspR
 pub struct GraspRun {
     /// The completion.
     pub completion: Completion,
-    /// The predictions, best first.
+    /// The predictions, in the order of `file.grasps` (best predicted quality first; with
+    /// verification, best verified quality first).
     pub predicted: Vec<PredictedGrasp>,
     /// The grasp file (world frame).
     pub file: GraspFile,
@@ -536,14 +537,23 @@ pub fn run_on_cloud(
     if opts.verify && !c.mesh.faces.is_empty() {
         let t = Instant::now();
         let v = verify(hand, &c.mesh, table_z, &predicted)?;
-        for (rec, (ver, closed)) in records.iter_mut().zip(&v) {
-            rec.epsilon = ver.epsilon;
-            rec.robust = closed.as_ref().and_then(|c| c.robust);
-            if let Some(cl) = closed {
-                rec.contacts = cl.contacts.clone();
+        // The verified grasp replaces the prediction: its pose (after any back-off), joints
+        // (closed onto the completed surface), epsilon, robust quality and contacts belong
+        // together, and its joints do not reach into the completed shape as the regressed
+        // ones usually do. Where the hand could not be freed the prediction stays, epsilon 0.
+        // Re-ranked by the verified robust quality (the file is sorted best first); a hand that
+        // could not be freed scores 0.
+        for (rec, (_, closed)) in records.iter_mut().zip(&v) {
+            match closed {
+                Some(cl) => *rec = cl.clone(),
+                None => (rec.epsilon, rec.quality) = (0.0, 0.0),
             }
         }
-        verified = v.into_iter().map(|(v, _)| v).collect();
+        let mut order: Vec<usize> = (0..records.len()).collect();
+        order.sort_by(|&x, &y| records[y].quality.total_cmp(&records[x].quality));
+        records = order.iter().map(|&i| records[i].clone()).collect();
+        predicted = order.iter().map(|&i| predicted[i].clone()).collect();
+        verified = order.iter().map(|&i| v[i].0.clone()).collect();
         timings.insert("verify_s".to_string(), t.elapsed().as_secs_f64());
     }
     let file = GraspFile { hand: hand.name.clone(), frame: "world".into(), grasps: records, timings: None };
@@ -574,9 +584,10 @@ pub struct GraspArgs {
     /// Grasps written (best predicted quality first).
     #[arg(long, default_value_t = 100)]
     top: usize,
-    /// Re-score the written grasps with the analytical model on the completed mesh (finger
-    /// closing from the predicted pose, collision of the predicted configuration, epsilon,
-    /// +-2 cm robustness).
+    /// Verify and refine the written grasps with the analytical model on the completed mesh:
+    /// the fingers are closed from the predicted pose (from the pre-grasp posture nearest the
+    /// predicted joints), and the written grasp is that closed one (pose, joints, contacts,
+    /// epsilon, +-2 cm robust quality) instead of the regressed joints, ranked by that quality.
     #[arg(long)]
     verify: bool,
     /// Mesh extraction resolution.
@@ -711,9 +722,31 @@ struct GraspEvalRow {
     force_closure_and_free: f64,
     approach_free: f64,
     force_closure_and_approach_free: f64,
+    refined_collision_free: f64,
+    refined_force_closure_and_collision_free: f64,
     mean_robust_quality: f64,
     best_robust_quality: f64,
     seconds: f64,
+}
+
+/// Whether each grasp record (its joints at its pose) penetrates the mesh of `planner` and its
+/// table by at most 2 mm: how the `grasp --verify` output (fingers closed onto the completed
+/// mesh) fares against the TRUE mesh.
+pub fn records_collision_free(hand: &Hand, planner: &Planner, records: &[GraspRecord]) -> Result<Vec<bool>> {
+    records
+        .iter()
+        .map(|r| {
+            let q = hand.config_from_map(&r.joints)?;
+            let pen = planner.penetration_at(&q, &record_pose(r))?;
+            Ok(pen.object.max(pen.table) <= 2e-3)
+        })
+        .collect()
+}
+
+/// The palm pose of a grasp record.
+pub fn record_pose(r: &GraspRecord) -> Pose {
+    let rotation = shapegrasp_geometry::math::Quat::from_array(r.orientation).normalize();
+    Pose::from_parts(Vec3::from_array(r.position), rotation)
 }
 
 /// Runs `eval grasp`: for the top-K predicted grasps of each view, the fraction in force closure
@@ -738,6 +771,19 @@ pub fn run_eval(a: EvalGraspArgs) -> Result<()> {
         let checks = verify(&hand, &c.gt, c.table_z, &run.predicted)?;
         let k = checks.len().max(1) as f64;
         let frac = |f: &dyn Fn(&Verified) -> bool| checks.iter().filter(|(v, _)| f(v)).count() as f64 / k;
+        // What `grasp --verify` writes: the fingers closed onto the completed mesh. Hands that
+        // could not be freed there (or an empty completion) count as colliding.
+        let refined = if run.completion.mesh.faces.is_empty() {
+            vec![(Verified::default(), None); run.predicted.len()]
+        } else {
+            verify(&hand, &run.completion.mesh, c.table_z, &run.predicted)?
+        };
+        let gt = Planner::new(&hand, &c.gt, c.table_z, PlanParams::default())?;
+        let closed: Vec<GraspRecord> = refined.iter().filter_map(|(_, r)| r.clone()).collect();
+        let mut free_of_closed = records_collision_free(&hand, &gt, &closed)?.into_iter();
+        let refined_free: Vec<bool> =
+            refined.iter().map(|(_, r)| r.is_some() && free_of_closed.next().unwrap_or(false)).collect();
+        let count = |f: &dyn Fn(usize) -> bool| (0..checks.len()).filter(|&i| f(i)).count() as f64 / k;
         rows.push(GraspEvalRow {
             object: c.name,
             view: c.view,
@@ -747,6 +793,10 @@ pub fn run_eval(a: EvalGraspArgs) -> Result<()> {
             force_closure_and_free: frac(&|v| v.epsilon > 0.0 && v.collision_free),
             approach_free: frac(&|v| v.approach_free),
             force_closure_and_approach_free: frac(&|v| v.epsilon > 0.0 && v.approach_free),
+            refined_collision_free: count(&|i| refined_free[i]),
+            refined_force_closure_and_collision_free: count(&|i| {
+                refined_free[i] && checks[i].0.epsilon > 0.0
+            }),
             mean_robust_quality: checks.iter().map(|(v, _)| v.quality).sum::<f64>() / k,
             best_robust_quality: checks.iter().map(|(v, _)| v.quality).fold(0.0, f64::max),
             seconds,
@@ -764,14 +814,17 @@ pub fn run_eval(a: EvalGraspArgs) -> Result<()> {
         "force_closure_and_collision_free": mean(|r| r.force_closure_and_free),
         "approach_free": mean(|r| r.approach_free),
         "force_closure_and_approach_free": mean(|r| r.force_closure_and_approach_free),
+        "refined_collision_free": mean(|r| r.refined_collision_free),
+        "refined_force_closure_and_collision_free": mean(|r| r.refined_force_closure_and_collision_free),
         "mean_robust_quality": mean(|r| r.mean_robust_quality),
         "best_robust_quality": mean(|r| r.best_robust_quality),
         "seconds_per_view": mean(|r| r.seconds),
     });
     println!(
         "{} views ({} skipped), top {} of {} poses each, checked on the true meshes:\n\
-         | force closure % | collision-free % | both % | approach-free % | force closure and approach-free % | mean robust quality | best robust quality | s / view |\n\
-         |---|---|---|---|---|---|---|---|\n| {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.4} | {:.4} | {:.2} |",
+         | force closure % | collision-free % | both % | approach-free % | force closure and approach-free % | \
+         refined collision-free % | force closure and refined collision-free % | mean robust quality | best robust quality | s / view |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n| {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.4} | {:.4} | {:.2} |",
         rows.len(),
         skipped,
         a.top,
@@ -781,6 +834,8 @@ pub fn run_eval(a: EvalGraspArgs) -> Result<()> {
         100.0 * mean(|r| r.force_closure_and_free),
         100.0 * mean(|r| r.approach_free),
         100.0 * mean(|r| r.force_closure_and_approach_free),
+        100.0 * mean(|r| r.refined_collision_free),
+        100.0 * mean(|r| r.refined_force_closure_and_collision_free),
         mean(|r| r.mean_robust_quality),
         mean(|r| r.best_robust_quality),
         mean(|r| r.seconds)

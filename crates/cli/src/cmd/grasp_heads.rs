@@ -62,6 +62,10 @@ pub struct EvalHeadsArgs {
     /// Penetration (m) above which a configuration counts as colliding.
     #[arg(long, default_value_t = 2e-3)]
     collision: f32,
+    /// Penetration (m) above which a configuration counts as reaching deep into the object
+    /// (a finger through it, the failure the multi-head output is meant to prevent).
+    #[arg(long, default_value_t = 1e-2)]
+    deep: f32,
     /// Write the report as JSON here.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -73,16 +77,28 @@ struct Tally {
     poses: usize,
     joint_sq: f64,
     colliding: usize,
+    deep: usize,
     penetration: f64,
+    /// Sum over poses of (prediction - label) per joint.
+    bias: Vec<f64>,
+}
+
+/// Mean squared joint difference (rad^2).
+fn joint_mse(q: &[f32], label: &[f32]) -> f64 {
+    q.iter().zip(label).map(|(a, b)| f64::from(a - b).powi(2)).sum::<f64>() / q.len().max(1) as f64
 }
 
 impl Tally {
-    fn add(&mut self, q: &[f32], label: &[f32], penetration: f32, threshold: f32) {
+    fn add(&mut self, q: &[f32], label: &[f32], penetration: f32, thresholds: (f32, f32)) {
         self.poses += 1;
-        self.joint_sq +=
-            q.iter().zip(label).map(|(a, b)| f64::from(a - b).powi(2)).sum::<f64>() / q.len() as f64;
+        self.joint_sq += joint_mse(q, label);
         self.penetration += f64::from(penetration);
-        self.colliding += usize::from(penetration > threshold);
+        self.colliding += usize::from(penetration > thresholds.0);
+        self.deep += usize::from(penetration > thresholds.1);
+        self.bias.resize(q.len(), 0.0);
+        for (b, (x, l)) in self.bias.iter_mut().zip(q.iter().zip(label)) {
+            *b += f64::from(x - l);
+        }
     }
 
     fn n(&self) -> f64 {
@@ -97,6 +113,10 @@ impl Tally {
         self.colliding as f64 / self.n()
     }
 
+    fn deep(&self) -> f64 {
+        self.deep as f64 / self.n()
+    }
+
     fn mean_penetration_mm(&self) -> f64 {
         1e3 * self.penetration / self.n()
     }
@@ -106,6 +126,8 @@ impl Tally {
             "poses": self.poses,
             "joint_rmse_rad": self.joint_rmse(),
             "colliding": self.colliding(),
+            "deep": self.deep(),
+            "joint_bias_rad": self.bias.iter().map(|b| b / self.n()).collect::<Vec<_>>(),
             "mean_penetration_mm": self.mean_penetration_mm(),
         })
     }
@@ -124,8 +146,9 @@ pub fn run(a: EvalHeadsArgs) -> Result<()> {
     }
     let ds = Dataset::open(&a.data, &a.split, InputDepth::Kinect, Some(a.views))?;
     let n = a.limit.map_or(ds.objects.len(), |l| l.min(ds.objects.len()));
-    // [model][0 = all, 1 = ambiguous]
-    let mut tallies = vec![[Tally::default(), Tally::default()]; models.len()];
+    let th = (a.collision, a.deep);
+    // [model][0 = all, 1 = ambiguous, 2 = all with the head nearest the label (oracle)]
+    let mut tallies = vec![[Tally::default(), Tally::default(), Tally::default()]; models.len()];
     let mut labels_tally = Tally::default();
     let (mut objects, mut skipped) = (0usize, 0usize);
     let pb = util::progress(n as u64, "objects");
@@ -150,7 +173,7 @@ pub fn run(a: EvalHeadsArgs) -> Result<()> {
         let poses: Vec<Pose> = labels.iter().map(|(p, _, _)| *p).collect();
         for (p, q, _) in &labels {
             let pen = planner.penetration_at(q, p)?;
-            labels_tally.add(q, q, pen.object.max(pen.table), a.collision);
+            labels_tally.add(q, q, pen.object.max(pen.table), th);
         }
         for &v in &views {
             let enc = pipeline::encode_cloud(&completion, ds.cloud(o, v)?.as_ref().clone())?;
@@ -168,10 +191,22 @@ pub fn run(a: EvalHeadsArgs) -> Result<()> {
                     hand.clamp(&mut q);
                     let pen = planner.penetration_at(&q, &poses[i])?;
                     let depth = pen.object.max(pen.table);
-                    tallies[mi][0].add(&q, &labels[i].1, depth, a.collision);
+                    tallies[mi][0].add(&q, &labels[i].1, depth, th);
                     if ambiguous[i] {
-                        tallies[mi][1].add(&q, &labels[i].1, depth, a.collision);
+                        tallies[mi][1].add(&q, &labels[i].1, depth, th);
                     }
+                    // The head a perfect selector would pick: how much of the error is the
+                    // choice of head rather than the heads themselves.
+                    let nearest = (0..raw.heads)
+                        .min_by(|&x, &y| {
+                            joint_mse(raw.head_joints(i, x), &labels[i].1)
+                                .total_cmp(&joint_mse(raw.head_joints(i, y), &labels[i].1))
+                        })
+                        .unwrap_or(0);
+                    let mut qn = raw.head_joints(i, nearest).to_vec();
+                    hand.clamp(&mut qn);
+                    let pen = planner.penetration_at(&qn, &poses[i])?;
+                    tallies[mi][2].add(&qn, &labels[i].1, pen.object.max(pen.table), th);
                 }
             }
         }
@@ -183,28 +218,36 @@ pub fn run(a: EvalHeadsArgs) -> Result<()> {
     println!(
         "{objects} objects ({skipped} without labels), {} labelled poses x views; the labels themselves: \
          {:.1} % colliding\n\
-         | model | heads | poses | joint RMSE (rad) | colliding % | mean penetration (mm) | ambiguous poses | \
-         ambiguous: joint RMSE | ambiguous: colliding % |\n|---|---|---|---|---|---|---|---|---|",
+         | model | heads | poses | joint RMSE (rad) | colliding % | deep % | mean penetration (mm) | \
+         ambiguous poses | ambiguous: joint RMSE | ambiguous: colliding % | ambiguous: deep % | \
+         nearest head: joint RMSE | nearest head: colliding % | nearest head: deep % |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         tallies[0][0].poses,
         100.0 * labels_tally.colliding()
     );
     let mut report = Vec::new();
     for (mi, model) in models.iter().enumerate() {
-        let [all, amb] = &tallies[mi];
+        let [all, amb, nearest] = &tallies[mi];
         println!(
-            "| {} | {} | {} | {:.3} | {:.1} | {:.2} | {} | {:.3} | {:.1} |",
+            "| {} | {} | {} | {:.3} | {:.1} | {:.1} | {:.2} | {} | {:.3} | {:.1} | {:.1} | {:.3} | {:.1} | {:.1} |",
             a.models[mi].display(),
             model.config().heads,
             all.poses,
             all.joint_rmse(),
             100.0 * all.colliding(),
+            100.0 * all.deep(),
             all.mean_penetration_mm(),
             amb.poses,
             amb.joint_rmse(),
             100.0 * amb.colliding(),
+            100.0 * amb.deep(),
+            nearest.joint_rmse(),
+            100.0 * nearest.colliding(),
+            100.0 * nearest.deep(),
         );
         report.push(serde_json::json!({
             "model": a.models[mi], "heads": model.config().heads, "all": all.summary(), "ambiguous": amb.summary(),
+            "nearest_head": nearest.summary(),
         }));
     }
     if let Some(out) = &a.out {
@@ -212,6 +255,7 @@ pub fn run(a: EvalHeadsArgs) -> Result<()> {
             "objects": objects, "skipped": skipped, "split": a.split, "views": a.views,
             "labels": labels_tally.summary(), "models": report,
             "ambiguity": {"min_probability": a.min_probability, "spread_rad": a.spread},
+            "thresholds_m": {"colliding": a.collision, "deep": a.deep},
         });
         util::write_json(&j, Some(out))?;
     }
