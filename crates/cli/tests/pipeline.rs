@@ -197,6 +197,8 @@ fn train_complete_and_grasp_on_a_tiny_dataset() {
         "--resolution",
         "16",
         "--verify",
+        "--pool",
+        "12",
         "--out",
         &gout,
     ]));
@@ -206,6 +208,10 @@ fn train_complete_and_grasp_on_a_tiny_dataset() {
     let t = g.timings.as_ref().unwrap();
     for k in ["cloud_s", "encode_s", "mesh_s", "grasp_network_s", "depth_to_grasps_s"] {
         assert!(t[k] >= 0.0, "{k} missing");
+    }
+    // Screening and verification ran when the tiny model's completion is not empty.
+    if t.contains_key("verify_s") {
+        assert!(t["screen_s"] >= 0.0 && t["verify_setup_s"] >= 0.0, "{t:?}");
     }
     for r in &g.grasps {
         assert_eq!(r.joints.len(), 16, "12 actuated + 4 coupled joints");

@@ -58,9 +58,14 @@ pub struct DemoArgs {
     /// Hand poses sampled from stage 1.
     #[arg(long, default_value_t = 1000)]
     n: usize,
-    /// Grasps verified on the true mesh and reported.
+    /// Grasps written, and checked on the true mesh for the report.
     #[arg(long, default_value_t = 10)]
     top: usize,
+    /// Best predictions screened on the completed mesh (fingers closed, epsilon) before the
+    /// --top best of them are verified and written, as `grasp --verify --pool`; 0: no
+    /// screening (the --top best predictions).
+    #[arg(long, default_value_t = 50)]
+    pool: usize,
     /// Small settings for tests: 100 poses, 32^3 mesh extraction, few metric points, small
     /// picture.
     #[arg(long)]
@@ -128,7 +133,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
     save_mesh(&a.out.join("gt_mesh.ply"), &gt)?;
 
     let (n, resolution) = if a.small { (100, 32) } else { (a.n, 128) };
-    let opts = PipelineOptions { n, top: a.top.max(1), verify: true, resolution, seed: a.seed };
+    let opts = PipelineOptions { n, top: a.top.max(1), verify: true, pool: a.pool, resolution, seed: a.seed };
     let mut run = run_pipeline(&depth, &camera, "demo depth", &cm, &gm, &hand, &opts)?;
     run.timings.insert("model_load_s".into(), load_s);
     run.file.timings = Some(run.timings.clone());
@@ -307,7 +312,8 @@ pub fn run_bench(a: BenchArgs) -> Result<()> {
     let target = mesh.aabb().context("empty object mesh")?.center();
     let camera = head_camera(Vec3::new(0.0, 0.0, target.z), 0)?;
     let (depth, _) = pipeline::simulate_on_table(&mesh, &camera, SensorMode::Kinect, 0)?;
-    let opts = PipelineOptions { n: a.n, top: 100, verify: false, resolution: a.resolution, seed: 0 };
+    let opts =
+        PipelineOptions { n: a.n, top: 100, verify: false, pool: 0, resolution: a.resolution, seed: 0 };
     let mut all: std::collections::BTreeMap<String, Vec<f64>> = Default::default();
     for i in 0..=a.runs {
         let run = run_pipeline(&depth, &camera, "bench depth", &cm, &gm, &hand, &opts)?;

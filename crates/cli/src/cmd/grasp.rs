@@ -19,7 +19,7 @@ use shapegrasp_grasp_net::{
 };
 use shapegrasp_hand::Hand;
 use shapegrasp_planner::format::{ContactRecord, GraspFile, GraspRecord};
-use shapegrasp_planner::plan::{PlanParams, Planner};
+use shapegrasp_planner::plan::{PlanParams, Planner, RobustnessParams};
 use shapegrasp_planner::quality::QualityEvaluator;
 
 use crate::cmd::completion::DEFAULT_MODEL as DEFAULT_COMPLETION;
@@ -399,8 +399,40 @@ pub fn verify(
     table_z: Option<f32>,
     grasps: &[PredictedGrasp],
 ) -> Result<Vec<(Verified, Option<GraspRecord>)>> {
+    let planner = screening_planner(hand, mesh, table_z)?;
+    verify_on(&planner, hand, grasps, Some(&RobustnessParams::default()))
+}
+
+/// A planner on `mesh` without the robustness check (that one is asked for per call by
+/// [`verify_on`]), so that one distance grid serves screening and verification.
+pub fn screening_planner<'a>(hand: &'a Hand, mesh: &'a Mesh, table_z: Option<f32>) -> Result<Planner<'a>> {
+    Ok(Planner::new(hand, mesh, table_z, PlanParams { robustness: None, ..PlanParams::default() })?)
+}
+
+/// The `predicted` grasps re-ranked by the epsilon of their fingers closed by `planner` (no
+/// robustness check: a screening pass several times cheaper than verification); the best
+/// `keep`, ties in predicted order. What `grasp --verify --pool` keeps.
+pub fn screen(
+    planner: &Planner,
+    hand: &Hand,
+    predicted: &[PredictedGrasp],
+    keep: usize,
+) -> Result<Vec<PredictedGrasp>> {
+    let v = verify_on(planner, hand, predicted, None)?;
+    let mut order: Vec<usize> = (0..predicted.len()).collect();
+    order.sort_by(|&x, &y| v[y].0.epsilon.total_cmp(&v[x].0.epsilon));
+    Ok(order.into_iter().take(keep).map(|i| predicted[i].clone()).collect())
+}
+
+/// [`verify`] on a prepared planner; `robust`: the pose-uncertainty check (`None`: quality =
+/// epsilon).
+pub fn verify_on(
+    planner: &Planner,
+    hand: &Hand,
+    grasps: &[PredictedGrasp],
+    robust: Option<&RobustnessParams>,
+) -> Result<Vec<(Verified, Option<GraspRecord>)>> {
     use rayon::prelude::*;
-    let planner = Planner::new(hand, mesh, table_z, PlanParams::default())?;
     grasps
         .par_iter()
         .map_init(
@@ -416,7 +448,16 @@ pub fn verify(
                 let approach_free = open.object.max(open.table) <= 2e-3;
                 let (epsilon, quality, record) = match planner.close_at_posture(&pose, posture)? {
                     Some(closed) => {
-                        let pg = planner.score(closed, eval)?;
+                        let mut pg = planner.score_posture(closed, posture, eval)?;
+                        if let Some(rp) = robust {
+                            let failed = planner.robustness_failures(&pg.closed, rp)?;
+                            let ok = !failed.iter().any(|&f| f);
+                            pg.robust = Some(ok);
+                            pg.failed_shifts = failed;
+                            if !ok {
+                                pg.quality = pg.epsilon * rp.factor;
+                            }
+                        }
                         let rec = planner.to_file(std::slice::from_ref(&pg)).grasps.pop();
                         (pg.epsilon, pg.quality, rec)
                     }
@@ -477,6 +518,9 @@ pub struct PipelineOptions {
     pub top: usize,
     /// Verify the kept grasps on the completed mesh.
     pub verify: bool,
+    /// With `verify`: screen this many best predictions on the completed mesh first (epsilon
+    /// of the closed fingers) and keep the `top` best of them; 0 or <= `top`: no screening.
+    pub pool: usize,
     /// Mesh extraction resolution.
     pub resolution: usize,
     /// Seed of sampling and RANSAC.
@@ -498,8 +542,9 @@ pub fn run_pipeline(
     let cloud_s = t.elapsed().as_secs_f64();
     let mut run = run_on_cloud(cloud, table_z, completion_model, predictor, hand, opts)?;
     run.timings.insert("cloud_s".to_string(), cloud_s);
-    let total =
-        run.timings.iter().filter(|(k, _)| k.as_str() != "verify_s" && k.as_str() != "depth_to_grasps_s");
+    let total = run.timings.iter().filter(|(k, _)| {
+        !matches!(k.as_str(), "verify_setup_s" | "verify_s" | "screen_s" | "depth_to_grasps_s")
+    });
     let total: f64 = total.map(|(_, v)| v).sum();
     run.timings.insert("depth_to_grasps_s".to_string(), total);
     Ok(run)
@@ -529,14 +574,28 @@ pub fn run_on_cloud(
     let t = Instant::now();
     let mut predicted = predictor.predict(&grid, opts.n, opts.seed)?;
     timings.insert("grasp_network_s".to_string(), t.elapsed().as_secs_f64());
+    let planner = if opts.verify && !c.mesh.faces.is_empty() {
+        let t = Instant::now();
+        let p = screening_planner(hand, &c.mesh, table_z)?;
+        timings.insert("verify_setup_s".to_string(), t.elapsed().as_secs_f64());
+        Some(p)
+    } else {
+        None
+    };
+    if let Some(planner) = planner.as_ref().filter(|_| opts.pool > opts.top) {
+        let t = Instant::now();
+        predicted.truncate(opts.pool);
+        predicted = screen(planner, hand, &predicted, opts.top)?;
+        timings.insert("screen_s".to_string(), t.elapsed().as_secs_f64());
+    }
     predicted.truncate(opts.top);
     let meta = predictor.meta();
     let mut records =
         predicted.iter().map(|g| record_of(hand, meta, g)).collect::<Result<Vec<GraspRecord>>>()?;
     let mut verified = Vec::new();
-    if opts.verify && !c.mesh.faces.is_empty() {
+    if let Some(planner) = &planner {
         let t = Instant::now();
-        let v = verify(hand, &c.mesh, table_z, &predicted)?;
+        let v = verify_on(planner, hand, &predicted, Some(&RobustnessParams::default()))?;
         // The verified grasp replaces the prediction: its pose (after any back-off), joints
         // (closed onto the completed surface), epsilon, robust quality and contacts belong
         // together, and its joints do not reach into the completed shape as the regressed
@@ -590,6 +649,13 @@ pub struct GraspArgs {
     /// epsilon, +-2 cm robust quality) instead of the regressed joints, ranked by that quality.
     #[arg(long)]
     verify: bool,
+    /// With --verify: first screen this many best predictions on the completed mesh (fingers
+    /// closed, epsilon, no robustness check) and verify the --top best of them (0 or <= --top:
+    /// verify the --top best predictions only). 50 raises the force-closure rate of the top 10
+    /// on the true meshes from about 50 to 80 % (procedural validation objects) for a few
+    /// hundred ms per 10 screened grasps on 2 cores. Ignored without --verify.
+    #[arg(long, default_value_t = 0)]
+    pool: usize,
     /// Mesh extraction resolution.
     #[arg(long, default_value_t = 64)]
     resolution: usize,
@@ -639,8 +705,14 @@ pub fn run_grasp(a: GraspArgs) -> Result<()> {
     let (cm, gm, hand) = load_models(&a.completion, &a.model, &a.hand)?;
     let load_s = t.elapsed().as_secs_f64();
     let (depth, camera) = pipeline::load_view(&a.depth, &a.camera)?;
-    let opts =
-        PipelineOptions { n: a.n, top: a.top, verify: a.verify, resolution: a.resolution, seed: a.seed };
+    let opts = PipelineOptions {
+        n: a.n,
+        top: a.top,
+        verify: a.verify,
+        pool: a.pool,
+        resolution: a.resolution,
+        seed: a.seed,
+    };
     let mut run = run_pipeline(&depth, &camera, &a.depth.display().to_string(), &cm, &gm, &hand, &opts)?;
     run.timings.insert("model_load_s".into(), load_s);
     run.file.timings = Some(run.timings.clone());
@@ -701,6 +773,10 @@ pub struct EvalGraspArgs {
     /// Best predicted grasps checked on the true mesh per view.
     #[arg(long, default_value_t = 10)]
     top: usize,
+    /// Screen this many best predictions on the completed mesh first (as `grasp --verify
+    /// --pool`) and check the --top best of them (0: the --top best predictions).
+    #[arg(long, default_value_t = 0)]
+    pool: usize,
     /// Mesh extraction resolution of the completion.
     #[arg(long, default_value_t = 64)]
     resolution: usize,
@@ -762,21 +838,41 @@ pub fn run_eval(a: EvalGraspArgs) -> Result<()> {
         a.limit,
         a.seed,
     )?;
-    let opts = PipelineOptions { n: a.n, top: a.top, verify: false, resolution: a.resolution, seed: a.seed };
+    let opts = PipelineOptions {
+        n: a.n,
+        top: a.top.max(a.pool),
+        verify: false,
+        pool: 0,
+        resolution: a.resolution,
+        seed: a.seed,
+    };
     let mut rows = Vec::new();
     let skipped = crate::cmd::completion::for_each_case(&cases, |c| {
         let t = Instant::now();
-        let run = run_on_cloud(c.cloud, c.table_z, &cm, &gm, &hand, &opts)?;
-        let seconds = t.elapsed().as_secs_f64();
+        let mut run = run_on_cloud(c.cloud, c.table_z, &cm, &gm, &hand, &opts)?;
+        let mut seconds = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let on_completion = if run.completion.mesh.faces.is_empty() {
+            None
+        } else {
+            Some(screening_planner(&hand, &run.completion.mesh, c.table_z)?)
+        };
+        if let Some(p) = on_completion.as_ref().filter(|_| a.pool > a.top) {
+            run.predicted = screen(p, &hand, &run.predicted, a.top)?;
+        }
+        run.predicted.truncate(a.top);
+        if a.pool > a.top {
+            // The screening is part of the pipeline that produced the checked grasps.
+            seconds += t.elapsed().as_secs_f64();
+        }
         let checks = verify(&hand, &c.gt, c.table_z, &run.predicted)?;
         let k = checks.len().max(1) as f64;
         let frac = |f: &dyn Fn(&Verified) -> bool| checks.iter().filter(|(v, _)| f(v)).count() as f64 / k;
         // What `grasp --verify` writes: the fingers closed onto the completed mesh. Hands that
         // could not be freed there (or an empty completion) count as colliding.
-        let refined = if run.completion.mesh.faces.is_empty() {
-            vec![(Verified::default(), None); run.predicted.len()]
-        } else {
-            verify(&hand, &run.completion.mesh, c.table_z, &run.predicted)?
+        let refined = match &on_completion {
+            None => vec![(Verified::default(), None); run.predicted.len()],
+            Some(p) => verify_on(p, &hand, &run.predicted, None)?,
         };
         let gt = Planner::new(&hand, &c.gt, c.table_z, PlanParams::default())?;
         let closed: Vec<GraspRecord> = refined.iter().filter_map(|(_, r)| r.clone()).collect();
@@ -809,7 +905,7 @@ pub fn run_eval(a: EvalGraspArgs) -> Result<()> {
     let n = rows.len() as f64;
     let mean = |f: fn(&GraspEvalRow) -> f64| rows.iter().map(f).sum::<f64>() / n;
     let summary = serde_json::json!({
-        "views": rows.len(), "skipped": skipped, "top": a.top, "poses": a.n,
+        "views": rows.len(), "skipped": skipped, "top": a.top, "pool": a.pool, "poses": a.n,
         "force_closure": mean(|r| r.force_closure), "collision_free": mean(|r| r.collision_free),
         "force_closure_and_collision_free": mean(|r| r.force_closure_and_free),
         "approach_free": mean(|r| r.approach_free),
