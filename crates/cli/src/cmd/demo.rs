@@ -132,7 +132,9 @@ pub fn run(a: DemoArgs) -> Result<()> {
     camera.save(&a.out.join("camera.json"))?;
     save_mesh(&a.out.join("gt_mesh.ply"), &gt)?;
 
-    let (n, resolution) = if a.small { (100, 32) } else { (a.n, 128) };
+    // 64^3 as `complete`: the same accuracy as 128^3 with this model (docs/RESULTS.md) and a
+    // quarter of the triangles for the grasp verification to close fingers on.
+    let (n, resolution) = if a.small { (100, 32) } else { (a.n, 64) };
     let opts = PipelineOptions { n, top: a.top.max(1), verify: true, pool: a.pool, resolution, seed: a.seed };
     let mut run = run_pipeline(&depth, &camera, "demo depth", &cm, &gm, &hand, &opts)?;
     run.timings.insert("model_load_s".into(), load_s);
@@ -206,6 +208,15 @@ pub fn run(a: DemoArgs) -> Result<()> {
         load_s,
         eval_s,
         picture_s
+    );
+    println!(
+        "  on the completed mesh: planner setup {:.3} s, {} best predictions screened {:.3} s, top {} verified \
+         (fingers closed, epsilon, +-2 cm robustness) {:.3} s",
+        g("verify_setup_s"),
+        a.pool.min(n),
+        g("screen_s"),
+        a.top.max(1),
+        g("verify_s")
     );
     println!(
         "  completion vs truth: IoU {:.1} %, Chamfer-L1 {:.4} (x10 {:.3}), F1 {:.1} % ({} cloud points)",
