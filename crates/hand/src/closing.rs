@@ -22,7 +22,7 @@ use shapegrasp_geometry::math::{Pose, Vec3};
 
 use crate::collision::{Penetration, Scene};
 use crate::error::Result;
-use crate::model::{Drive, Hand, JointKind};
+use crate::model::{ClosingMode, Drive, Hand, JointKind};
 
 /// Parameters of [`Hand::close`]. Distances in metres.
 #[derive(Clone, Debug, PartialEq)]
@@ -43,6 +43,9 @@ pub struct CloseParams {
     pub far: f32,
     /// Most conservative-advancement steps per finger (default 400).
     pub max_steps: usize,
+    /// Largest joint step of [`ClosingMode::Level`] closing (radians; default 0.05): the tip
+    /// follows its level line to second order in this.
+    pub level_step: f32,
 }
 
 impl Default for CloseParams {
@@ -55,6 +58,7 @@ impl Default for CloseParams {
             central_radius: 0.01,
             far: 0.03,
             max_steps: 400,
+            level_step: 0.05,
         }
     }
 }
@@ -96,6 +100,8 @@ pub struct ClosedGrasp {
     /// The configuration the closing started from (after clamping to the limits): re-closing
     /// from it reproduces the grasp (the robustness check does, on shifted objects).
     pub q_start: Vec<f32>,
+    /// How the fingers closed (re-closing uses the same mode).
+    pub mode: ClosingMode,
 }
 
 impl ClosedGrasp {
@@ -114,6 +120,8 @@ struct Scratch {
     lb: Vec<f32>,
     exact: Vec<f32>,
     speed: Vec<f32>,
+    /// Per dof: d(tip height)/d(q) of level closing (zero outside the finger's closing dofs).
+    grad: Vec<f32>,
 }
 
 impl Hand {
@@ -193,12 +201,25 @@ impl Hand {
     }
 
     /// Backs off if needed, then closes every finger from configuration `q_start` (see the
-    /// module docs). `None` when the hand cannot be freed within `params.max_backoff`.
+    /// module docs) at the fingers' fixed closing velocities ([`ClosingMode::Joint`]). `None`
+    /// when the hand cannot be freed within `params.max_backoff`.
     pub fn close(
         &self,
         scene: &Scene,
         palm_pose: &Pose,
         q_start: &[f32],
+        params: &CloseParams,
+    ) -> Result<Option<ClosedGrasp>> {
+        self.close_mode(scene, palm_pose, q_start, ClosingMode::Joint, params)
+    }
+
+    /// [`Hand::close`] with a closing mode (e.g. a [`crate::Posture`]'s).
+    pub fn close_mode(
+        &self,
+        scene: &Scene,
+        palm_pose: &Pose,
+        q_start: &[f32],
+        mode: ClosingMode,
         params: &CloseParams,
     ) -> Result<Option<ClosedGrasp>> {
         self.check_config(q_start)?;
@@ -214,12 +235,14 @@ impl Hand {
             lb: vec![0.0; self.links.len()],
             exact: vec![0.0; self.links.len()],
             speed: vec![0.0; self.links.len()],
+            grad: vec![0.0; self.dof()],
         };
         for fi in 0..self.fingers.len() {
             steps += self.close_finger(
                 fi,
                 scene,
                 &palm,
+                mode,
                 &mut q,
                 params,
                 &mut poses,
@@ -246,6 +269,7 @@ impl Hand {
             penetration,
             steps,
             q_start,
+            mode,
         }))
     }
 
@@ -257,6 +281,7 @@ impl Hand {
         fi: usize,
         scene: &Scene,
         palm: &Pose,
+        mode: ClosingMode,
         q: &mut [f32],
         params: &CloseParams,
         poses: &mut [Pose],
@@ -270,6 +295,7 @@ impl Hand {
         scratch.lb.iter_mut().for_each(|v| *v = f32::NEG_INFINITY);
         active.iter_mut().for_each(|a| *a = false);
         vel.iter_mut().for_each(|v| *v = 0.0);
+        scratch.grad.iter_mut().for_each(|g| *g = 0.0);
         for &(d, v) in &finger.closing {
             if v != 0.0 {
                 vel[d] = v;
@@ -278,11 +304,35 @@ impl Hand {
             }
         }
         let tol = params.touch_tolerance;
+        // Level closing: the tip's start height along the axis (world, at the fixed palm pose).
+        let level = match (mode, finger.tip) {
+            (ClosingMode::Level { axis }, Some(tip)) if finger.closing.len() >= 2 => {
+                self.forward_into(q, palm, poses);
+                let axis = palm.rotation * axis;
+                Some((axis, tip, axis.dot(poses[tip.0].transform_point(tip.1))))
+            }
+            _ => None,
+        };
+        let mut level_cc = f32::INFINITY;
         for step in 0..params.max_steps {
             if !active.iter().any(|&a| a) {
                 return step;
             }
             self.forward_into(q, palm, poses);
+            let level_now = level.is_some() && finger.closing.iter().all(|&(d, v)| v == 0.0 || active[d]);
+            if let Some((axis, tip, _)) = level
+                && level_now
+            {
+                match self.level_velocities(finger, poses, axis, tip, vel, &mut scratch.grad) {
+                    Some(cc) => level_cc = cc,
+                    None => return step,
+                }
+            } else if level.is_some() {
+                scratch.grad.iter_mut().for_each(|g| *g = 0.0);
+                for &(d, v) in &finger.closing {
+                    vel[d] = v;
+                }
+            }
             let mut dt = f32::INFINITY;
             let mut moving_any = false;
             for &l in &finger.links {
@@ -347,11 +397,17 @@ impl Hand {
             }
             // Joint limits.
             for d in 0..self.dof() {
-                if active[d] {
+                if active[d] && vel[d] != 0.0 {
                     let dof = &self.dofs[d];
                     let t =
                         if vel[d] > 0.0 { (dof.upper - q[d]) / vel[d] } else { (dof.lower - q[d]) / vel[d] };
                     dt = dt.min(t.max(0.0));
+                }
+            }
+            if level.is_some() {
+                let vmax = finger.closing.iter().map(|&(d, _)| vel[d].abs()).fold(0.0f32, f32::max);
+                if vmax > 0.0 {
+                    dt = dt.min(params.level_step / vmax);
                 }
             }
             if !dt.is_finite() {
@@ -361,17 +417,98 @@ impl Hand {
                 scratch.lb[l] -= scratch.speed[l] * dt;
                 scratch.speed[l] = 0.0;
             }
+            let mut limit = false;
             for d in 0..self.dof() {
                 if active[d] {
                     let dof = &self.dofs[d];
                     q[d] = (q[d] + vel[d] * dt).clamp(dof.lower, dof.upper);
                     if (vel[d] > 0.0 && q[d] >= dof.upper) || (vel[d] < 0.0 && q[d] <= dof.lower) {
                         active[d] = false;
+                        limit = true;
                     }
+                }
+            }
+            if let Some((axis, tip, h0)) = level
+                && level_now
+            {
+                // A Newton step along the height gradient takes out the drift of the move.
+                self.forward_into(q, palm, poses);
+                let h = axis.dot(poses[tip.0].transform_point(tip.1));
+                let fix = (h0 - h) / level_cc;
+                for &(d, _) in &finger.closing {
+                    let dof = &self.dofs[d];
+                    q[d] = (q[d] + fix * scratch.grad[d]).clamp(dof.lower, dof.upper);
+                }
+                if limit {
+                    // The level line ends at a joint limit: the finger stops there.
+                    return step + 1;
                 }
             }
         }
         params.max_steps
+    }
+
+    /// Level closing ([`ClosingMode::Level`]) of `finger` at link poses `poses`: writes into
+    /// `grad` the gradient of the tip height (world `axis`) per closing dof, and into `vel` the
+    /// finger's fixed closing velocities minus their component along that gradient, rescaled to
+    /// the fixed velocities' largest magnitude. Returns the squared gradient norm, or `None`
+    /// when the closing motion is (nearly) all height change (the finger cannot close level).
+    fn level_velocities(
+        &self,
+        finger: &crate::model::Finger,
+        poses: &[Pose],
+        axis: Vec3,
+        tip: (usize, Vec3),
+        vel: &mut [f32],
+        grad: &mut [f32],
+    ) -> Option<f32> {
+        let p = poses[tip.0].transform_point(tip.1);
+        for &(d, _) in &finger.closing {
+            grad[d] = 0.0;
+        }
+        for &j in &self.links[tip.0].chain {
+            let joint = &self.joints[j];
+            let (d, mul) = match joint.drive {
+                Drive::Actuated(d) => (d, 1.0),
+                Drive::Mimic { dof, multiplier, .. } => (dof, multiplier),
+                Drive::Fixed => continue,
+            };
+            if !finger.closing.iter().any(|&(fd, _)| fd == d) {
+                continue;
+            }
+            let frame = poses[joint.parent] * joint.origin;
+            let w = frame.rotation * joint.axis;
+            let dp = match joint.kind {
+                JointKind::Revolute => w.cross(p - frame.translation),
+                JointKind::Prismatic => w,
+                JointKind::Fixed => continue,
+            };
+            grad[d] += mul * axis.dot(dp);
+        }
+        let (mut cc, mut cv, mut vmax) = (0.0f32, 0.0f32, 0.0f32);
+        for &(d, v) in &finger.closing {
+            cc += grad[d] * grad[d];
+            cv += grad[d] * v;
+            vmax = vmax.max(v.abs());
+        }
+        if cc < 1e-12 {
+            for &(d, v) in &finger.closing {
+                vel[d] = v;
+            }
+            return Some(f32::INFINITY);
+        }
+        let mut pmax = 0.0f32;
+        for &(d, v) in &finger.closing {
+            vel[d] = v - cv / cc * grad[d];
+            pmax = pmax.max(vel[d].abs());
+        }
+        if pmax < 0.1 * vmax {
+            return None;
+        }
+        for &(d, _) in &finger.closing {
+            vel[d] *= vmax / pmax;
+        }
+        Some(cc)
     }
 
     /// Contacts of the hand (at world link poses `poses`) with the object: see the module docs.

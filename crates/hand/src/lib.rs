@@ -47,4 +47,6 @@ pub use closing::{CloseParams, ClosedGrasp, Contact};
 pub use collision::{Object, Penetration, Proximity, Scene};
 pub use error::{HandError, Result};
 pub use grid::{Bound, DistanceGrid};
-pub use model::{ContactPoint, Dof, Drive, Finger, Hand, Joint, JointKind, Link, Posture, Shape};
+pub use model::{
+    ClosingMode, ContactPoint, Dof, Drive, Finger, Hand, Joint, JointKind, Link, Posture, Shape,
+};

@@ -161,6 +161,28 @@ pub struct Finger {
     pub closing: Vec<(usize, f32)>,
     /// The links of the finger, base first (indices into [`Hand::links`]).
     pub links: Vec<usize>,
+    /// The fingertip point (sidecar `fingers[].tip`): link index and point in that link's frame
+    /// (metres). [`ClosingMode::Level`] keeps it at constant height.
+    pub tip: Option<(usize, Vec3)>,
+}
+
+/// How the fingers move while closing from a pre-grasp posture (sidecar `postures[].closing`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub enum ClosingMode {
+    /// Every finger's actuated joints move at its fixed closing velocities ([`Finger::closing`]).
+    #[default]
+    Joint,
+    /// Tabletop closing: while all of a finger's closing joints move, their velocities are the
+    /// fixed ones minus their component that would move the finger's [`Finger::tip`] along
+    /// `axis` (palm frame, unit; the posture's approach), re-solved at every step (planar IK of
+    /// the flexion joints, with a correction of the drift). The tip then moves at constant
+    /// height above a table the approach points at. The finger stops where a joint reaches a
+    /// limit on the line; once a link touches (stopping the joints that move it), the others
+    /// continue at their fixed velocities.
+    Level {
+        /// The direction along which the tips keep their coordinate (palm frame, unit).
+        axis: Vec3,
+    },
 }
 
 /// A kinematic hand model with collision proxies, ready for forward kinematics, collision
@@ -212,6 +234,8 @@ pub struct Posture {
     /// hand's `approach` unless the sidecar gives one: e.g. tilted so that a pinch's fingertips
     /// are level when this direction points down). Backing off still uses the hand's `approach`.
     pub approach: Vec3,
+    /// How the fingers close from this posture.
+    pub closing: ClosingMode,
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -258,6 +282,17 @@ struct PostureSpec {
     joints: BTreeMap<String, f32>,
     grasp_center: Option<[f32; 3]>,
     approach: Option<[f32; 3]>,
+    #[serde(default)]
+    closing: ClosingSpec,
+}
+
+/// Sidecar `postures[].closing`.
+#[derive(Deserialize, Default, Clone, Copy, PartialEq)]
+#[serde(rename_all = "lowercase")]
+enum ClosingSpec {
+    #[default]
+    Joint,
+    Level,
 }
 
 #[derive(Deserialize)]
@@ -265,6 +300,15 @@ struct PostureSpec {
 struct FingerSpec {
     name: String,
     closing: BTreeMap<String, f32>,
+    tip: Option<TipSpec>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TipSpec {
+    link: String,
+    #[serde(default)]
+    xyz: [f32; 3],
 }
 
 #[derive(Deserialize)]
@@ -741,7 +785,13 @@ impl Hand {
             }
             pregrasp[di] = v.clamp(dofs[di].lower, dofs[di].upper);
         }
-        let mut postures = vec![Posture { name: "open".into(), q: pregrasp.clone(), grasp_center, approach }];
+        let mut postures = vec![Posture {
+            name: "open".into(),
+            q: pregrasp.clone(),
+            grasp_center,
+            approach,
+            closing: ClosingMode::Joint,
+        }];
         for (pi, spec) in sc.postures.iter().enumerate() {
             let mut q = pregrasp.clone();
             for (name, &v) in &spec.joints {
@@ -776,11 +826,16 @@ impl Hand {
                 }
                 None => approach,
             };
+            let closing = match spec.closing {
+                ClosingSpec::Joint => ClosingMode::Joint,
+                ClosingSpec::Level => ClosingMode::Level { axis: posture_approach },
+            };
             postures.push(Posture {
                 name: spec.name.clone(),
                 q,
                 grasp_center: center,
                 approach: posture_approach,
+                closing,
             });
         }
         // Fingers.
@@ -801,7 +856,12 @@ impl Hand {
                             closing.push((d, 1.0));
                         }
                     }
-                    fingers.push(Finger { name: joints[first].name.clone(), closing, links: Vec::new() });
+                    fingers.push(Finger {
+                        name: joints[first].name.clone(),
+                        closing,
+                        links: Vec::new(),
+                        tip: None,
+                    });
                 }
             }
         } else {
@@ -824,7 +884,20 @@ impl Hand {
                     }
                     closing.push((di, v));
                 }
-                fingers.push(Finger { name: f.name.clone(), closing, links: Vec::new() });
+                let tip = match &f.tip {
+                    None => None,
+                    Some(t) => {
+                        let field = format!("fingers[{fi}].tip");
+                        let li = links.iter().position(|l| l.name == t.link).ok_or_else(|| {
+                            HandError::element(sc_path, format!("{field}.link"), "not a link of the URDF")
+                        })?;
+                        if !t.xyz.iter().all(|v| v.is_finite()) {
+                            return Err(HandError::element(sc_path, format!("{field}.xyz"), "is not finite"));
+                        }
+                        Some((li, v3(t.xyz)))
+                    }
+                };
+                fingers.push(Finger { name: f.name.clone(), closing, links: Vec::new(), tip });
             }
         }
         // A link belongs to the finger of the first actuated dof on its chain.
@@ -845,6 +918,28 @@ impl Hand {
             links[li].finger = finger;
             if let Some(fi) = finger {
                 fingers[fi].links.push(li);
+            }
+        }
+        for (fi, f) in fingers.iter().enumerate() {
+            if let Some((li, _)) = f.tip
+                && !f.links.contains(&li)
+            {
+                return Err(HandError::element(
+                    sc_path,
+                    format!("fingers[{fi}].tip.link"),
+                    "not a link of this finger",
+                ));
+            }
+        }
+        for (pi, p) in postures.iter().enumerate().skip(1) {
+            if matches!(p.closing, ClosingMode::Level { .. })
+                && let Some(f) = fingers.iter().find(|f| f.tip.is_none() && !f.closing.is_empty())
+            {
+                return Err(HandError::element(
+                    sc_path,
+                    format!("postures[{}].closing", pi - 1),
+                    format!("\"level\" needs a tip for every finger (finger \"{}\" has none)", f.name),
+                ));
             }
         }
         Ok(Hand {

@@ -118,7 +118,7 @@ fn dlr_hand_mesh_spans_the_hand() {
 #[test]
 fn dlr_pinch_posture_has_level_fingertips() {
     let h = dlr();
-    assert_eq!(h.postures.len(), 2);
+    assert_eq!(h.postures.len(), 3);
     let p = &h.postures[1];
     assert_eq!(p.name, "pinch");
     assert!(h.within_limits(&p.q, 1e-6));
@@ -151,4 +151,60 @@ fn dlr_central_contact_points_lie_along_each_phalanx_centre_line() {
             - central.iter().map(|c| c.position.y).fold(f32::INFINITY, f32::min);
         assert!(span >= 0.014, "{}: central points span {span} m", l.name);
     }
+}
+
+/// The sidecar's tabletop posture: with its approach pointing down, every distal phalanx points
+/// down (within 20 degrees) and the middle and thumb tips are level (within 3 mm) and 15-20 cm
+/// apart. Its level closing, with nothing in reach, keeps every fingertip (the distal capsule's
+/// end sphere centre) within 1 mm of its start height at every step while the tips travel at
+/// least 4 cm towards each other; the fixed-ratio closing from the same start lifts them by
+/// centimetres.
+#[test]
+fn dlr_tabletop_posture_closes_at_constant_fingertip_height() {
+    use shapegrasp_hand::ClosingMode;
+    let h = dlr();
+    let p = &h.postures[2];
+    assert_eq!(p.name, "tabletop");
+    assert_eq!(p.closing, ClosingMode::Level { axis: p.approach });
+    let pose =
+        h.pose_facing_posture(p.grasp_center, p.approach, Vec3::new(0.0, 0.0, 0.05), Vec3::NEG_Z, 0.4, 0.0);
+    let tips = |q: &[f32]| -> Vec<Vec3> {
+        let poses = h.forward(q, &pose).unwrap();
+        h.fingers
+            .iter()
+            .map(|f| {
+                let (l, t) = f.tip.unwrap();
+                poses[l].transform_point(t)
+            })
+            .collect()
+    };
+    let poses = h.forward(&p.q, &pose).unwrap();
+    for f in &h.fingers {
+        let (l, t) = f.tip.unwrap();
+        let dir = (poses[l].transform_point(t) - poses[l].translation).normalize();
+        assert!(dir.dot(Vec3::NEG_Z) > 20f32.to_radians().cos(), "{}: distal {dir:?}", f.name);
+    }
+    let start = tips(&p.q);
+    assert!((start[1].z - start[3].z).abs() < 0.003, "middle {} thumb {}", start[1].z, start[3].z);
+    let gap = |t: &[Vec3]| ((t[1] - t[3]) * Vec3::new(1.0, 1.0, 0.0)).length();
+    assert!((0.15..0.20).contains(&gap(&start)), "aperture {}", gap(&start));
+    // Nothing in reach: a small sphere far away, no table.
+    let far = shapegrasp_geometry::primitives::icosphere(0.01, 2)
+        .transformed(&shapegrasp_geometry::math::Mat4::from_translation(Vec3::splat(3.0)));
+    let object = Object::new(&far).unwrap();
+    let scene = Scene::new(&object);
+    let mut last = 0.0;
+    for steps in [1, 3, 6, 10, 20, 400] {
+        let params = CloseParams { max_steps: steps, ..CloseParams::default() };
+        let g = h.close_mode(&scene, &pose, &p.q, p.closing, &params).unwrap().unwrap();
+        let now = tips(&g.q);
+        for (f, (a, b)) in start.iter().zip(&now).enumerate() {
+            assert!((a.z - b.z).abs() < 1e-3, "{steps} steps, finger {f}: height {} -> {}", a.z, b.z);
+        }
+        last = gap(&now);
+    }
+    assert!(gap(&start) - last > 0.04, "tips closed from {} to {last}", gap(&start));
+    let g = h.close(&scene, &pose, &p.q, &CloseParams::default()).unwrap().unwrap();
+    let rise = tips(&g.q).iter().zip(&start).map(|(a, b)| (a.z - b.z).abs()).fold(0.0f32, f32::max);
+    assert!(rise > 0.02, "fixed ratios: tips move {rise} m in height");
 }

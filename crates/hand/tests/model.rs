@@ -231,3 +231,59 @@ fn sidecar_postures_default_to_the_pregrasp_and_are_checked() {
     assert!(e.contains("postures[0].approach"), "{e}");
     assert!(arm(Some(r#"{"postures": [{"joints": {}}]}"#)).is_err(), "a posture needs a name");
 }
+
+/// Level closing ([`ClosingMode::Level`]) of the planar arm: the tip keeps its coordinate along
+/// the posture's approach (palm y) while j1 and j2 (and the mimic j3) turn, so it runs along a
+/// straight line (analytic: the line y = y0), where fixed-ratio closing swings it along an arc.
+#[test]
+fn level_closing_keeps_the_tip_on_a_line() {
+    use shapegrasp_hand::{CloseParams, ClosingMode, Object, Scene};
+    let h = arm(Some(
+        r#"{"fingers": [{"name": "f", "closing": {"j1": 1.0, "j2": 0.5}, "tip": {"link": "tip"}}],
+            "postures": [{"name": "level", "joints": {"j1": 1.0, "j2": 0.2}, "approach": [0, 1, 0],
+                          "closing": "level"}]}"#,
+    ))
+    .unwrap();
+    let p = &h.postures[1];
+    assert_eq!(p.closing, ClosingMode::Level { axis: Vec3::Y });
+    assert_eq!(h.postures[0].closing, ClosingMode::Joint);
+    let far = shapegrasp_geometry::primitives::icosphere(0.01, 2)
+        .transformed(&shapegrasp_geometry::math::Mat4::from_translation(Vec3::splat(5.0)));
+    let object = Object::new(&far).unwrap();
+    let scene = Scene::new(&object);
+    let tip = |q: &[f32]| h.forward(q, &Pose::IDENTITY).unwrap()[h.link_index("tip").unwrap()].translation;
+    let start = tip(&p.q);
+    for steps in [2, 5, 10, 400] {
+        let params = CloseParams { max_steps: steps, ..CloseParams::default() };
+        let g = h.close_mode(&scene, &Pose::IDENTITY, &p.q, p.closing, &params).unwrap().unwrap();
+        let end = tip(&g.q);
+        assert!((end.y - start.y).abs() < 5e-4, "{steps} steps: y {} -> {}", start.y, end.y);
+        // Along the level line, the direction nearer the fixed closing velocities (1, 0.5).
+        let along = (g.q[0] - p.q[0]) + 0.5 * (g.q[1] - p.q[1]);
+        assert!(along > 0.0, "closes: {:?} -> {:?}", p.q, g.q);
+        if steps == 400 {
+            assert!((end.x - start.x).abs() > 0.1, "the tip travels: x {} -> {}", start.x, end.x);
+        }
+        assert_eq!(g.mode, p.closing);
+    }
+    // The same start closed at the fixed ratios leaves the line by centimetres.
+    let g = h.close(&scene, &Pose::IDENTITY, &p.q, &CloseParams::default()).unwrap().unwrap();
+    assert!((tip(&g.q).y - start.y).abs() > 0.02, "fixed ratios: y {} -> {}", start.y, tip(&g.q).y);
+    // Level closing needs a tip on every finger, on the finger's own links.
+    let e = arm(Some(
+        r#"{"fingers": [{"name": "f", "closing": {"j1": 1.0, "j2": 0.5}}],
+            "postures": [{"name": "level", "joints": {}, "closing": "level"}]}"#,
+    ))
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("hand.json") && e.contains("postures[0].closing"), "{e}");
+    let e = arm(Some(r#"{"fingers": [{"name": "f", "closing": {"j1": 1.0}, "tip": {"link": "base"}}]}"#))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("fingers[0].tip.link"), "{e}");
+    let e = arm(Some(r#"{"fingers": [{"name": "f", "closing": {"j1": 1.0}, "tip": {"link": "nope"}}]}"#))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("fingers[0].tip.link"), "{e}");
+    assert!(arm(Some(r#"{"postures": [{"name": "p", "joints": {}, "closing": "curl"}]}"#)).is_err());
+}

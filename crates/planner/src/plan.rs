@@ -34,7 +34,7 @@ use shapegrasp_geometry::Mesh;
 use shapegrasp_geometry::math::{Pose, Quat, Vec3};
 use shapegrasp_geometry::rng;
 use shapegrasp_geometry::sample::SurfaceSampler;
-use shapegrasp_hand::{CloseParams, ClosedGrasp, Hand, Object, Scene};
+use shapegrasp_hand::{CloseParams, ClosedGrasp, ClosingMode, Hand, Object, Scene};
 
 use crate::error::{PlannerError, Result};
 use crate::format::{ContactRecord, GraspFile, GraspRecord};
@@ -96,6 +96,13 @@ pub struct PlanParams {
     /// Extra pre-grasp postures ([`Hand::postures`] after the first) on a table start with the
     /// hand this far above it (0.005 m; see `Planner::candidate_from_above` (private)).
     pub table_clearance: f32,
+    /// The same for postures with level closing ([`ClosingMode::Level`]; 0.002 m): their tips
+    /// keep this height while they close, so it is the lowest contact height.
+    pub level_clearance: f32,
+    /// Largest tilt of a level posture's approach from straight down, in candidates and
+    /// (standard deviation) in search steps, which otherwise only turn it about the vertical
+    /// (0.05 rad: a 17 cm wide tabletop pinch stays level within 9 mm).
+    pub level_tilt: f32,
     /// Friction model of the final epsilon.
     pub friction: Friction,
     /// Friction cone edges during the search (4: a quarter of the hull work of 8).
@@ -122,6 +129,8 @@ impl Default for PlanParams {
             rotation_weight: 0.03,
             max_penetration: 1e-3,
             table_clearance: 5e-3,
+            level_clearance: 2e-3,
+            level_tilt: 0.05,
             friction: Friction::default(),
             search_edges: 4,
             robustness: Some(RobustnessParams::default()),
@@ -147,6 +156,8 @@ impl PlanParams {
             self.rotation_weight,
             self.max_penetration,
             self.table_clearance,
+            self.level_clearance,
+            self.level_tilt,
         ]
         .iter()
         .all(|x| x.is_finite() && *x >= 0.0);
@@ -336,7 +347,7 @@ impl<'a> Planner<'a> {
     fn close(&self, scene: &Scene, pose: &Pose, posture: usize) -> Result<Option<ClosedGrasp>> {
         let q = self.preshape_posture(pose, posture);
         self.hand
-            .close(scene, pose, &q, &self.params.close)
+            .close_mode(scene, pose, &q, self.hand.postures[posture].closing, &self.params.close)
             .map_err(|e| PlannerError::invalid("finger closing", e.to_string()))
     }
 
@@ -497,7 +508,9 @@ impl<'a> Planner<'a> {
         let mut poses = vec![Pose::IDENTITY; self.hand.links.len()];
         let (center, approach) =
             (self.hand.postures[posture].grasp_center, self.hand.postures[posture].approach);
-        let tilt = self.params.approach_jitter * r.random::<f32>().sqrt();
+        let jitter =
+            if self.level_on_table(posture) { self.params.level_tilt } else { self.params.approach_jitter };
+        let tilt = jitter * r.random::<f32>().sqrt();
         let axis = Quat::from_rotation_z(std::f32::consts::TAU * r.random::<f32>()) * Vec3::X;
         let dir = Quat::from_axis_angle(axis, tilt) * Vec3::NEG_Z;
         let roll = std::f32::consts::TAU * r.random::<f32>();
@@ -517,7 +530,12 @@ impl<'a> Planner<'a> {
         let scene = Scene::new(&self.object).with_table(table_z);
         let mut gap = f32::INFINITY;
         let mut q = self.hand.postures[posture].q.clone();
-        for k in 0..=LIFT_SWEEP_STEPS {
+        // Level closing keeps the tips at their start height: the start posture is the sweep.
+        let (sweep, want) = match self.hand.postures[posture].closing {
+            ClosingMode::Joint => (LIFT_SWEEP_STEPS, self.params.table_clearance),
+            ClosingMode::Level { .. } => (0, self.params.level_clearance),
+        };
+        for k in 0..=sweep {
             if k > 0 {
                 for finger in &self.hand.fingers {
                     let vmax = finger.closing.iter().map(|&(_, v)| v.abs()).fold(0.0f32, f32::max);
@@ -535,15 +553,25 @@ impl<'a> Planner<'a> {
                 gap = gap.min(self.hand.link_table_gap(l, p, &scene));
             }
         }
-        let want = self.params.table_clearance;
         Pose::from_parts(pose.translation + Vec3::Z * (want - gap), pose.rotation)
+    }
+
+    /// Whether posture `posture` closes level ([`ClosingMode::Level`]) above a table.
+    fn level_on_table(&self, posture: usize) -> bool {
+        self.table_z.is_some() && matches!(self.hand.postures[posture].closing, ClosingMode::Level { .. })
     }
 
     fn perturb(&self, pose: &Pose, posture: usize, scale: f32, r: &mut rng::Rng) -> Pose {
         let grasp_center = self.hand.postures[posture].grasp_center;
         let center = pose.transform_point(grasp_center);
         let dt = self.params.step_translation * scale * Vec3::new(gauss(r), gauss(r), gauss(r));
-        let dq = Quat::from_axis_angle(random_unit(r), self.params.step_rotation * scale * gauss(r));
+        let dq = if self.level_on_table(posture) {
+            // Level tips stay level: turn about the vertical, tilt only by `level_tilt`.
+            let tilt = Quat::from_axis_angle(random_unit(r), self.params.level_tilt * scale * gauss(r));
+            tilt * Quat::from_rotation_z(self.params.step_rotation * scale * gauss(r))
+        } else {
+            Quat::from_axis_angle(random_unit(r), self.params.step_rotation * scale * gauss(r))
+        };
         let rotation = (dq * pose.rotation).normalize();
         let new_center = center + dt;
         Pose::from_parts(new_center - rotation * grasp_center, rotation)
@@ -620,7 +648,7 @@ impl<'a> Planner<'a> {
                 // Re-closed from the grasp's own start posture at its (backed-off) palm pose.
                 let again = self
                     .hand
-                    .close(&scene, &closed.palm_pose, &closed.q_start, &self.params.close)
+                    .close_mode(&scene, &closed.palm_pose, &closed.q_start, closed.mode, &self.params.close)
                     .map_err(|e| PlannerError::invalid("finger closing", e.to_string()))?;
                 let check = match again {
                     None => ShiftCheck {

@@ -154,7 +154,9 @@ fn robustness_rules_follow_the_touching_fingers() {
 /// table. Every returned grasp is within the 1 mm penetration limit of object and table.
 #[test]
 fn dlr_pinches_a_flat_box_on_the_table() {
-    let hand = dlr();
+    // The open and pinch postures only (the tabletop posture is tested on its own).
+    let mut hand = dlr();
+    hand.postures.truncate(2);
     let mesh = primitives::cuboid(Vec3::new(0.09, 0.06, 0.025));
     let mesh = mesh.transformed(&Mat4::from_translation(Vec3::new(0.0, 0.0, 0.0125)));
     let params = PlanParams { num_grasps: 3, chains: 12, robustness: None, ..PlanParams::default() };
@@ -198,7 +200,9 @@ fn zero_shift_recloses_to_the_same_grasp() {
 /// rising sweep of the fingertips on one side, which close past it to their limits.
 #[test]
 fn dlr_fingertip_pinch_on_a_thin_box_is_devalued() {
-    let hand = dlr();
+    // The open and pinch postures only (the tabletop posture is tested on its own).
+    let mut hand = dlr();
+    hand.postures.truncate(2);
     let mesh = primitives::cuboid(Vec3::new(0.12, 0.07, 0.018));
     let mesh = mesh.transformed(&Mat4::from_translation(Vec3::new(0.0, 0.0, 0.009)));
     let params = PlanParams { num_grasps: 4, chains: 12, ..PlanParams::default() };
@@ -220,4 +224,28 @@ fn dlr_fingertip_pinch_on_a_thin_box_is_devalued() {
         let swept_past = checks[..4].iter().any(|c| c.lost_fingers.iter().any(|&f| !c.touching[f]));
         assert!(swept_past, "{checks:?}");
     }
+}
+
+/// A 2 cm cube on the table (a die): the open and pinch postures give no force-closure grasp
+/// (their fingertips sweep over it or stop on the table); the tabletop posture's level closing
+/// moves the fingertips along the table, 2 mm above it, onto its sides. Every returned grasp is
+/// within the 1 mm penetration limit of object and table, with no contact below 1 mm height.
+#[test]
+fn dlr_tabletop_posture_grasps_a_small_cube() {
+    let hand = dlr();
+    assert_eq!(hand.postures[2].name, "tabletop");
+    let mesh =
+        primitives::cuboid(Vec3::splat(0.02)).transformed(&Mat4::from_translation(Vec3::new(0.0, 0.0, 0.01)));
+    let params = PlanParams { num_grasps: 4, chains: 12, robustness: None, ..PlanParams::default() };
+    let (grasps, stats) = Planner::new(&hand, &mesh, Some(0.0), params.clone()).unwrap().plan(1).unwrap();
+    let level: Vec<_> = grasps.iter().filter(|g| g.epsilon > 0.0 && g.posture == 2).collect();
+    assert!(!level.is_empty(), "no tabletop grasp: {stats:?}");
+    for g in &grasps {
+        assert!(g.closed.penetration.table <= 1e-3 && g.closed.penetration.object <= 1e-3);
+        assert!(g.closed.contacts.iter().all(|c| c.point.z > 1e-3), "contact on the table face");
+    }
+    let mut without = hand.clone();
+    without.postures.truncate(2);
+    let (grasps, _) = Planner::new(&without, &mesh, Some(0.0), params).unwrap().plan(1).unwrap();
+    assert!(grasps.is_empty(), "{} force-closure grasps without the tabletop posture", grasps.len());
 }
