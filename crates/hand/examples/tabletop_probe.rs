@@ -1,21 +1,24 @@
 //! Design aid for a tabletop pre-grasp posture of the DLR hand (fingertips pointing down, level):
-//! `cargo run --release -p shapegrasp-hand --example tabletop_probe -- [MIN_SEP]`.
+//! `cargo run --release -p shapegrasp-hand --example tabletop_probe -- [MIN_SEP MAX_SEP]`.
 //! For each tilt of the approach in the palm's x-y plane, scans the finger flexion (j1, j2; the
 //! three fingers share it) and the thumb flexion for postures whose distal links point down
 //! (within 20 degrees), whose other links stay 8 mm above the tip spheres, whose palm stays 35 mm
 //! above them, and whose middle and thumb tips are level (within 2 mm); prints the widest ones
 //! (horizontal middle-thumb tip distance at least MIN_SEP metres). Heights are along the
-//! approach.
+//! approach. Ranked by how far past the midpoint both tips can close level (nothing in reach)
+//! before a joint limit ends their line: `-- [MIN_SEP] [MAX_SEP]`.
 
 use std::path::Path;
 
 use shapegrasp_geometry::math::{Pose, Vec3};
-use shapegrasp_hand::Hand;
 use shapegrasp_hand::collision::shape_table_gap;
+use shapegrasp_hand::{CloseParams, ClosingMode, Hand, Object, Scene};
 
 struct Option1 {
     q: (f32, f32),
     tip: Vec3,
+    /// The tip where level closing (nothing in reach) ends.
+    end: Vec3,
     /// Lowest point of the tip sphere.
     tip_low: f32,
     /// Lowest point of the other links of the finger.
@@ -26,6 +29,11 @@ struct Option1 {
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let min_sep: f32 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(0.10);
+    let max_sep: f32 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(0.20);
+    let far = shapegrasp_geometry::primitives::icosphere(0.01, 2)
+        .transformed(&shapegrasp_geometry::math::Mat4::from_translation(Vec3::splat(3.0)));
+    let object = Object::new(&far).unwrap();
+    let scene = Scene::new(&object);
     let hand = Hand::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../hands/dlr_hand2")).unwrap();
     let dof = |n: &str| hand.dof_index(n).unwrap();
     let fingers = ["index", "middle", "ring", "thumb"];
@@ -103,7 +111,15 @@ fn main() {
                     if palm_low < tip_low + 0.035 {
                         continue;
                     }
-                    opts[k].push(Option1 { q: (a, b), tip, tip_low, rest_low, tilt: tilt_deg as f32 });
+                    let mut posture = hand.postures[2].clone();
+                    posture.q = q.clone();
+                    posture.closing = ClosingMode::Level { axis: approach };
+                    let g = hand
+                        .close_mode(&scene, &pose, &posture.q, posture.closing, &CloseParams::default())
+                        .unwrap()
+                        .unwrap();
+                    let end = hand.forward(&g.q, &pose).unwrap()[tl].transform_point(tp);
+                    opts[k].push(Option1 { q: (a, b), tip, end, tip_low, rest_low, tilt: tilt_deg as f32 });
                 }
             }
         }
@@ -112,14 +128,19 @@ fn main() {
                 if (m.tip_low - t.tip_low).abs() > 0.002 {
                     continue;
                 }
-                let sep = Vec3::new(m.tip.x - t.tip.x, m.tip.y - t.tip.y, 0.0).length();
-                if sep < min_sep {
+                let flat = Vec3::new(1.0, 1.0, 0.0);
+                let sep = ((m.tip - t.tip) * flat).length();
+                if sep < min_sep || sep > max_sep {
                     continue;
                 }
+                let u = ((t.tip - m.tip) * flat).normalize();
+                let (tm, tt) = ((m.end - m.tip).dot(u), (t.end - t.tip).dot(-u));
+                // How far past the midpoint each tip can close level (the smaller of the two).
+                let margin = tm.min(tt) - 0.5 * sep;
                 best.push((
-                    sep,
+                    margin,
                     format!(
-                        "tilt {:>3} deg sep {:.3} fingers j1 {:.2} j2 {:.2} thumb j1 {:.2} j2 {:.2} tip_low m {:.3} t {:.3} rest m {:.3} t {:.3} tip m {:?} t {:?}",
+                        "margin {margin:.3} travel m {tm:.3} t {tt:.3} tilt {:>3} deg sep {:.3} fingers j1 {:.2} j2 {:.2} thumb j1 {:.2} j2 {:.2} tip_low m {:.3} t {:.3} rest m {:.3} t {:.3} tip m {:?} t {:?}",
                         m.tilt, sep, m.q.0, m.q.1, t.q.0, t.q.1, m.tip_low, t.tip_low, m.rest_low, t.rest_low, m.tip, t.tip
                     ),
                 ));

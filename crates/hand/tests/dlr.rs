@@ -154,8 +154,8 @@ fn dlr_central_contact_points_lie_along_each_phalanx_centre_line() {
 }
 
 /// The sidecar's tabletop posture: with its approach pointing down, every distal phalanx points
-/// down (within 20 degrees) and the middle and thumb tips are level (within 3 mm) and 15-20 cm
-/// apart. Its level closing, with nothing in reach, keeps every fingertip (the distal capsule's
+/// down (within 20 degrees) and the middle and thumb tips are level (within 3 mm) and 17-22 cm
+/// apart (19.5 cm). Its level closing, with nothing in reach, keeps every fingertip (the distal capsule's
 /// end sphere centre) within 1 mm of its start height at every step while the tips travel at
 /// least 4 cm towards each other; the fixed-ratio closing from the same start lifts them by
 /// centimetres.
@@ -187,7 +187,7 @@ fn dlr_tabletop_posture_closes_at_constant_fingertip_height() {
     let start = tips(&p.q);
     assert!((start[1].z - start[3].z).abs() < 0.003, "middle {} thumb {}", start[1].z, start[3].z);
     let gap = |t: &[Vec3]| ((t[1] - t[3]) * Vec3::new(1.0, 1.0, 0.0)).length();
-    assert!((0.15..0.20).contains(&gap(&start)), "aperture {}", gap(&start));
+    assert!((0.17..0.22).contains(&gap(&start)), "aperture {}", gap(&start));
     // Nothing in reach: a small sphere far away, no table.
     let far = shapegrasp_geometry::primitives::icosphere(0.01, 2)
         .transformed(&shapegrasp_geometry::math::Mat4::from_translation(Vec3::splat(3.0)));

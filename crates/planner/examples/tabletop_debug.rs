@@ -52,6 +52,17 @@ fn main() {
             .iter()
             .map(|k| format!("{}@{:.1}mm nz{:.2}", hand.links[k.link].name, k.point.z * 1e3, k.normal.z))
             .collect();
+        let j = |n: &str| hand.dof_index(n).unwrap();
+        let qs = |v: &[f32]| {
+            format!(
+                "[{:.2} {:.2} | {:.2} {:.2}]",
+                v[j("middle_j1")],
+                v[j("middle_j2")],
+                v[j("thumb_j1")],
+                v[j("thumb_j2")]
+            )
+        };
+        println!("  middle j1 j2 | thumb j1 j2: {} -> {}", qs(&c.q_start), qs(&c.q));
         println!(
             "roll {roll_deg:>3}: backoff {:.3} fingers {:?} eps {q:.4} pen obj {:.2} table {:.2} mm | {}",
             c.backoff,

@@ -103,6 +103,10 @@ pub struct PlanParams {
     /// (standard deviation) in search steps, which otherwise only turn it about the vertical
     /// (0.05 rad: a 17 cm wide tabletop pinch stays level within 9 mm).
     pub level_tilt: f32,
+    /// Share of a level posture's candidates turned about the vertical so that its fingertips
+    /// close across the object's narrow horizontal side ([`narrow_horizontal_axis`]; 0.5); the
+    /// others get a random roll.
+    pub narrow_share: f32,
     /// Friction model of the final epsilon.
     pub friction: Friction,
     /// Friction cone edges during the search (4: a quarter of the hull work of 8).
@@ -131,6 +135,7 @@ impl Default for PlanParams {
             table_clearance: 5e-3,
             level_clearance: 2e-3,
             level_tilt: 0.05,
+            narrow_share: 0.5,
             friction: Friction::default(),
             search_edges: 4,
             robustness: Some(RobustnessParams::default()),
@@ -158,6 +163,7 @@ impl PlanParams {
             self.table_clearance,
             self.level_clearance,
             self.level_tilt,
+            self.narrow_share,
         ]
         .iter()
         .all(|x| x.is_finite() && *x >= 0.0);
@@ -286,8 +292,68 @@ pub struct Planner<'a> {
     /// Highest world z of the object (m).
     top_z: f32,
     surface: SurfaceSampler,
+    /// The object's narrow horizontal direction (world, unit; [`narrow_horizontal_axis`]).
+    narrow: Vec3,
+    /// Per posture: the principal direction of its fingertips across its approach (palm frame).
+    tip_spread: Vec<Vec3>,
     /// The parameters.
     pub params: PlanParams,
+}
+
+/// Noise of the turn that aligns a level candidate's tips with the object's narrow side (rad).
+const NARROW_JITTER: f32 = 0.15;
+
+/// The minor principal axis of the mesh's vertices projected on the horizontal plane (world,
+/// unit; x for an isotropic or empty mesh): the direction in which an elongated object lying on
+/// the table is narrow.
+pub fn narrow_horizontal_axis(mesh: &Mesh) -> Vec3 {
+    let n = mesh.vertices.len().max(1) as f64;
+    let (mut mx, mut my) = (0.0f64, 0.0f64);
+    for v in &mesh.vertices {
+        mx += v.x as f64;
+        my += v.y as f64;
+    }
+    let (mx, my) = (mx / n, my / n);
+    let (mut sxx, mut sxy, mut syy) = (0.0f64, 0.0f64, 0.0f64);
+    for v in &mesh.vertices {
+        let (dx, dy) = (v.x as f64 - mx, v.y as f64 - my);
+        sxx += dx * dx;
+        sxy += dx * dy;
+        syy += dy * dy;
+    }
+    // The eigenvector of the smaller eigenvalue of [[sxx, sxy], [sxy, syy]] is at angle
+    // theta + pi/2, theta = atan2(2 sxy, sxx - syy) / 2 being the major axis.
+    let theta = 0.5 * (2.0 * sxy).atan2(sxx - syy) + std::f64::consts::FRAC_PI_2;
+    if !theta.is_finite() {
+        return Vec3::X;
+    }
+    Vec3::new(theta.cos() as f32, theta.sin() as f32, 0.0)
+}
+
+/// The principal direction of a posture's fingertips ([`shapegrasp_hand::Finger::tip`]) in the
+/// plane across its approach (palm frame, unit; the approach's any orthonormal vector for hands
+/// without tips).
+fn tip_spread(hand: &Hand, posture: &shapegrasp_hand::Posture) -> Vec3 {
+    let fallback = posture.approach.any_orthonormal_vector();
+    let Ok(poses) = hand.forward(&posture.q, &Pose::IDENTITY) else { return fallback };
+    let a = posture.approach;
+    let tips: Vec<Vec3> = hand
+        .fingers
+        .iter()
+        .filter_map(|f| f.tip.map(|(l, t)| poses[l].transform_point(t)))
+        .map(|p| p - a * p.dot(a))
+        .collect();
+    if tips.len() < 2 {
+        return fallback;
+    }
+    let mean = tips.iter().copied().sum::<Vec3>() / tips.len() as f32;
+    // Power iteration on the 3x3 scatter matrix (rank <= 2: the points lie across `a`).
+    let scatter = |v: Vec3| tips.iter().map(|p| (*p - mean) * (*p - mean).dot(v)).sum::<Vec3>();
+    let mut v = (tips[tips.len() - 1] - tips[0]).normalize_or(fallback);
+    for _ in 0..32 {
+        v = scatter(v).normalize_or(fallback);
+    }
+    v
 }
 
 impl<'a> Planner<'a> {
@@ -305,7 +371,9 @@ impl<'a> Planner<'a> {
         let surface =
             SurfaceSampler::new(mesh).map_err(|e| PlannerError::invalid("object mesh", e.to_string()))?;
         let top_z = mesh.aabb().map_or(0.0, |b| b.max.z);
-        Ok(Self { hand, mesh, object, mass, table_z, top_z, surface, params })
+        let narrow = narrow_horizontal_axis(mesh);
+        let tip_spread = hand.postures.iter().map(|p| tip_spread(hand, p)).collect();
+        Ok(Self { hand, mesh, object, mass, table_z, top_z, surface, narrow, tip_spread, params })
     }
 
     /// The object's mass properties.
@@ -517,7 +585,17 @@ impl<'a> Planner<'a> {
         let com = self.mass.center_of_mass.as_vec3();
         let spread = 0.2 * self.mass.radius as f32;
         let target = Vec3::new(com.x + spread * gauss(r), com.y + spread * gauss(r), self.top_z);
-        let pose = self.hand.pose_facing_posture(center, approach, target, dir, roll, 0.0);
+        let mut pose = self.hand.pose_facing_posture(center, approach, target, dir, roll, 0.0);
+        if self.level_on_table(posture) && r.random::<f32>() < self.params.narrow_share {
+            // Turn about the vertical so that the tips close across the object's narrow side.
+            let w = pose.rotation * self.tip_spread[posture];
+            let n = self.narrow;
+            let angle = (w.x * n.y - w.y * n.x).atan2(w.x * n.x + w.y * n.y) + NARROW_JITTER * gauss(r);
+            let turn = Quat::from_rotation_z(angle);
+            let c = pose.transform_point(center);
+            let rotation = (turn * pose.rotation).normalize();
+            pose = Pose::from_parts(c - rotation * center, rotation);
+        }
         self.lift_above_table(pose, posture, table_z, &mut poses)
     }
 

@@ -249,3 +249,15 @@ fn dlr_tabletop_posture_grasps_a_small_cube() {
     let (grasps, _) = Planner::new(&without, &mesh, Some(0.0), params).unwrap().plan(1).unwrap();
     assert!(grasps.is_empty(), "{} force-closure grasps without the tabletop posture", grasps.len());
 }
+
+/// The narrow horizontal axis of a 20 x 2 x 1.6 cm stick turned by 30 degrees about z is its
+/// 2 cm side, at 120 degrees (up to sign), to 1e-3.
+#[test]
+fn narrow_axis_of_a_turned_stick() {
+    let a = 30f32.to_radians();
+    let mesh = primitives::cuboid(Vec3::new(0.20, 0.02, 0.016))
+        .transformed(&(Mat4::from_translation(Vec3::new(0.3, -0.1, 0.008)) * Mat4::from_rotation_z(a)));
+    let n = shapegrasp_planner::plan::narrow_horizontal_axis(&mesh);
+    let want = Vec3::new(-a.sin(), a.cos(), 0.0);
+    assert!((n.dot(want).abs() - 1.0).abs() < 1e-3 && n.z == 0.0, "{n:?}");
+}
