@@ -1,5 +1,5 @@
 //! Planner report over a folder of meshes (the YCB test objects):
-//! `cargo run --release -p shapegrasp-planner --example ycb_report -- DIR [HAND] [N] [CHAINS] [MAX_OBJECTS]`.
+//! `cargo run --release -p shapegrasp-planner --example ycb_report -- DIR [HAND] [N] [CHAINS] [MAX_OBJECTS] [SEED]`.
 //! Per object: grasps found, force-closure grasps (epsilon > 0), robust grasps, worst hand-object
 //! and hand-table penetration of the returned grasps, seconds; then the force-closure rate (share
 //! of objects with at least one force-closure grasp within 1 mm penetration).
@@ -19,6 +19,7 @@ fn main() {
     let n: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(10);
     let chains: usize = args.get(4).and_then(|s| s.parse().ok()).unwrap_or(24);
     let max: usize = args.get(5).and_then(|s| s.parse().ok()).unwrap_or(usize::MAX);
+    let seed: u64 = args.get(6).and_then(|s| s.parse().ok()).unwrap_or(0);
     let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
         .expect("mesh folder")
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -40,7 +41,7 @@ fn main() {
         let table = mesh.aabb().map(|b| b.min.z);
         let params = PlanParams { num_grasps: n, chains, ..PlanParams::default() };
         let t = Instant::now();
-        let res = Planner::new(&hand, &mesh, table, params).and_then(|p| p.plan(0));
+        let res = Planner::new(&hand, &mesh, table, params).and_then(|p| p.plan(seed));
         let (grasps, stats) = match res {
             Ok(r) => r,
             Err(e) => {

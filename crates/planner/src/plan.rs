@@ -6,9 +6,12 @@
 //!    the approach axis, the hand's grasp centre a random depth (up to `max_depth` object radii)
 //!    behind the point ([`Hand::pose_facing`]), from where closing backs the hand off to first
 //!    contact. Hands with extra pre-grasp postures ([`Hand::postures`], e.g. the DLR hand's
-//!    fingertip pinch for objects low on the table) start chain `i` from posture
-//!    `i % postures`; on a table, extra postures approach from above with the hand held just
-//!    above the table (`Planner::candidate_from_above` (private)).
+//!    fingertip pinch and tabletop postures for objects low on the table) start the first half
+//!    of the chains from the postures in turn (chain `i` from posture `i % postures`), the
+//!    other half (`adaptive_share`) from the postures in proportion to the force-closure states
+//!    the first half found; on a table, extra postures approach from above with the hand held
+//!    just above the table (`Planner::candidate_from_above` (private)), level-closing ones
+//!    straight down, half of them across the object's narrow horizontal axis.
 //! 2. **Search**: `chains` independent simulated-annealing chains (GraspIt's planner, shortened):
 //!    each step perturbs the palm pose (a translation and a rotation about the grasp centre,
 //!    scaled by the temperature), closes the fingers from the pre-grasp posture (the hand backs
@@ -107,6 +110,10 @@ pub struct PlanParams {
     /// close across the object's narrow horizontal side ([`narrow_horizontal_axis`]; 0.5); the
     /// others get a random roll.
     pub narrow_share: f32,
+    /// Share of the chains run after the others, given to the postures in proportion to the
+    /// force-closure states the first ones found (0.5; e.g. objects flat on a table get no
+    /// chains of a power pre-grasp that cannot hold them). 0: every posture in turn.
+    pub adaptive_share: f32,
     /// Friction model of the final epsilon.
     pub friction: Friction,
     /// Friction cone edges during the search (4: a quarter of the hull work of 8).
@@ -136,6 +143,7 @@ impl Default for PlanParams {
             level_clearance: 2e-3,
             level_tilt: 0.05,
             narrow_share: 0.5,
+            adaptive_share: 0.5,
             friction: Friction::default(),
             search_edges: 4,
             robustness: Some(RobustnessParams::default()),
@@ -164,11 +172,15 @@ impl PlanParams {
             self.level_clearance,
             self.level_tilt,
             self.narrow_share,
+            self.adaptive_share,
         ]
         .iter()
         .all(|x| x.is_finite() && *x >= 0.0);
         if !(all_finite && self.temperature > 0.0 && self.cooling > 0.0 && self.cooling <= 1.0) {
             return bad("steps, distances and temperatures must be finite and >= 0, cooling in (0, 1]");
+        }
+        if self.narrow_share > 1.0 || self.adaptive_share > 1.0 {
+            return bad("narrow_share and adaptive_share must be in [0, 1]");
         }
         if let Some(r) = &self.robustness
             && !(r.shift.is_finite() && r.max_joint_change > 0.0 && (0.0..=1.0).contains(&r.factor))
@@ -298,6 +310,40 @@ pub struct Planner<'a> {
     tip_spread: Vec<Vec3>,
     /// The parameters.
     pub params: PlanParams,
+}
+
+/// The postures of `n` more chains (chain indices from `offset`): in proportion to `found`
+/// (force-closure states per posture so far), by largest remainder, ties to the lower posture;
+/// in turn (`(offset + k) % postures`) when nothing was found.
+fn allocate_chains(found: &[usize], n: usize, offset: usize) -> Vec<usize> {
+    let np = found.len().max(1);
+    let sum: usize = found.iter().sum();
+    if sum == 0 {
+        return (0..n).map(|k| (offset + k) % np).collect();
+    }
+    let quota: Vec<f64> = found.iter().map(|&f| n as f64 * f as f64 / sum as f64).collect();
+    let mut count: Vec<usize> = quota.iter().map(|q| q.floor() as usize).collect();
+    let mut order: Vec<usize> = (0..np).collect();
+    order.sort_by(|&a, &b| (quota[b] - quota[b].floor()).total_cmp(&(quota[a] - quota[a].floor())));
+    let mut left = n - count.iter().sum::<usize>();
+    for &p in order.iter().cycle() {
+        if left == 0 {
+            break;
+        }
+        count[p] += 1;
+        left -= 1;
+    }
+    // Interleaved (p0, p1, p0, ...) so that chain indices mix postures.
+    let mut out = Vec::with_capacity(n);
+    while out.len() < n {
+        for (p, c) in count.iter_mut().enumerate() {
+            if *c > 0 {
+                out.push(p);
+                *c -= 1;
+            }
+        }
+    }
+    out
 }
 
 /// Noise of the turn that aligns a level candidate's tips with the object's narrow side (rad).
@@ -656,10 +702,10 @@ impl<'a> Planner<'a> {
     }
 
     /// One annealing chain; returns every admissible force-closure state it visited. Chain
-    /// `index` starts from posture `index % postures` ([`Hand::postures`]) and keeps it.
-    fn chain(&self, seed: u64, index: usize) -> Result<(Vec<State>, usize)> {
+    /// `index` (its random stream) starts from posture `posture` ([`Hand::postures`]) and keeps
+    /// it.
+    fn chain(&self, seed: u64, index: usize, posture: usize) -> Result<(Vec<State>, usize)> {
         let mut r = rng::stream(seed, index as u64);
-        let posture = index % self.hand.postures.len();
         let mut eval =
             QualityEvaluator::new(Friction { mu: self.params.friction.mu, edges: self.params.search_edges });
         let mut buf = Vec::new();
@@ -812,8 +858,31 @@ impl<'a> Planner<'a> {
 
     /// Plans up to `num_grasps` distinct force-closure grasps, best (robust quality) first.
     pub fn plan(&self, seed: u64) -> Result<(Vec<PlannedGrasp>, PlanStats)> {
-        let chains: Vec<(Vec<State>, usize)> =
-            (0..self.params.chains).into_par_iter().map(|i| self.chain(seed, i)).collect::<Result<_>>()?;
+        // Phase 1: the first `1 - adaptive_share` of the chains, postures in turn.
+        let np = self.hand.postures.len();
+        let total = self.params.chains;
+        let first = if np > 1 {
+            total - ((total as f32 * self.params.adaptive_share) as usize).min(total - np.min(total))
+        } else {
+            total
+        };
+        let mut chains: Vec<(Vec<State>, usize)> =
+            (0..first).into_par_iter().map(|i| self.chain(seed, i, i % np)).collect::<Result<_>>()?;
+        // Phase 2: the rest to the postures by their share of phase 1's force-closure states
+        // (largest remainder; in turn when phase 1 found none).
+        let mut found = vec![0usize; np];
+        for (states, _) in &chains {
+            for st in states {
+                found[st.posture] += 1;
+            }
+        }
+        let postures = allocate_chains(&found, total - first, first);
+        let more: Vec<(Vec<State>, usize)> = postures
+            .into_par_iter()
+            .enumerate()
+            .map(|(k, p)| self.chain(seed, first + k, p))
+            .collect::<Result<_>>()?;
+        chains.extend(more);
         let mut stats = PlanStats::default();
         let mut states: Vec<State> = Vec::new();
         for (s, n) in chains {
@@ -909,4 +978,22 @@ pub fn plan_object(
     let planner = Planner::new(hand, mesh, table_z, params.clone())?;
     let (grasps, stats) = planner.plan(seed)?;
     Ok(ObjectPlan { file: planner.to_file(&grasps), grasps, stats })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::allocate_chains;
+
+    #[test]
+    fn chains_follow_the_force_closure_found() {
+        // In proportion: 12 chains for 0 / 3 / 9 states.
+        let a = allocate_chains(&[0, 3, 9], 12, 12);
+        assert_eq!((0..3).map(|p| a.iter().filter(|&&x| x == p).count()).collect::<Vec<_>>(), [0, 3, 9]);
+        // Largest remainder, ties to the lower posture, interleaved.
+        assert_eq!(allocate_chains(&[1, 1, 1], 4, 0), [0, 1, 2, 0]);
+        assert_eq!(allocate_chains(&[1, 2], 4, 0), [0, 1, 1, 1]);
+        // Nothing found: in turn, continuing the chain indices.
+        assert_eq!(allocate_chains(&[0, 0, 0], 5, 13), [1, 2, 0, 1, 2]);
+        assert!(allocate_chains(&[4, 0], 0, 3).is_empty());
+    }
 }

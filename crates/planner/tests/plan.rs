@@ -261,3 +261,19 @@ fn narrow_axis_of_a_turned_stick() {
     let want = Vec3::new(-a.sin(), a.cos(), 0.0);
     assert!((n.dot(want).abs() - 1.0).abs() < 1e-3 && n.z == 0.0, "{n:?}");
 }
+
+/// The level-posture parameters are checked like the others: negative or non-finite values and
+/// a share above one are errors naming the parameters.
+#[test]
+fn level_parameters_are_validated() {
+    let hand = dlr();
+    let mesh = primitives::cuboid(Vec3::splat(0.02));
+    for params in [
+        PlanParams { level_tilt: -0.1, ..PlanParams::default() },
+        PlanParams { level_clearance: f32::NAN, ..PlanParams::default() },
+        PlanParams { narrow_share: 1.5, ..PlanParams::default() },
+    ] {
+        let e = Planner::new(&hand, &mesh, Some(-0.01), params).err().expect("rejected").to_string();
+        assert!(e.contains("plan parameters"), "{e}");
+    }
+}
