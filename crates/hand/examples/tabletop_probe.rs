@@ -111,13 +111,9 @@ fn main() {
                     if palm_low < tip_low + 0.035 {
                         continue;
                     }
-                    let mut posture = hand.postures[2].clone();
-                    posture.q = q.clone();
-                    posture.closing = ClosingMode::Level { axis: approach };
-                    let g = hand
-                        .close_mode(&scene, &pose, &posture.q, posture.closing, &CloseParams::default())
-                        .unwrap()
-                        .unwrap();
+                    let level = ClosingMode::Level { axis: approach };
+                    let g =
+                        hand.close_mode(&scene, &pose, &q, level, &CloseParams::default()).unwrap().unwrap();
                     let end = hand.forward(&g.q, &pose).unwrap()[tl].transform_point(tp);
                     opts[k].push(Option1 { q: (a, b), tip, end, tip_low, rest_low, tilt: tilt_deg as f32 });
                 }
@@ -152,5 +148,4 @@ fn main() {
         println!("{s}");
     }
     println!("{} options", best.len());
-    let _ = Pose::IDENTITY;
 }

@@ -12,7 +12,8 @@
 //! - [`grid`]: [`DistanceGrid`], the conservative signed-distance grid that serves as the broad
 //!   phase: provable bounds, exact queries only near the surface.
 //! - [`closing`]: [`Hand::close`]: back off along the approach axis, close the fingers, return
-//!   joint angles and [`Contact`]s.
+//!   joint angles and [`Contact`]s; [`Hand::close_mode`] with a [`ClosingMode`] (fixed joint
+//!   velocity ratios, or level: fingertips at constant height, e.g. along a table).
 //! - [`mesh`]: the hand as a triangle mesh at a configuration; [`render`]: PNG pictures.
 //!
 //! Units: metres and radians. Frames: world (z up, the table is `z = table_z`), each link's URDF

@@ -6,7 +6,7 @@
 //! - [`object`]: mass properties of a closed mesh (centre of mass, radius) that the wrenches use.
 //! - [`plan`]: the planner (annealing over palm poses, finger closing via `shapegrasp-hand`,
 //!   pose-uncertainty devaluation).
-//! - [`format`](crate::format): the grasp JSON format (docs/GRASPS.md).
+//! - [`format`]: the grasp JSON format (docs/GRASPS.md).
 //!
 //! Units are metres and newtons (forces are unit-normal-force primitives); frames are the
 //! object's mesh frame unless a function says otherwise.
