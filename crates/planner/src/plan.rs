@@ -6,9 +6,12 @@
 //!    the approach axis, the hand's grasp centre a random depth (up to `max_depth` object radii)
 //!    behind the point ([`Hand::pose_facing`]), from where closing backs the hand off to first
 //!    contact. Hands with extra pre-grasp postures ([`Hand::postures`], e.g. the DLR hand's
-//!    fingertip pinch for objects low on the table) start chain `i` from posture
-//!    `i % postures`; on a table, extra postures approach from above with the hand held just
-//!    above the table (`Planner::candidate_from_above` (private)).
+//!    fingertip pinch and tabletop postures for objects low on the table) start the first half
+//!    of the chains from the postures in turn (chain `i` from posture `i % postures`), the
+//!    other half (`adaptive_share`) from the postures in proportion to the force-closure states
+//!    the first half found; on a table, extra postures approach from above with the hand held
+//!    just above the table (`Planner::candidate_from_above` (private)), level-closing ones
+//!    straight down, half of them across the object's narrow horizontal axis.
 //! 2. **Search**: `chains` independent simulated-annealing chains (GraspIt's planner, shortened):
 //!    each step perturbs the palm pose (a translation and a rotation about the grasp centre,
 //!    scaled by the temperature), closes the fingers from the pre-grasp posture (the hand backs
@@ -34,7 +37,7 @@ use shapegrasp_geometry::Mesh;
 use shapegrasp_geometry::math::{Pose, Quat, Vec3};
 use shapegrasp_geometry::rng;
 use shapegrasp_geometry::sample::SurfaceSampler;
-use shapegrasp_hand::{CloseParams, ClosedGrasp, Hand, Object, Scene};
+use shapegrasp_hand::{CloseParams, ClosedGrasp, ClosingMode, Hand, Object, Scene};
 
 use crate::error::{PlannerError, Result};
 use crate::format::{ContactRecord, GraspFile, GraspRecord};
@@ -96,6 +99,21 @@ pub struct PlanParams {
     /// Extra pre-grasp postures ([`Hand::postures`] after the first) on a table start with the
     /// hand this far above it (0.005 m; see `Planner::candidate_from_above` (private)).
     pub table_clearance: f32,
+    /// The same for postures with level closing ([`ClosingMode::Level`]; 0.002 m): their tips
+    /// keep this height while they close, so it is the lowest contact height.
+    pub level_clearance: f32,
+    /// Largest tilt of a level posture's approach from straight down, in candidates and
+    /// (standard deviation) in search steps, which otherwise only turn it about the vertical
+    /// (0.05 rad: a 17 cm wide tabletop pinch stays level within 9 mm).
+    pub level_tilt: f32,
+    /// Share of a level posture's candidates turned about the vertical so that its fingertips
+    /// close across the object's narrow horizontal side ([`narrow_horizontal_axis`]; 0.5); the
+    /// others get a random roll.
+    pub narrow_share: f32,
+    /// Share of the chains run after the others, given to the postures in proportion to the
+    /// force-closure states the first ones found (0.5; e.g. objects flat on a table get no
+    /// chains of a power pre-grasp that cannot hold them). 0: every posture in turn.
+    pub adaptive_share: f32,
     /// Friction model of the final epsilon.
     pub friction: Friction,
     /// Friction cone edges during the search (4: a quarter of the hull work of 8).
@@ -122,6 +140,10 @@ impl Default for PlanParams {
             rotation_weight: 0.03,
             max_penetration: 1e-3,
             table_clearance: 5e-3,
+            level_clearance: 2e-3,
+            level_tilt: 0.05,
+            narrow_share: 0.5,
+            adaptive_share: 0.5,
             friction: Friction::default(),
             search_edges: 4,
             robustness: Some(RobustnessParams::default()),
@@ -147,11 +169,18 @@ impl PlanParams {
             self.rotation_weight,
             self.max_penetration,
             self.table_clearance,
+            self.level_clearance,
+            self.level_tilt,
+            self.narrow_share,
+            self.adaptive_share,
         ]
         .iter()
         .all(|x| x.is_finite() && *x >= 0.0);
         if !(all_finite && self.temperature > 0.0 && self.cooling > 0.0 && self.cooling <= 1.0) {
             return bad("steps, distances and temperatures must be finite and >= 0, cooling in (0, 1]");
+        }
+        if self.narrow_share > 1.0 || self.adaptive_share > 1.0 {
+            return bad("narrow_share and adaptive_share must be in [0, 1]");
         }
         if let Some(r) = &self.robustness
             && !(r.shift.is_finite() && r.max_joint_change > 0.0 && (0.0..=1.0).contains(&r.factor))
@@ -275,8 +304,102 @@ pub struct Planner<'a> {
     /// Highest world z of the object (m).
     top_z: f32,
     surface: SurfaceSampler,
+    /// The object's narrow horizontal direction (world, unit; [`narrow_horizontal_axis`]).
+    narrow: Vec3,
+    /// Per posture: the principal direction of its fingertips across its approach (palm frame).
+    tip_spread: Vec<Vec3>,
     /// The parameters.
     pub params: PlanParams,
+}
+
+/// The postures of `n` more chains (chain indices from `offset`): in proportion to `found`
+/// (force-closure states per posture so far), by largest remainder, ties to the lower posture;
+/// in turn (`(offset + k) % postures`) when nothing was found.
+fn allocate_chains(found: &[usize], n: usize, offset: usize) -> Vec<usize> {
+    let np = found.len().max(1);
+    let sum: usize = found.iter().sum();
+    if sum == 0 {
+        return (0..n).map(|k| (offset + k) % np).collect();
+    }
+    let quota: Vec<f64> = found.iter().map(|&f| n as f64 * f as f64 / sum as f64).collect();
+    let mut count: Vec<usize> = quota.iter().map(|q| q.floor() as usize).collect();
+    let mut order: Vec<usize> = (0..np).collect();
+    order.sort_by(|&a, &b| (quota[b] - quota[b].floor()).total_cmp(&(quota[a] - quota[a].floor())));
+    let mut left = n - count.iter().sum::<usize>();
+    for &p in order.iter().cycle() {
+        if left == 0 {
+            break;
+        }
+        count[p] += 1;
+        left -= 1;
+    }
+    // Interleaved (p0, p1, p0, ...) so that chain indices mix postures.
+    let mut out = Vec::with_capacity(n);
+    while out.len() < n {
+        for (p, c) in count.iter_mut().enumerate() {
+            if *c > 0 {
+                out.push(p);
+                *c -= 1;
+            }
+        }
+    }
+    out
+}
+
+/// Noise of the turn that aligns a level candidate's tips with the object's narrow side (rad).
+const NARROW_JITTER: f32 = 0.15;
+
+/// The minor principal axis of the mesh's vertices projected on the horizontal plane (world,
+/// unit; x for an isotropic or empty mesh): the direction in which an elongated object lying on
+/// the table is narrow.
+pub fn narrow_horizontal_axis(mesh: &Mesh) -> Vec3 {
+    let n = mesh.vertices.len().max(1) as f64;
+    let (mut mx, mut my) = (0.0f64, 0.0f64);
+    for v in &mesh.vertices {
+        mx += v.x as f64;
+        my += v.y as f64;
+    }
+    let (mx, my) = (mx / n, my / n);
+    let (mut sxx, mut sxy, mut syy) = (0.0f64, 0.0f64, 0.0f64);
+    for v in &mesh.vertices {
+        let (dx, dy) = (v.x as f64 - mx, v.y as f64 - my);
+        sxx += dx * dx;
+        sxy += dx * dy;
+        syy += dy * dy;
+    }
+    // The eigenvector of the smaller eigenvalue of [[sxx, sxy], [sxy, syy]] is at angle
+    // theta + pi/2, theta = atan2(2 sxy, sxx - syy) / 2 being the major axis.
+    let theta = 0.5 * (2.0 * sxy).atan2(sxx - syy) + std::f64::consts::FRAC_PI_2;
+    if !theta.is_finite() {
+        return Vec3::X;
+    }
+    Vec3::new(theta.cos() as f32, theta.sin() as f32, 0.0)
+}
+
+/// The principal direction of a posture's fingertips ([`shapegrasp_hand::Finger::tip`]) in the
+/// plane across its approach (palm frame, unit; the approach's any orthonormal vector for hands
+/// without tips).
+fn tip_spread(hand: &Hand, posture: &shapegrasp_hand::Posture) -> Vec3 {
+    let fallback = posture.approach.any_orthonormal_vector();
+    let Ok(poses) = hand.forward(&posture.q, &Pose::IDENTITY) else { return fallback };
+    let a = posture.approach;
+    let tips: Vec<Vec3> = hand
+        .fingers
+        .iter()
+        .filter_map(|f| f.tip.map(|(l, t)| poses[l].transform_point(t)))
+        .map(|p| p - a * p.dot(a))
+        .collect();
+    if tips.len() < 2 {
+        return fallback;
+    }
+    let mean = tips.iter().copied().sum::<Vec3>() / tips.len() as f32;
+    // Power iteration on the 3x3 scatter matrix (rank <= 2: the points lie across `a`).
+    let scatter = |v: Vec3| tips.iter().map(|p| (*p - mean) * (*p - mean).dot(v)).sum::<Vec3>();
+    let mut v = (tips[tips.len() - 1] - tips[0]).normalize_or(fallback);
+    for _ in 0..32 {
+        v = scatter(v).normalize_or(fallback);
+    }
+    v
 }
 
 impl<'a> Planner<'a> {
@@ -294,7 +417,9 @@ impl<'a> Planner<'a> {
         let surface =
             SurfaceSampler::new(mesh).map_err(|e| PlannerError::invalid("object mesh", e.to_string()))?;
         let top_z = mesh.aabb().map_or(0.0, |b| b.max.z);
-        Ok(Self { hand, mesh, object, mass, table_z, top_z, surface, params })
+        let narrow = narrow_horizontal_axis(mesh);
+        let tip_spread = hand.postures.iter().map(|p| tip_spread(hand, p)).collect();
+        Ok(Self { hand, mesh, object, mass, table_z, top_z, surface, narrow, tip_spread, params })
     }
 
     /// The object's mass properties.
@@ -336,7 +461,7 @@ impl<'a> Planner<'a> {
     fn close(&self, scene: &Scene, pose: &Pose, posture: usize) -> Result<Option<ClosedGrasp>> {
         let q = self.preshape_posture(pose, posture);
         self.hand
-            .close(scene, pose, &q, &self.params.close)
+            .close_mode(scene, pose, &q, self.hand.postures[posture].closing, &self.params.close)
             .map_err(|e| PlannerError::invalid("finger closing", e.to_string()))
     }
 
@@ -497,14 +622,26 @@ impl<'a> Planner<'a> {
         let mut poses = vec![Pose::IDENTITY; self.hand.links.len()];
         let (center, approach) =
             (self.hand.postures[posture].grasp_center, self.hand.postures[posture].approach);
-        let tilt = self.params.approach_jitter * r.random::<f32>().sqrt();
+        let jitter =
+            if self.level_on_table(posture) { self.params.level_tilt } else { self.params.approach_jitter };
+        let tilt = jitter * r.random::<f32>().sqrt();
         let axis = Quat::from_rotation_z(std::f32::consts::TAU * r.random::<f32>()) * Vec3::X;
         let dir = Quat::from_axis_angle(axis, tilt) * Vec3::NEG_Z;
         let roll = std::f32::consts::TAU * r.random::<f32>();
         let com = self.mass.center_of_mass.as_vec3();
         let spread = 0.2 * self.mass.radius as f32;
         let target = Vec3::new(com.x + spread * gauss(r), com.y + spread * gauss(r), self.top_z);
-        let pose = self.hand.pose_facing_posture(center, approach, target, dir, roll, 0.0);
+        let mut pose = self.hand.pose_facing_posture(center, approach, target, dir, roll, 0.0);
+        if self.level_on_table(posture) && r.random::<f32>() < self.params.narrow_share {
+            // Turn about the vertical so that the tips close across the object's narrow side.
+            let w = pose.rotation * self.tip_spread[posture];
+            let n = self.narrow;
+            let angle = (w.x * n.y - w.y * n.x).atan2(w.x * n.x + w.y * n.y) + NARROW_JITTER * gauss(r);
+            let turn = Quat::from_rotation_z(angle);
+            let c = pose.transform_point(center);
+            let rotation = (turn * pose.rotation).normalize();
+            pose = Pose::from_parts(c - rotation * center, rotation);
+        }
         self.lift_above_table(pose, posture, table_z, &mut poses)
     }
 
@@ -517,7 +654,12 @@ impl<'a> Planner<'a> {
         let scene = Scene::new(&self.object).with_table(table_z);
         let mut gap = f32::INFINITY;
         let mut q = self.hand.postures[posture].q.clone();
-        for k in 0..=LIFT_SWEEP_STEPS {
+        // Level closing keeps the tips at their start height: the start posture is the sweep.
+        let (sweep, want) = match self.hand.postures[posture].closing {
+            ClosingMode::Joint => (LIFT_SWEEP_STEPS, self.params.table_clearance),
+            ClosingMode::Level { .. } => (0, self.params.level_clearance),
+        };
+        for k in 0..=sweep {
             if k > 0 {
                 for finger in &self.hand.fingers {
                     let vmax = finger.closing.iter().map(|&(_, v)| v.abs()).fold(0.0f32, f32::max);
@@ -535,25 +677,35 @@ impl<'a> Planner<'a> {
                 gap = gap.min(self.hand.link_table_gap(l, p, &scene));
             }
         }
-        let want = self.params.table_clearance;
         Pose::from_parts(pose.translation + Vec3::Z * (want - gap), pose.rotation)
+    }
+
+    /// Whether posture `posture` closes level ([`ClosingMode::Level`]) above a table.
+    fn level_on_table(&self, posture: usize) -> bool {
+        self.table_z.is_some() && matches!(self.hand.postures[posture].closing, ClosingMode::Level { .. })
     }
 
     fn perturb(&self, pose: &Pose, posture: usize, scale: f32, r: &mut rng::Rng) -> Pose {
         let grasp_center = self.hand.postures[posture].grasp_center;
         let center = pose.transform_point(grasp_center);
         let dt = self.params.step_translation * scale * Vec3::new(gauss(r), gauss(r), gauss(r));
-        let dq = Quat::from_axis_angle(random_unit(r), self.params.step_rotation * scale * gauss(r));
+        let dq = if self.level_on_table(posture) {
+            // Level tips stay level: turn about the vertical, tilt only by `level_tilt`.
+            let tilt = Quat::from_axis_angle(random_unit(r), self.params.level_tilt * scale * gauss(r));
+            tilt * Quat::from_rotation_z(self.params.step_rotation * scale * gauss(r))
+        } else {
+            Quat::from_axis_angle(random_unit(r), self.params.step_rotation * scale * gauss(r))
+        };
         let rotation = (dq * pose.rotation).normalize();
         let new_center = center + dt;
         Pose::from_parts(new_center - rotation * grasp_center, rotation)
     }
 
     /// One annealing chain; returns every admissible force-closure state it visited. Chain
-    /// `index` starts from posture `index % postures` ([`Hand::postures`]) and keeps it.
-    fn chain(&self, seed: u64, index: usize) -> Result<(Vec<State>, usize)> {
+    /// `index` (its random stream) starts from posture `posture` ([`Hand::postures`]) and keeps
+    /// it.
+    fn chain(&self, seed: u64, index: usize, posture: usize) -> Result<(Vec<State>, usize)> {
         let mut r = rng::stream(seed, index as u64);
-        let posture = index % self.hand.postures.len();
         let mut eval =
             QualityEvaluator::new(Friction { mu: self.params.friction.mu, edges: self.params.search_edges });
         let mut buf = Vec::new();
@@ -620,7 +772,7 @@ impl<'a> Planner<'a> {
                 // Re-closed from the grasp's own start posture at its (backed-off) palm pose.
                 let again = self
                     .hand
-                    .close(&scene, &closed.palm_pose, &closed.q_start, &self.params.close)
+                    .close_mode(&scene, &closed.palm_pose, &closed.q_start, closed.mode, &self.params.close)
                     .map_err(|e| PlannerError::invalid("finger closing", e.to_string()))?;
                 let check = match again {
                     None => ShiftCheck {
@@ -706,8 +858,31 @@ impl<'a> Planner<'a> {
 
     /// Plans up to `num_grasps` distinct force-closure grasps, best (robust quality) first.
     pub fn plan(&self, seed: u64) -> Result<(Vec<PlannedGrasp>, PlanStats)> {
-        let chains: Vec<(Vec<State>, usize)> =
-            (0..self.params.chains).into_par_iter().map(|i| self.chain(seed, i)).collect::<Result<_>>()?;
+        // Phase 1: the first `1 - adaptive_share` of the chains, postures in turn.
+        let np = self.hand.postures.len();
+        let total = self.params.chains;
+        let first = if np > 1 {
+            total - ((total as f32 * self.params.adaptive_share) as usize).min(total - np.min(total))
+        } else {
+            total
+        };
+        let mut chains: Vec<(Vec<State>, usize)> =
+            (0..first).into_par_iter().map(|i| self.chain(seed, i, i % np)).collect::<Result<_>>()?;
+        // Phase 2: the rest to the postures by their share of phase 1's force-closure states
+        // (largest remainder; in turn when phase 1 found none).
+        let mut found = vec![0usize; np];
+        for (states, _) in &chains {
+            for st in states {
+                found[st.posture] += 1;
+            }
+        }
+        let postures = allocate_chains(&found, total - first, first);
+        let more: Vec<(Vec<State>, usize)> = postures
+            .into_par_iter()
+            .enumerate()
+            .map(|(k, p)| self.chain(seed, first + k, p))
+            .collect::<Result<_>>()?;
+        chains.extend(more);
         let mut stats = PlanStats::default();
         let mut states: Vec<State> = Vec::new();
         for (s, n) in chains {
@@ -803,4 +978,22 @@ pub fn plan_object(
     let planner = Planner::new(hand, mesh, table_z, params.clone())?;
     let (grasps, stats) = planner.plan(seed)?;
     Ok(ObjectPlan { file: planner.to_file(&grasps), grasps, stats })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::allocate_chains;
+
+    #[test]
+    fn chains_follow_the_force_closure_found() {
+        // In proportion: 12 chains for 0 / 3 / 9 states.
+        let a = allocate_chains(&[0, 3, 9], 12, 12);
+        assert_eq!((0..3).map(|p| a.iter().filter(|&&x| x == p).count()).collect::<Vec<_>>(), [0, 3, 9]);
+        // Largest remainder, ties to the lower posture, interleaved.
+        assert_eq!(allocate_chains(&[1, 1, 1], 4, 0), [0, 1, 2, 0]);
+        assert_eq!(allocate_chains(&[1, 2], 4, 0), [0, 1, 1, 1]);
+        // Nothing found: in turn, continuing the chain indices.
+        assert_eq!(allocate_chains(&[0, 0, 0], 5, 13), [1, 2, 0, 1, 2]);
+        assert!(allocate_chains(&[4, 0], 0, 3).is_empty());
+    }
 }
