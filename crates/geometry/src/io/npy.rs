@@ -246,8 +246,12 @@ impl NpzBuilder {
             return Err(GeometryError::invalid(context, "empty or duplicate array name"));
         }
         let shape = check_shape(&context, shape, data.len())?;
+        // A fixed entry time (the zip epoch, 1980-01-01): zip's default is the current time,
+        // which made the bytes of a file depend on when it was written (same seed, different
+        // file; the dataset's determinism test caught it when two runs straddled a second).
         let options = npyz::zip::write::FileOptions::default()
             .compression_method(npyz::zip::CompressionMethod::Stored)
+            .last_modified_time(npyz::zip::DateTime::default())
             .large_file(true);
         let io = |e: std::io::Error| GeometryError::invalid(context.clone(), e.to_string());
         let builder = self.zip.array::<T>(name, options).map_err(io)?;
@@ -704,6 +708,27 @@ mod tests {
             std::fs::write(&t, &full[..cut]).unwrap();
             let e = read_npz_array(&t, "points").unwrap_err().to_string();
             assert!(e.contains("t.npz"), "{cut}: {e}");
+        }
+    }
+
+    /// The bytes depend on the arrays only, not on the time of writing: every entry carries the
+    /// zip epoch (zip's default stamps the current time).
+    #[test]
+    fn npz_entries_carry_a_fixed_time() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.npz");
+        let mut z = NpzBuilder::new();
+        z.add("x", &[3], &[1.0f32, 2.0, 3.0]).unwrap();
+        z.add("y", &[1], &[7u8]).unwrap();
+        z.write(&p).unwrap();
+        let mut zip = npyz::zip::ZipArchive::new(std::fs::File::open(&p).unwrap()).unwrap();
+        for i in 0..zip.len() {
+            let e = zip.by_index(i).unwrap();
+            let t = e.last_modified();
+            assert_eq!(
+                (t.year(), t.month(), t.day(), t.hour(), t.minute(), t.second()),
+                (1980, 1, 1, 0, 0, 0)
+            );
         }
     }
 
