@@ -28,6 +28,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         joint_names: (0..dof).map(|j| format!("j{j}")).collect(),
         resolution: cfg.resolution,
         half_extent: cfg.half_extent,
+        postures: None,
     };
     let (p1, p2) = (num_params(&pose), num_params(&joint));
     let params = p1 + p2;

@@ -29,6 +29,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             joint_names: (0..dof).map(|j| format!("j{j}")).collect(),
             resolution: r,
             half_extent: cfg.net.half_extent,
+            postures: None,
         },
     )?;
     let mut rng = shapegrasp_geometry::rng::seeded(0);

@@ -43,6 +43,11 @@ pub struct GraspMeta {
     pub resolution: usize,
     /// Grid half extent `h` (m).
     pub half_extent: f32,
+    /// Names of the hand's pre-grasp postures the training labels were closed from (the grasp
+    /// types the model knows); `None` (older files): all of the hand's postures. Verification
+    /// closes a predicted grasp from the nearest of these.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub postures: Option<Vec<String>>,
 }
 
 impl GraspMeta {

@@ -29,6 +29,7 @@ fn meta(r: usize) -> GraspMeta {
         joint_names: (0..DOF).map(|j| format!("j{j}")).collect(),
         resolution: r,
         half_extent: 0.18,
+        postures: None,
     }
 }
 

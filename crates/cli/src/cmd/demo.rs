@@ -153,7 +153,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
         ShapeEvalOptions { n_points: 50_000, n_volume: 300_000, ..Default::default() }
     };
     let m = evaluate_shape(&c.mesh, &gt, &eval).context("scoring the completion")?;
-    let checks = verify(&hand, &gt, Some(0.0), &run.predicted)?;
+    let checks = verify(&hand, &gt, Some(0.0), &run.predicted, gm.meta().postures.as_deref())?;
     let truth = Planner::new(&hand, &gt, Some(0.0), PlanParams::default())?;
     let written_free = records_collision_free(&hand, &truth, &run.file.grasps)?;
     let eval_s = t.elapsed().as_secs_f64();

@@ -137,6 +137,9 @@ pub fn run_data(a: GraspTrainDataArgs) -> Result<()> {
         joint_names: hand.dofs.iter().map(|d| d.name.clone()).collect(),
         resolution: a.resolution,
         half_extent: a.half_extent,
+        // The labels are closed from the hand's postures as loaded now (`data grasps` with the
+        // same hand).
+        postures: Some(hand.postures.iter().map(|p| p.name.clone()).collect()),
     };
     GraspDataset::create(&a.out, &meta)?;
     let n = a.limit.map_or(ds.objects.len(), |l| l.min(ds.objects.len()));
@@ -383,9 +386,18 @@ pub struct Verified {
 
 /// The hand's pre-grasp posture nearest `q` in joint space (the grasp type the prediction is
 /// of, e.g. the DLR hand's power pre-grasp or its pinch from above).
-pub fn nearest_posture(hand: &Hand, q: &[f32]) -> usize {
+///
+/// Only the postures named in `known` are considered (a grasp model's [`GraspMeta::postures`]:
+/// the grasp types of its training labels); `None` or no match: all of them.
+pub fn nearest_known_posture(hand: &Hand, q: &[f32], known: Option<&[String]>) -> usize {
     let d = |p: &[f32]| p.iter().zip(q).map(|(a, b)| (a - b) * (a - b)).sum::<f32>();
-    (0..hand.postures.len())
+    let allowed: Vec<usize> = match known {
+        Some(names) => (0..hand.postures.len()).filter(|&i| names.contains(&hand.postures[i].name)).collect(),
+        None => Vec::new(),
+    };
+    let candidates = if allowed.is_empty() { (0..hand.postures.len()).collect() } else { allowed };
+    candidates
+        .into_iter()
         .min_by(|&a, &b| d(&hand.postures[a].q).total_cmp(&d(&hand.postures[b].q)))
         .unwrap_or(0)
 }
@@ -398,9 +410,10 @@ pub fn verify(
     mesh: &Mesh,
     table_z: Option<f32>,
     grasps: &[PredictedGrasp],
+    known: Option<&[String]>,
 ) -> Result<Vec<(Verified, Option<GraspRecord>)>> {
     let planner = screening_planner(hand, mesh, table_z)?;
-    verify_on(&planner, hand, grasps, Some(&RobustnessParams::default()))
+    verify_on(&planner, hand, grasps, Some(&RobustnessParams::default()), known)
 }
 
 /// A planner on `mesh` without the robustness check (that one is asked for per call by
@@ -417,8 +430,9 @@ pub fn screen(
     hand: &Hand,
     predicted: &[PredictedGrasp],
     keep: usize,
+    known: Option<&[String]>,
 ) -> Result<Vec<PredictedGrasp>> {
-    let v = verify_on(planner, hand, predicted, None)?;
+    let v = verify_on(planner, hand, predicted, None, known)?;
     let mut order: Vec<usize> = (0..predicted.len()).collect();
     order.sort_by(|&x, &y| v[y].0.epsilon.total_cmp(&v[x].0.epsilon));
     Ok(order.into_iter().take(keep).map(|i| predicted[i].clone()).collect())
@@ -431,6 +445,7 @@ pub fn verify_on(
     hand: &Hand,
     grasps: &[PredictedGrasp],
     robust: Option<&RobustnessParams>,
+    known: Option<&[String]>,
 ) -> Result<Vec<(Verified, Option<GraspRecord>)>> {
     use rayon::prelude::*;
     grasps
@@ -443,7 +458,7 @@ pub fn verify_on(
                 hand.clamp(&mut q);
                 let pen = planner.penetration_at(&q, &pose)?;
                 let penetration = pen.object.max(pen.table);
-                let posture = nearest_posture(hand, &q);
+                let posture = nearest_known_posture(hand, &q, known);
                 let open = planner.penetration_at(&planner.preshape_posture(&pose, posture), &pose)?;
                 let approach_free = open.object.max(open.table) <= 2e-3;
                 let (epsilon, quality, record) = match planner.close_at_posture(&pose, posture)? {
@@ -559,6 +574,7 @@ pub fn run_on_cloud(
     hand: &Hand,
     opts: &PipelineOptions,
 ) -> Result<GraspRun> {
+    let known = predictor.meta().postures.as_deref();
     let mut timings = BTreeMap::new();
     let c = pipeline::complete_cloud(
         completion_model,
@@ -585,7 +601,7 @@ pub fn run_on_cloud(
     if let Some(planner) = planner.as_ref().filter(|_| opts.pool > opts.top) {
         let t = Instant::now();
         predicted.truncate(opts.pool);
-        predicted = screen(planner, hand, &predicted, opts.top)?;
+        predicted = screen(planner, hand, &predicted, opts.top, known)?;
         timings.insert("screen_s".to_string(), t.elapsed().as_secs_f64());
     }
     predicted.truncate(opts.top);
@@ -595,7 +611,7 @@ pub fn run_on_cloud(
     let mut verified = Vec::new();
     if let Some(planner) = &planner {
         let t = Instant::now();
-        let v = verify_on(planner, hand, &predicted, Some(&RobustnessParams::default()))?;
+        let v = verify_on(planner, hand, &predicted, Some(&RobustnessParams::default()), known)?;
         // The verified grasp replaces the prediction: its pose (after any back-off), joints
         // (closed onto the completed surface), epsilon, robust quality and contacts belong
         // together, and its joints do not reach into the completed shape as the regressed
@@ -830,6 +846,8 @@ pub fn record_pose(r: &GraspRecord) -> Pose {
 /// whose predicted configuration is collision-free, both, and the mean robust quality.
 pub fn run_eval(a: EvalGraspArgs) -> Result<()> {
     let (cm, gm, hand) = load_models(&a.completion, &a.model, &a.hand)?;
+    let known = gm.meta().postures.clone();
+    let known = known.as_deref();
     let cases = crate::cmd::completion::eval_cases(
         a.data.as_deref(),
         &a.split,
@@ -858,21 +876,21 @@ pub fn run_eval(a: EvalGraspArgs) -> Result<()> {
             Some(screening_planner(&hand, &run.completion.mesh, c.table_z)?)
         };
         if let Some(p) = on_completion.as_ref().filter(|_| a.pool > a.top) {
-            run.predicted = screen(p, &hand, &run.predicted, a.top)?;
+            run.predicted = screen(p, &hand, &run.predicted, a.top, known)?;
         }
         run.predicted.truncate(a.top);
         if a.pool > a.top {
             // The screening is part of the pipeline that produced the checked grasps.
             seconds += t.elapsed().as_secs_f64();
         }
-        let checks = verify(&hand, &c.gt, c.table_z, &run.predicted)?;
+        let checks = verify(&hand, &c.gt, c.table_z, &run.predicted, known)?;
         let k = checks.len().max(1) as f64;
         let frac = |f: &dyn Fn(&Verified) -> bool| checks.iter().filter(|(v, _)| f(v)).count() as f64 / k;
         // What `grasp --verify` writes: the fingers closed onto the completed mesh. Hands that
         // could not be freed there (or an empty completion) count as colliding.
         let refined = match &on_completion {
             None => vec![(Verified::default(), None); run.predicted.len()],
-            Some(p) => verify_on(p, &hand, &run.predicted, None)?,
+            Some(p) => verify_on(p, &hand, &run.predicted, None, known)?,
         };
         let gt = Planner::new(&hand, &c.gt, c.table_z, PlanParams::default())?;
         let closed: Vec<GraspRecord> = refined.iter().filter_map(|(_, r)| r.clone()).collect();
@@ -950,12 +968,19 @@ mod tests {
     fn nearest_posture_recognises_each_pre_grasp() {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../hands/dlr_hand2");
         let hand = Hand::load(&dir).unwrap();
-        assert!(hand.postures.len() >= 2, "the DLR hand has a power and a pinch pre-grasp");
+        assert!(hand.postures.len() >= 3, "the DLR hand has a power, a pinch and a tabletop pre-grasp");
         for (i, p) in hand.postures.iter().enumerate() {
-            assert_eq!(nearest_posture(&hand, &p.q), i, "posture {}", p.name);
+            assert_eq!(nearest_known_posture(&hand, &p.q, None), i, "posture {}", p.name);
             // A small perturbation keeps the type.
             let q: Vec<f32> = p.q.iter().map(|x| x + 0.02).collect();
-            assert_eq!(nearest_posture(&hand, &q), i);
+            assert_eq!(nearest_known_posture(&hand, &q, None), i);
         }
+        // A model trained on labels of the first two postures never gets the third.
+        let known: Vec<String> = hand.postures[..2].iter().map(|p| p.name.clone()).collect();
+        let third = &hand.postures[2].q;
+        assert!(nearest_known_posture(&hand, third, Some(&known)) < 2);
+        assert_eq!(nearest_known_posture(&hand, &hand.postures[1].q, Some(&known)), 1);
+        // Unknown names fall back to all postures.
+        assert_eq!(nearest_known_posture(&hand, third, Some(&["nothing".to_string()])), 2);
     }
 }
