@@ -964,6 +964,34 @@ pub fn run_eval(a: EvalGraspArgs) -> Result<()> {
 mod tests {
     use super::*;
 
+    /// Screening keeps the prediction whose fingers close into force closure on the mesh over
+    /// a better-ranked one that touches nothing, and verification writes the closed grasp.
+    #[test]
+    fn screening_prefers_grasps_that_close_on_the_mesh() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../hands/dlr_hand2");
+        let hand = Hand::load(&dir).unwrap();
+        let sphere = shapegrasp_geometry::primitives::icosphere(0.04, 3);
+        let good = hand.pose_facing(Vec3::ZERO, Vec3::NEG_Z, 0.0, 0.0);
+        let predicted = |pose: Pose, quality: f32| PredictedGrasp {
+            position: pose.translation,
+            orientation: pose.rotation,
+            joints: hand.pregrasp.clone(),
+            quality,
+            head: 0,
+        };
+        let far = Pose::from_parts(good.translation + Vec3::new(0.5, 0.0, 0.0), good.rotation);
+        let grasps = vec![predicted(far, 1.0), predicted(good, 0.5)];
+        let planner = screening_planner(&hand, &sphere, None).unwrap();
+        let v = verify_on(&planner, &hand, &grasps, None, None).unwrap();
+        assert_eq!(v[0].0.epsilon, 0.0, "the far hand touches nothing");
+        assert!(v[0].1.as_ref().is_none_or(|r| r.contacts.is_empty()));
+        assert!(v[1].0.epsilon > 0.0, "the hand around the sphere closes into force closure");
+        let rec = v[1].1.as_ref().unwrap();
+        assert!(rec.contacts.len() >= 3 && rec.epsilon == v[1].0.epsilon);
+        let kept = screen(&planner, &hand, &grasps, 1, None).unwrap();
+        assert_eq!(kept, vec![grasps[1].clone()]);
+    }
+
     #[test]
     fn nearest_posture_recognises_each_pre_grasp() {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../hands/dlr_hand2");
