@@ -180,6 +180,9 @@ pub struct HullBuilder<const D: usize> {
     ridges: Vec<(u64, u32, u32)>,
     stamp: u32,
     attempts: u32,
+    /// Tests only: build every facet plane by Gram-Schmidt (the reference path).
+    #[cfg(test)]
+    reference: bool,
 }
 
 impl<const D: usize> HullBuilder<D> {
@@ -196,7 +199,15 @@ impl<const D: usize> HullBuilder<D> {
             ridges: Vec::new(),
             stamp: 0,
             attempts: 0,
+            #[cfg(test)]
+            reference: false,
         }
+    }
+
+    /// Tests only: a builder that takes the reference path (every plane by Gram-Schmidt).
+    #[cfg(test)]
+    pub(crate) fn reference() -> Self {
+        Self { reference: true, ..Self::new() }
     }
 
     /// How many tries the last [`HullBuilder::build`] took (1 unless the input had to be joggled).
@@ -326,6 +337,64 @@ impl<const D: usize> HullBuilder<D> {
         h.volume > 0.0 && h.facets.iter().all(|f| self.pts.iter().all(|p| f.distance(p) <= lim))
     }
 
+    /// The hyperplane of the new facet over horizon ridge `h` with `vertices` (the ridge and the
+    /// apex) in O(D) instead of [`hyperplane`]'s O(D^3) Gram-Schmidt: the ridge is orthogonal to
+    /// both facets that share it, so the new facet's normal lies in the plane of their two normals
+    /// (`n_f`, `n_g`); in it, the normal is the direction orthogonal to the apex's offset from the
+    /// ridge. `None` (the caller falls back to [`hyperplane`]) when the two normals are nearly
+    /// parallel, the apex or the interior point is nearly on the ridge's span, or any vertex is
+    /// farther than `1e-4 tol` from the result: so every facet's plane is within rounding of the
+    /// Gram-Schmidt plane through its vertices, and errors do not accumulate over generations.
+    fn cone_plane(
+        &self,
+        h: Horizon,
+        vertices: &[u32; D],
+        interior: &[f64; D],
+        tol: f64,
+    ) -> Option<([f64; D], f64)> {
+        #[cfg(test)]
+        if self.reference {
+            return None;
+        }
+        let nf = self.facets[h.visible as usize].normal;
+        let ng = self.facets[h.other as usize].normal;
+        let c = dot(&nf, &ng);
+        if c.abs() > 1.0 - 1e-6 {
+            return None;
+        }
+        let mut u = ng;
+        add_scaled(&mut u, &nf, -c);
+        let ulen = norm2(&u).sqrt();
+        let u = scale(&u, 1.0 / ulen);
+        let r0 = self.pts[vertices[(h.slot + 1) % D] as usize];
+        let e = sub(&self.pts[vertices[h.slot] as usize], &r0);
+        let (a, b) = (dot(&u, &e), dot(&nf, &e));
+        let len = (a * a + b * b).sqrt();
+        if len <= tol * 1e-3 {
+            return None;
+        }
+        let mut normal = scale(&nf, a / len);
+        add_scaled(&mut normal, &u, -b / len);
+        let side = dot(&normal, &sub(&r0, interior));
+        if side.abs() <= tol * 1e-3 {
+            return None;
+        }
+        if side < 0.0 {
+            normal = scale(&normal, -1.0);
+        }
+        // Renormalise (the two parts are orthogonal only to rounding).
+        let normal = scale(&normal, 1.0 / norm2(&normal).sqrt());
+        let mut d = [0.0; D];
+        for (dk, &v) in d.iter_mut().zip(vertices) {
+            *dk = dot(&normal, &self.pts[v as usize]);
+        }
+        let offset = d.iter().sum::<f64>() / D as f64;
+        if d.iter().any(|dk| (dk - offset).abs() > tol * 1e-4) {
+            return None;
+        }
+        Some((normal, offset))
+    }
+
     fn push_outside(&mut self, facet: u32, p: u32, d: f64) {
         let f = &mut self.facets[facet as usize];
         self.next[p as usize] = f.outside;
@@ -383,7 +452,10 @@ impl<const D: usize> HullBuilder<D> {
             let h = self.horizon[hi];
             let mut vertices = self.facets[h.visible as usize].vertices;
             vertices[h.slot] = apex;
-            let (normal, offset) = hyperplane(&self.pts, &vertices, interior, tol).ok_or(())?;
+            let (normal, offset) = match self.cone_plane(h, &vertices, interior, tol) {
+                Some(plane) => plane,
+                None => hyperplane(&self.pts, &vertices, interior, tol).ok_or(())?,
+            };
             let id = self.facets.len() as u32;
             let mut neighbors = [NONE; D];
             neighbors[h.slot] = h.other;

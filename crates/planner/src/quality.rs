@@ -442,6 +442,66 @@ mod tests {
         assert!((brute - q.epsilon).abs() < 1e-5, "brute force {brute}, hull {q:?}");
     }
 
+    /// `n` random contacts on the sphere or on the faces of a box, thumb-like ones opposite the
+    /// others (as the DLR hand closes), with the object's mass properties.
+    fn random_grasp(rng: &mut shapegrasp_geometry::rng::Rng, n: usize, on_box: bool) -> Vec<Contact> {
+        use rand::RngExt;
+        let half = Vec3::new(0.04, 0.025, 0.06);
+        (0..n)
+            .map(|k| {
+                let side = if k % 3 == 0 { -1.0 } else { 1.0 };
+                let d = Vec3::new(
+                    side * rng.random_range(0.3..1.0f32),
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                )
+                .normalize();
+                if !on_box {
+                    return Contact { point: R * d, normal: d };
+                }
+                let axis = if d.x.abs() > 0.6 {
+                    0
+                } else if d.y.abs() > d.z.abs() {
+                    1
+                } else {
+                    2
+                };
+                let mut normal = Vec3::ZERO;
+                normal[axis] = d[axis].signum();
+                let mut p = d * half;
+                p[axis] = normal[axis] * half[axis];
+                Contact { point: p, normal }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn fast_planes_match_the_gram_schmidt_reference() {
+        // The O(D) facet planes of the cone step (hull.rs, `cone_plane`) against the reference
+        // path that builds every plane by Gram-Schmidt: same epsilon and volume to 1e-9 relative
+        // on grasps like the ones verification scores (6-13 contacts, 48-104 wrenches).
+        let sphere = sphere();
+        let cube = MassProperties::of_mesh(&primitives::cuboid(Vec3::new(0.08, 0.05, 0.12)), "box").unwrap();
+        let mut rng = shapegrasp_geometry::rng::seeded(77);
+        let (mut fast, mut slow) = (HullBuilder::new(), HullBuilder::reference());
+        let mut closures = 0;
+        for trial in 0..16 {
+            let on_box = trial % 2 == 1;
+            let c = random_grasp(&mut rng, 6 + trial % 8, on_box);
+            let w = wrenches(&c, if on_box { &cube } else { &sphere }, Friction::default());
+            let a = wrench_space_quality(&mut fast, &w).unwrap();
+            let b = wrench_space_quality(&mut slow, &w).unwrap();
+            let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * x.abs().max(y.abs());
+            assert!(
+                close(a.epsilon, b.epsilon) && close(a.volume, b.volume),
+                "trial {trial}: {a:?} vs {b:?}"
+            );
+            assert!(b.volume > 0.0, "trial {trial}: flat");
+            closures += a.force_closure() as usize;
+        }
+        assert!(closures >= 6, "only {closures} grasps in closure: the test checks too little");
+    }
+
     #[test]
     fn bad_inputs_are_errors() {
         let obj = sphere();
