@@ -10,7 +10,8 @@
 //!   tolerance the set is flat and [`HullShape::Flat`] reports its affine rank;
 //! - every facet keeps the points outside it in an intrusive list; the farthest one is added by
 //!   deleting the facets it sees (breadth-first through neighbours) and coning the horizon ridges
-//!   to it; ridges are matched by sorting order-independent hashes of their vertices (checked);
+//!   to it; ridges are matched through a hash table on order-independent hashes of their vertices
+//!   (checked);
 //! - facet normals are computed by Gram-Schmidt against an interior point, so they always point
 //!   outward; points within the tolerance of a facet are coplanar and never added, and facets
 //!   coplanar with the added point are replaced too (no sliver facets);
@@ -178,6 +179,9 @@ pub struct HullBuilder<const D: usize> {
     new_facets: Vec<u32>,
     /// (order-independent hash of the ridge's vertices, new facet, slot opposite the ridge).
     ridges: Vec<(u64, u32, u32)>,
+    /// Open-addressing table matching `ridges` (same layout; facet `NONE` marks an empty slot,
+    /// slot `NONE` a matched ridge).
+    table: Vec<(u64, u32, u32)>,
     stamp: u32,
     attempts: u32,
     /// Tests only: build every facet plane by Gram-Schmidt (the reference path).
@@ -197,6 +201,7 @@ impl<const D: usize> HullBuilder<D> {
             horizon: Vec::new(),
             new_facets: Vec::new(),
             ridges: Vec::new(),
+            table: Vec::new(),
             stamp: 0,
             attempts: 0,
             #[cfg(test)]
@@ -472,23 +477,44 @@ impl<const D: usize> HullBuilder<D> {
                 }
             }
         }
-        // Ridges through the apex are shared by exactly two new facets.
-        self.ridges.sort_unstable_by_key(|r| r.0);
-        if !self.ridges.len().is_multiple_of(2) {
+        // Ridges through the apex are shared by exactly two new facets: matched through an
+        // open-addressing table on their hashes (linear in the ridges, where sorting them took a
+        // sixth of the hull's time); a third ridge with the same hash, a hash collision between
+        // different ridges or an unmatched ridge breaks the topology.
+        let n = self.ridges.len();
+        if !n.is_multiple_of(2) {
             return Err(());
         }
-        for pair in self.ridges.chunks_exact(2) {
-            let (a, b) = (pair[0], pair[1]);
-            if a.0 != b.0 || !same_ridge(&self.facets[a.1 as usize], a.2, &self.facets[b.1 as usize], b.2) {
-                return Err(());
+        let mask = (2 * n).next_power_of_two().max(4) - 1;
+        self.table.clear();
+        self.table.resize(mask + 1, (0, NONE, NONE));
+        let mut pairs = 0;
+        for ri in 0..n {
+            let (key, fa, sa) = self.ridges[ri];
+            let mut i = key as usize & mask;
+            loop {
+                let (k, fb, sb) = self.table[i];
+                if fb == NONE {
+                    self.table[i] = (key, fa, sa);
+                    break;
+                }
+                if k == key {
+                    // `sb == NONE`: already matched, a third facet on the ridge.
+                    if sb == NONE || !same_ridge(&self.facets[fa as usize], sa, &self.facets[fb as usize], sb)
+                    {
+                        return Err(());
+                    }
+                    self.facets[fa as usize].neighbors[sa as usize] = fb;
+                    self.facets[fb as usize].neighbors[sb as usize] = fa;
+                    self.table[i].2 = NONE;
+                    pairs += 1;
+                    break;
+                }
+                i = (i + 1) & mask;
             }
-            self.facets[a.1 as usize].neighbors[a.2 as usize] = b.1;
-            self.facets[b.1 as usize].neighbors[b.2 as usize] = a.1;
         }
-        for w in self.ridges.windows(3) {
-            if w[0].0 == w[2].0 {
-                return Err(());
-            }
+        if 2 * pairs != n {
+            return Err(());
         }
 
         // Hand the visible facets' outside points to the new facets; drop the ones now inside.
