@@ -182,6 +182,8 @@ pub struct HullBuilder<const D: usize> {
     /// Open-addressing table matching `ridges` (same layout; facet `NONE` marks an empty slot,
     /// slot `NONE` a matched ridge).
     table: Vec<(u64, u32, u32)>,
+    /// The points, coordinate-major (for the convexity check).
+    cols: Vec<f64>,
     stamp: u32,
     attempts: u32,
     /// Tests only: build every facet plane by Gram-Schmidt (the reference path).
@@ -202,6 +204,7 @@ impl<const D: usize> HullBuilder<D> {
             new_facets: Vec::new(),
             ridges: Vec::new(),
             table: Vec::new(),
+            cols: Vec::new(),
             stamp: 0,
             attempts: 0,
             #[cfg(test)]
@@ -337,9 +340,43 @@ impl<const D: usize> HullBuilder<D> {
     /// every facet within ten tolerances. With the closed boundary that the construction
     /// guarantees, every facet is then a supporting hyperplane and the facets cover the hull's
     /// boundary, so [`ConvexHull::depth`] is exact to the tolerance.
-    fn is_convex(&self, h: &ConvexHull<D>) -> bool {
+    ///
+    /// The points are transposed into `cols` (coordinate-major) so that the distances of four
+    /// points at a time vectorise; each distance is summed in the same order as
+    /// [`Facet::distance`], so the outcome is the same bit for bit.
+    fn is_convex(&mut self, h: &ConvexHull<D>) -> bool {
+        if h.volume <= 0.0 {
+            return false;
+        }
         let lim = 10.0 * h.tolerance;
-        h.volume > 0.0 && h.facets.iter().all(|f| self.pts.iter().all(|p| f.distance(p) <= lim))
+        let n = self.pts.len();
+        let m = n.div_ceil(4) * 4;
+        self.cols.clear();
+        self.cols.resize(D * m, 0.0);
+        for i in 0..m {
+            // Padded with copies of the last point, which change nothing.
+            let p = self.pts[i.min(n - 1)];
+            for (k, &x) in p.iter().enumerate() {
+                self.cols[k * m + i] = x;
+            }
+        }
+        h.facets.iter().all(|f| {
+            let mut worst = [f64::NEG_INFINITY; 4];
+            for c in (0..m).step_by(4) {
+                let mut d = [0.0; 4];
+                for k in 0..D {
+                    let col = &self.cols[k * m + c..k * m + c + 4];
+                    for j in 0..4 {
+                        d[j] += f.normal[k] * col[j];
+                    }
+                }
+                for j in 0..4 {
+                    worst[j] = worst[j].max(d[j] - f.offset);
+                }
+            }
+            let worst = worst.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b));
+            worst <= lim
+        })
     }
 
     /// The hyperplane of the new facet over horizon ridge `h` with `vertices` (the ridge and the
@@ -565,10 +602,17 @@ fn mix(v: u32) -> u64 {
 /// Whether facet `a` without its vertex in slot `sa` and `b` without slot `sb` have the same
 /// vertices (facet vertices are distinct, so one inclusion suffices).
 fn same_ridge<const D: usize>(a: &WorkFacet<D>, sa: u32, b: &WorkFacet<D>, sb: u32) -> bool {
-    (0..D).filter(|&i| i != sa as usize).all(|i| {
+    // Branch-free inner loop: D is small and the answer is nearly always yes.
+    let mut all = true;
+    for i in 0..D {
         let v = a.vertices[i];
-        (0..D).any(|j| j != sb as usize && b.vertices[j] == v)
-    })
+        let mut found = i == sa as usize;
+        for j in 0..D {
+            found |= (j != sb as usize) & (b.vertices[j] == v);
+        }
+        all &= found;
+    }
+    all
 }
 
 /// Greedy initial simplex: `D + 1` point indices, or `Err(rank)` when the set is flat.
