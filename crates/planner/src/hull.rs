@@ -189,6 +189,11 @@ pub struct HullBuilder<const D: usize> {
     /// Tests only: build every facet plane by Gram-Schmidt (the reference path).
     #[cfg(test)]
     reference: bool,
+    /// Tests only: how many cone-step planes took the O(D) path and how many Gram-Schmidt.
+    #[cfg(test)]
+    pub(crate) fast_planes: usize,
+    #[cfg(test)]
+    pub(crate) slow_planes: usize,
 }
 
 impl<const D: usize> HullBuilder<D> {
@@ -209,6 +214,10 @@ impl<const D: usize> HullBuilder<D> {
             attempts: 0,
             #[cfg(test)]
             reference: false,
+            #[cfg(test)]
+            fast_planes: 0,
+            #[cfg(test)]
+            slow_planes: 0,
         }
     }
 
@@ -495,8 +504,20 @@ impl<const D: usize> HullBuilder<D> {
             let mut vertices = self.facets[h.visible as usize].vertices;
             vertices[h.slot] = apex;
             let (normal, offset) = match self.cone_plane(h, &vertices, interior, tol) {
-                Some(plane) => plane,
-                None => hyperplane(&self.pts, &vertices, interior, tol).ok_or(())?,
+                Some(plane) => {
+                    #[cfg(test)]
+                    {
+                        self.fast_planes += 1;
+                    }
+                    plane
+                }
+                None => {
+                    #[cfg(test)]
+                    {
+                        self.slow_planes += 1;
+                    }
+                    hyperplane(&self.pts, &vertices, interior, tol).ok_or(())?
+                }
             };
             let id = self.facets.len() as u32;
             let mut neighbors = [NONE; D];

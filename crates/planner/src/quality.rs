@@ -500,6 +500,14 @@ mod tests {
             closures += a.force_closure() as usize;
         }
         assert!(closures >= 6, "only {closures} grasps in closure: the test checks too little");
+        // The comparison is not vacuous: nearly all planes took the fast path.
+        assert!(slow.fast_planes == 0 && slow.slow_planes > 0);
+        assert!(
+            fast.fast_planes > 20 * fast.slow_planes,
+            "{} fast, {} slow",
+            fast.fast_planes,
+            fast.slow_planes
+        );
     }
 
     #[test]
