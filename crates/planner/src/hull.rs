@@ -10,7 +10,8 @@
 //!   tolerance the set is flat and [`HullShape::Flat`] reports its affine rank;
 //! - every facet keeps the points outside it in an intrusive list; the farthest one is added by
 //!   deleting the facets it sees (breadth-first through neighbours) and coning the horizon ridges
-//!   to it; ridges are matched by sorting order-independent hashes of their vertices (checked);
+//!   to it; ridges are matched through a hash table on order-independent hashes of their vertices
+//!   (checked);
 //! - facet normals are computed by Gram-Schmidt against an interior point, so they always point
 //!   outward; points within the tolerance of a facet are coplanar and never added, and facets
 //!   coplanar with the added point are replaced too (no sliver facets);
@@ -178,8 +179,21 @@ pub struct HullBuilder<const D: usize> {
     new_facets: Vec<u32>,
     /// (order-independent hash of the ridge's vertices, new facet, slot opposite the ridge).
     ridges: Vec<(u64, u32, u32)>,
+    /// Open-addressing table matching `ridges` (same layout; facet `NONE` marks an empty slot,
+    /// slot `NONE` a matched ridge).
+    table: Vec<(u64, u32, u32)>,
+    /// The points, coordinate-major (for the convexity check).
+    cols: Vec<f64>,
     stamp: u32,
     attempts: u32,
+    /// Tests only: build every facet plane by Gram-Schmidt (the reference path).
+    #[cfg(test)]
+    reference: bool,
+    /// Tests only: how many cone-step planes took the O(D) path and how many Gram-Schmidt.
+    #[cfg(test)]
+    pub(crate) fast_planes: usize,
+    #[cfg(test)]
+    pub(crate) slow_planes: usize,
 }
 
 impl<const D: usize> HullBuilder<D> {
@@ -194,9 +208,23 @@ impl<const D: usize> HullBuilder<D> {
             horizon: Vec::new(),
             new_facets: Vec::new(),
             ridges: Vec::new(),
+            table: Vec::new(),
+            cols: Vec::new(),
             stamp: 0,
             attempts: 0,
+            #[cfg(test)]
+            reference: false,
+            #[cfg(test)]
+            fast_planes: 0,
+            #[cfg(test)]
+            slow_planes: 0,
         }
+    }
+
+    /// Tests only: a builder that takes the reference path (every plane by Gram-Schmidt).
+    #[cfg(test)]
+    pub(crate) fn reference() -> Self {
+        Self { reference: true, ..Self::new() }
     }
 
     /// How many tries the last [`HullBuilder::build`] took (1 unless the input had to be joggled).
@@ -321,9 +349,101 @@ impl<const D: usize> HullBuilder<D> {
     /// every facet within ten tolerances. With the closed boundary that the construction
     /// guarantees, every facet is then a supporting hyperplane and the facets cover the hull's
     /// boundary, so [`ConvexHull::depth`] is exact to the tolerance.
-    fn is_convex(&self, h: &ConvexHull<D>) -> bool {
+    ///
+    /// The points are transposed into `cols` (coordinate-major) so that the distances of four
+    /// points at a time vectorise; each distance is summed in the same order as
+    /// [`Facet::distance`], so the outcome is the same bit for bit.
+    fn is_convex(&mut self, h: &ConvexHull<D>) -> bool {
+        if h.volume <= 0.0 {
+            return false;
+        }
         let lim = 10.0 * h.tolerance;
-        h.volume > 0.0 && h.facets.iter().all(|f| self.pts.iter().all(|p| f.distance(p) <= lim))
+        let n = self.pts.len();
+        let m = n.div_ceil(4) * 4;
+        self.cols.clear();
+        self.cols.resize(D * m, 0.0);
+        for i in 0..m {
+            // Padded with copies of the last point, which change nothing.
+            let p = self.pts[i.min(n - 1)];
+            for (k, &x) in p.iter().enumerate() {
+                self.cols[k * m + i] = x;
+            }
+        }
+        h.facets.iter().all(|f| {
+            let mut worst = [f64::NEG_INFINITY; 4];
+            for c in (0..m).step_by(4) {
+                let mut d = [0.0; 4];
+                for k in 0..D {
+                    let col = &self.cols[k * m + c..k * m + c + 4];
+                    for j in 0..4 {
+                        d[j] += f.normal[k] * col[j];
+                    }
+                }
+                for j in 0..4 {
+                    worst[j] = worst[j].max(d[j] - f.offset);
+                }
+            }
+            let worst = worst.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b));
+            worst <= lim
+        })
+    }
+
+    /// The hyperplane of the new facet over horizon ridge `h` with `vertices` (the ridge and the
+    /// apex) in O(D) instead of [`hyperplane`]'s O(D^3) Gram-Schmidt: the ridge is orthogonal to
+    /// both facets that share it, so the new facet's normal lies in the plane of their two normals
+    /// (`n_f`, `n_g`); in it, the normal is the direction orthogonal to the apex's offset from the
+    /// ridge. `None` (the caller falls back to [`hyperplane`]) when the two normals are nearly
+    /// parallel, the apex or the interior point is nearly on the ridge's span, or any vertex is
+    /// farther than `1e-4 tol` from the result: so every facet's plane is within rounding of the
+    /// Gram-Schmidt plane through its vertices, and errors do not accumulate over generations.
+    fn cone_plane(
+        &self,
+        h: Horizon,
+        vertices: &[u32; D],
+        interior: &[f64; D],
+        tol: f64,
+    ) -> Option<([f64; D], f64)> {
+        #[cfg(test)]
+        if self.reference {
+            return None;
+        }
+        let nf = self.facets[h.visible as usize].normal;
+        let ng = self.facets[h.other as usize].normal;
+        let c = dot(&nf, &ng);
+        if c.abs() > 1.0 - 1e-6 {
+            return None;
+        }
+        let mut u = ng;
+        add_scaled(&mut u, &nf, -c);
+        let ulen = norm2(&u).sqrt();
+        let u = scale(&u, 1.0 / ulen);
+        let r0 = self.pts[vertices[(h.slot + 1) % D] as usize];
+        let e = sub(&self.pts[vertices[h.slot] as usize], &r0);
+        let (a, b) = (dot(&u, &e), dot(&nf, &e));
+        let len = (a * a + b * b).sqrt();
+        if len <= tol * 1e-3 {
+            return None;
+        }
+        let mut normal = scale(&nf, a / len);
+        add_scaled(&mut normal, &u, -b / len);
+        let side = dot(&normal, &sub(&r0, interior));
+        if side.abs() <= tol * 1e-3 {
+            return None;
+        }
+        if side < 0.0 {
+            normal = scale(&normal, -1.0);
+        }
+        // Renormalise (the two parts are orthogonal only to rounding).
+        let normal = scale(&normal, 1.0 / norm2(&normal).sqrt());
+        let mut d = [0.0; D];
+        for (dk, &v) in d.iter_mut().zip(vertices) {
+            *dk = dot(&normal, &self.pts[v as usize]);
+        }
+        let offset = d.iter().sum::<f64>() / D as f64;
+        if d.iter().any(|dk| (dk - offset).abs() > tol * 1e-4) {
+            return None;
+        }
+        Some((normal, offset))
     }
 
     fn push_outside(&mut self, facet: u32, p: u32, d: f64) {
@@ -383,7 +503,22 @@ impl<const D: usize> HullBuilder<D> {
             let h = self.horizon[hi];
             let mut vertices = self.facets[h.visible as usize].vertices;
             vertices[h.slot] = apex;
-            let (normal, offset) = hyperplane(&self.pts, &vertices, interior, tol).ok_or(())?;
+            let (normal, offset) = match self.cone_plane(h, &vertices, interior, tol) {
+                Some(plane) => {
+                    #[cfg(test)]
+                    {
+                        self.fast_planes += 1;
+                    }
+                    plane
+                }
+                None => {
+                    #[cfg(test)]
+                    {
+                        self.slow_planes += 1;
+                    }
+                    hyperplane(&self.pts, &vertices, interior, tol).ok_or(())?
+                }
+            };
             let id = self.facets.len() as u32;
             let mut neighbors = [NONE; D];
             neighbors[h.slot] = h.other;
@@ -400,23 +535,44 @@ impl<const D: usize> HullBuilder<D> {
                 }
             }
         }
-        // Ridges through the apex are shared by exactly two new facets.
-        self.ridges.sort_unstable_by_key(|r| r.0);
-        if !self.ridges.len().is_multiple_of(2) {
+        // Ridges through the apex are shared by exactly two new facets: matched through an
+        // open-addressing table on their hashes (linear in the ridges, where sorting them took a
+        // sixth of the hull's time); a third ridge with the same hash, a hash collision between
+        // different ridges or an unmatched ridge breaks the topology.
+        let n = self.ridges.len();
+        if !n.is_multiple_of(2) {
             return Err(());
         }
-        for pair in self.ridges.chunks_exact(2) {
-            let (a, b) = (pair[0], pair[1]);
-            if a.0 != b.0 || !same_ridge(&self.facets[a.1 as usize], a.2, &self.facets[b.1 as usize], b.2) {
-                return Err(());
+        let mask = (2 * n).next_power_of_two().max(4) - 1;
+        self.table.clear();
+        self.table.resize(mask + 1, (0, NONE, NONE));
+        let mut pairs = 0;
+        for ri in 0..n {
+            let (key, fa, sa) = self.ridges[ri];
+            let mut i = key as usize & mask;
+            loop {
+                let (k, fb, sb) = self.table[i];
+                if fb == NONE {
+                    self.table[i] = (key, fa, sa);
+                    break;
+                }
+                if k == key {
+                    // `sb == NONE`: already matched, a third facet on the ridge.
+                    if sb == NONE || !same_ridge(&self.facets[fa as usize], sa, &self.facets[fb as usize], sb)
+                    {
+                        return Err(());
+                    }
+                    self.facets[fa as usize].neighbors[sa as usize] = fb;
+                    self.facets[fb as usize].neighbors[sb as usize] = fa;
+                    self.table[i].2 = NONE;
+                    pairs += 1;
+                    break;
+                }
+                i = (i + 1) & mask;
             }
-            self.facets[a.1 as usize].neighbors[a.2 as usize] = b.1;
-            self.facets[b.1 as usize].neighbors[b.2 as usize] = a.1;
         }
-        for w in self.ridges.windows(3) {
-            if w[0].0 == w[2].0 {
-                return Err(());
-            }
+        if 2 * pairs != n {
+            return Err(());
         }
 
         // Hand the visible facets' outside points to the new facets; drop the ones now inside.
@@ -467,10 +623,17 @@ fn mix(v: u32) -> u64 {
 /// Whether facet `a` without its vertex in slot `sa` and `b` without slot `sb` have the same
 /// vertices (facet vertices are distinct, so one inclusion suffices).
 fn same_ridge<const D: usize>(a: &WorkFacet<D>, sa: u32, b: &WorkFacet<D>, sb: u32) -> bool {
-    (0..D).filter(|&i| i != sa as usize).all(|i| {
+    // Branch-free inner loop: D is small and the answer is nearly always yes.
+    let mut all = true;
+    for i in 0..D {
         let v = a.vertices[i];
-        (0..D).any(|j| j != sb as usize && b.vertices[j] == v)
-    })
+        let mut found = i == sa as usize;
+        for j in 0..D {
+            found |= (j != sb as usize) & (b.vertices[j] == v);
+        }
+        all &= found;
+    }
+    all
 }
 
 /// Greedy initial simplex: `D + 1` point indices, or `Err(rank)` when the set is flat.
