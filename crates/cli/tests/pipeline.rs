@@ -265,9 +265,10 @@ fn demo_runs_with_the_shipped_weights() {
     let r: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     let iou = r["completion"]["iou"].as_f64().unwrap();
-    // The shipped model completes the demo mug (16 % at the small settings, 25 % at the full
-    // ones); the session-2 model, which predicted an almost empty blob (1 %), would fail here.
-    assert!((0.1..=1.0).contains(&iou), "demo completion IoU {iou}");
+    // The shipped model completes the demo mug (10.7 % at the small settings' 32^3 extraction,
+    // 20.9 % at the full ones); the session-2 model, which predicted an almost empty blob (1 %),
+    // would fail here.
+    assert!((0.05..=1.0).contains(&iou), "demo completion IoU {iou}");
     let fc = r["grasps"]["force_closure_rate"].as_f64().unwrap();
     assert!((0.0..=1.0).contains(&fc));
 

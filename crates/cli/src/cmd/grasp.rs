@@ -382,6 +382,9 @@ pub struct Verified {
     pub approach_free: bool,
     /// The pre-grasp posture the fingers were closed from (index into the hand's postures).
     pub posture: usize,
+    /// Whether the closed hand stays within the planner's penetration limit (1 mm into the
+    /// object and the table), as the planner requires of its own grasps.
+    pub admissible: bool,
 }
 
 /// The hand's pre-grasp posture nearest `q` in joint space (the grasp type the prediction is
@@ -461,8 +464,11 @@ pub fn verify_on(
                 let posture = nearest_known_posture(hand, &q, known);
                 let open = planner.penetration_at(&planner.preshape_posture(&pose, posture), &pose)?;
                 let approach_free = open.object.max(open.table) <= 2e-3;
+                let limit = PlanParams::default().max_penetration;
+                let mut admissible = false;
                 let (epsilon, quality, record) = match planner.close_at_posture(&pose, posture)? {
                     Some(closed) => {
+                        admissible = closed.penetration.object <= limit && closed.penetration.table <= limit;
                         let mut pg = planner.score_posture(closed, posture, eval)?;
                         if let Some(rp) = robust {
                             let failed = planner.robustness_failures(&pg.closed, rp)?;
@@ -480,7 +486,15 @@ pub fn verify_on(
                 };
                 let collision_free = penetration <= 2e-3;
                 Ok((
-                    Verified { epsilon, quality, collision_free, penetration, approach_free, posture },
+                    Verified {
+                        epsilon,
+                        quality,
+                        collision_free,
+                        penetration,
+                        approach_free,
+                        posture,
+                        admissible,
+                    },
                     record,
                 ))
             },
@@ -617,11 +631,12 @@ pub fn run_on_cloud(
         // together, and its joints do not reach into the completed shape as the regressed
         // ones usually do. Where the hand could not be freed the prediction stays, epsilon 0.
         // Re-ranked by the verified robust quality (the file is sorted best first); a hand that
-        // could not be freed scores 0.
-        for (rec, (_, closed)) in records.iter_mut().zip(&v) {
+        // could not be freed, or closes deeper than the planner's 1 mm limit, scores 0 and keeps
+        // the predicted joints.
+        for (rec, (ver, closed)) in records.iter_mut().zip(&v) {
             match closed {
-                Some(cl) => *rec = cl.clone(),
-                None => (rec.epsilon, rec.quality) = (0.0, 0.0),
+                Some(cl) if ver.admissible => *rec = cl.clone(),
+                _ => (rec.epsilon, rec.quality) = (0.0, 0.0),
             }
         }
         let mut order: Vec<usize> = (0..records.len()).collect();
@@ -667,9 +682,10 @@ pub struct GraspArgs {
     verify: bool,
     /// With --verify: first screen this many best predictions on the completed mesh (fingers
     /// closed, epsilon, no robustness check) and verify the --top best of them (0 or <= --top:
-    /// verify the --top best predictions only). 50 raises the force-closure rate of the top 10
-    /// on the true meshes from about 50 to 80 % (procedural validation objects) for a few
-    /// hundred ms per 10 screened grasps on 2 cores. Ignored without --verify.
+    /// verify the --top best predictions only). With the shipped models 50 raises the
+    /// force-closure rate of the top 10 on the true meshes from about 28 to 45 % (YCB) and 38
+    /// to 69 % (procedural validation objects), for about 0.2 s per 10 screened grasps on 2
+    /// cores. Ignored without --verify.
     #[arg(long, default_value_t = 0)]
     pool: usize,
     /// Mesh extraction resolution.
