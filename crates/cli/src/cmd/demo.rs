@@ -20,7 +20,7 @@ use shapegrasp_geometry::{Mesh, primitives};
 use shapegrasp_hand::render::{Camera as ViewCamera, render, write_png};
 use shapegrasp_objects::{Category, MeshOptions, generate};
 use shapegrasp_planner::format::GraspRecord;
-use shapegrasp_planner::plan::{PlanParams, Planner};
+use shapegrasp_planner::plan::RobustnessParams;
 use shapegrasp_sensor::Camera;
 use shapegrasp_sensor::camera::look_at;
 use shapegrasp_sensor::depth::save_depth_preview;
@@ -28,8 +28,8 @@ use shapegrasp_sensor::kinect::SensorMode;
 
 use crate::cmd::completion::DEFAULT_MODEL as DEFAULT_COMPLETION;
 use crate::cmd::grasp::{
-    DEFAULT_GRASP_MODEL, DEFAULT_HAND, PipelineOptions, load_models, record_pose, records_collision_free,
-    run_pipeline, verify,
+    DEFAULT_GRASP_MODEL, DEFAULT_HAND, PipelineOptions, load_models, record_collision_free, record_pose,
+    run_pipeline, screening_planner, verify_on,
 };
 use crate::{pipeline, util};
 
@@ -153,9 +153,11 @@ pub fn run(a: DemoArgs) -> Result<()> {
         ShapeEvalOptions { n_points: 50_000, n_volume: 300_000, ..Default::default() }
     };
     let m = evaluate_shape(&c.mesh, &gt, &eval).context("scoring the completion")?;
-    let checks = verify(&hand, &gt, Some(0.0), &run.predicted, gm.meta().postures.as_deref())?;
-    let truth = Planner::new(&hand, &gt, Some(0.0), PlanParams::default())?;
-    let written_free = records_collision_free(&hand, &truth, &run.file.grasps)?;
+    let truth = screening_planner(&hand, &gt, Some(0.0))?;
+    let robust = RobustnessParams::default();
+    let checks = verify_on(&truth, &hand, &run.predicted, Some(&robust), gm.meta().postures.as_deref())?;
+    let written_free: Vec<bool> =
+        run.file.grasps.iter().map(|r| record_collision_free(&hand, &truth, r)).collect::<Result<_>>()?;
     let eval_s = t.elapsed().as_secs_f64();
     let k = checks.len().max(1) as f64;
     let grasps = GraspReport {

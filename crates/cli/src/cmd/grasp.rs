@@ -405,20 +405,6 @@ pub fn nearest_known_posture(hand: &Hand, q: &[f32], known: Option<&[String]>) -
         .unwrap_or(0)
 }
 
-/// Checks predicted grasps on a mesh (world frame, above the table z = `table_z`, if any): the predicted
-/// configuration's penetration, then the fingers closed from the predicted palm pose, epsilon and
-/// the robustness check. Returns the re-closed grasp records (same order).
-pub fn verify(
-    hand: &Hand,
-    mesh: &Mesh,
-    table_z: Option<f32>,
-    grasps: &[PredictedGrasp],
-    known: Option<&[String]>,
-) -> Result<Vec<(Verified, Option<GraspRecord>)>> {
-    let planner = screening_planner(hand, mesh, table_z)?;
-    verify_on(&planner, hand, grasps, Some(&RobustnessParams::default()), known)
-}
-
 /// A planner on `mesh` without the robustness check (that one is asked for per call by
 /// [`verify_on`]), so that one distance grid serves screening and verification.
 pub fn screening_planner<'a>(hand: &'a Hand, mesh: &'a Mesh, table_z: Option<f32>) -> Result<Planner<'a>> {
@@ -441,8 +427,10 @@ pub fn screen(
     Ok(order.into_iter().take(keep).map(|i| predicted[i].clone()).collect())
 }
 
-/// [`verify`] on a prepared planner; `robust`: the pose-uncertainty check (`None`: quality =
-/// epsilon).
+/// Checks predicted grasps with `planner` (its mesh in the world frame, above its table): the
+/// predicted configuration's penetration, then the fingers closed from the predicted palm pose
+/// (from the nearest `known` posture), epsilon and, with `robust`, the pose-uncertainty check
+/// (`None`: quality = epsilon). Returns the re-closed grasp records (same order).
 pub fn verify_on(
     planner: &Planner,
     hand: &Hand,
@@ -629,10 +617,9 @@ pub fn run_on_cloud(
         // The verified grasp replaces the prediction: its pose (after any back-off), joints
         // (closed onto the completed surface), epsilon, robust quality and contacts belong
         // together, and its joints do not reach into the completed shape as the regressed
-        // ones usually do. Where the hand could not be freed the prediction stays, epsilon 0.
-        // Re-ranked by the verified robust quality (the file is sorted best first); a hand that
-        // could not be freed, or closes deeper than the planner's 1 mm limit, scores 0 and keeps
-        // the predicted joints.
+        // ones usually do. A hand that could not be freed, or closes deeper than the planner's
+        // 1 mm limit, keeps the prediction and scores 0. Re-ranked by the verified robust
+        // quality (the file is sorted best first).
         for (rec, (ver, closed)) in records.iter_mut().zip(&v) {
             match closed {
                 Some(cl) if ver.admissible => *rec = cl.clone(),
@@ -837,18 +824,13 @@ struct GraspEvalRow {
     seconds: f64,
 }
 
-/// Whether each grasp record (its joints at its pose) penetrates the mesh of `planner` and its
+/// Whether a grasp record (its joints at its pose) penetrates the mesh of `planner` and its
 /// table by at most 2 mm: how the `grasp --verify` output (fingers closed onto the completed
 /// mesh) fares against the TRUE mesh.
-pub fn records_collision_free(hand: &Hand, planner: &Planner, records: &[GraspRecord]) -> Result<Vec<bool>> {
-    records
-        .iter()
-        .map(|r| {
-            let q = hand.config_from_map(&r.joints)?;
-            let pen = planner.penetration_at(&q, &record_pose(r))?;
-            Ok(pen.object.max(pen.table) <= 2e-3)
-        })
-        .collect()
+pub fn record_collision_free(hand: &Hand, planner: &Planner, record: &GraspRecord) -> Result<bool> {
+    let q = hand.config_from_map(&record.joints)?;
+    let pen = planner.penetration_at(&q, &record_pose(record))?;
+    Ok(pen.object.max(pen.table) <= 2e-3)
 }
 
 /// The palm pose of a grasp record.
@@ -899,20 +881,21 @@ pub fn run_eval(a: EvalGraspArgs) -> Result<()> {
             // The screening is part of the pipeline that produced the checked grasps.
             seconds += t.elapsed().as_secs_f64();
         }
-        let checks = verify(&hand, &c.gt, c.table_z, &run.predicted, known)?;
+        let gt = screening_planner(&hand, &c.gt, c.table_z)?;
+        let checks = verify_on(&gt, &hand, &run.predicted, Some(&RobustnessParams::default()), known)?;
         let k = checks.len().max(1) as f64;
         let frac = |f: &dyn Fn(&Verified) -> bool| checks.iter().filter(|(v, _)| f(v)).count() as f64 / k;
-        // What `grasp --verify` writes: the fingers closed onto the completed mesh. Hands that
-        // could not be freed there (or an empty completion) count as colliding.
+        // The fingers closed onto the completed mesh, as `grasp --verify` writes them (here
+        // without its 1 mm admissibility rule). Hands that could not be freed there (or an
+        // empty completion) count as colliding.
         let refined = match &on_completion {
             None => vec![(Verified::default(), None); run.predicted.len()],
             Some(p) => verify_on(p, &hand, &run.predicted, None, known)?,
         };
-        let gt = Planner::new(&hand, &c.gt, c.table_z, PlanParams::default())?;
-        let closed: Vec<GraspRecord> = refined.iter().filter_map(|(_, r)| r.clone()).collect();
-        let mut free_of_closed = records_collision_free(&hand, &gt, &closed)?.into_iter();
-        let refined_free: Vec<bool> =
-            refined.iter().map(|(_, r)| r.is_some() && free_of_closed.next().unwrap_or(false)).collect();
+        let refined_free: Vec<bool> = refined
+            .iter()
+            .map(|(_, r)| r.as_ref().map_or(Ok(false), |r| record_collision_free(&hand, &gt, r)))
+            .collect::<Result<_>>()?;
         let count = |f: &dyn Fn(usize) -> bool| (0..checks.len()).filter(|&i| f(i)).count() as f64 / k;
         rows.push(GraspEvalRow {
             object: c.name,
