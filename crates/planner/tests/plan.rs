@@ -5,9 +5,9 @@
 use std::path::PathBuf;
 
 use shapegrasp_geometry::math::{Mat4, Vec3};
-use shapegrasp_geometry::primitives;
+use shapegrasp_geometry::{Mesh, primitives};
 use shapegrasp_hand::Hand;
-use shapegrasp_planner::plan::{PlanParams, Planner, pose_distance};
+use shapegrasp_planner::plan::{PlanParams, PlannedGrasp, Planner, pose_distance};
 use shapegrasp_planner::quality::{Friction, QualityEvaluator};
 
 fn tri_gripper() -> Hand {
@@ -160,18 +160,31 @@ fn dlr_pinches_a_flat_box_on_the_table() {
     let mesh = primitives::cuboid(Vec3::new(0.09, 0.06, 0.025));
     let mesh = mesh.transformed(&Mat4::from_translation(Vec3::new(0.0, 0.0, 0.0125)));
     let params = PlanParams { num_grasps: 3, chains: 12, robustness: None, ..PlanParams::default() };
-    let planner = Planner::new(&hand, &mesh, Some(0.0), params.clone()).unwrap();
-    let (grasps, stats) = planner.plan(3).unwrap();
-    let pinches: Vec<_> = grasps.iter().filter(|g| g.epsilon > 0.0 && g.posture == 1).collect();
-    assert!(!pinches.is_empty(), "no pinch grasp: {stats:?}");
+    needs_posture(&hand, &mesh, params, 1, 3);
+}
+
+/// Plans `mesh` on the table (z = 0) with `hand` and seed `seed`: some force-closure grasp comes
+/// from posture `posture`, every grasp is within the 1 mm penetration limit of object and table,
+/// and the same hand without postures `posture..` finds no force-closure grasp at all. Returns
+/// the grasps of the full hand.
+fn needs_posture(
+    hand: &Hand,
+    mesh: &Mesh,
+    params: PlanParams,
+    posture: usize,
+    seed: u64,
+) -> Vec<PlannedGrasp> {
+    let (grasps, stats) = Planner::new(hand, mesh, Some(0.0), params.clone()).unwrap().plan(seed).unwrap();
+    let name = &hand.postures[posture].name;
+    assert!(grasps.iter().any(|g| g.epsilon > 0.0 && g.posture == posture), "no {name} grasp: {stats:?}");
     for g in &grasps {
         assert!(g.closed.penetration.table <= 1e-3 && g.closed.penetration.object <= 1e-3);
     }
-    // The open posture alone: no force closure on this box.
-    let mut open = hand.clone();
-    open.postures.truncate(1);
-    let (grasps, _) = Planner::new(&open, &mesh, Some(0.0), params).unwrap().plan(3).unwrap();
-    assert!(grasps.is_empty(), "{} force-closure grasps without the pinch", grasps.len());
+    let mut without = hand.clone();
+    without.postures.truncate(posture);
+    let (fewer, _) = Planner::new(&without, mesh, Some(0.0), params).unwrap().plan(seed).unwrap();
+    assert!(fewer.is_empty(), "{} force-closure grasps without the {name} posture", fewer.len());
+    grasps
 }
 
 /// Re-closing a planned grasp on the unshifted object (the robustness check with a zero shift)
@@ -237,17 +250,9 @@ fn dlr_tabletop_posture_grasps_a_small_cube() {
     let mesh =
         primitives::cuboid(Vec3::splat(0.02)).transformed(&Mat4::from_translation(Vec3::new(0.0, 0.0, 0.01)));
     let params = PlanParams { num_grasps: 4, chains: 12, robustness: None, ..PlanParams::default() };
-    let (grasps, stats) = Planner::new(&hand, &mesh, Some(0.0), params.clone()).unwrap().plan(1).unwrap();
-    let level: Vec<_> = grasps.iter().filter(|g| g.epsilon > 0.0 && g.posture == 2).collect();
-    assert!(!level.is_empty(), "no tabletop grasp: {stats:?}");
-    for g in &grasps {
-        assert!(g.closed.penetration.table <= 1e-3 && g.closed.penetration.object <= 1e-3);
+    for g in needs_posture(&hand, &mesh, params, 2, 1) {
         assert!(g.closed.contacts.iter().all(|c| c.point.z > 1e-3), "contact on the table face");
     }
-    let mut without = hand.clone();
-    without.postures.truncate(2);
-    let (grasps, _) = Planner::new(&without, &mesh, Some(0.0), params).unwrap().plan(1).unwrap();
-    assert!(grasps.is_empty(), "{} force-closure grasps without the tabletop posture", grasps.len());
 }
 
 /// The narrow horizontal axis of a 20 x 2 x 1.6 cm stick turned by 30 degrees about z is its
