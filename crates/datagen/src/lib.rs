@@ -40,7 +40,7 @@ use shapegrasp_sensor::Camera;
 use shapegrasp_sensor::depth::save_normals_png;
 use shapegrasp_sensor::kinect::{KinectConfig, SensorMode, simulate};
 use shapegrasp_sensor::render::{RenderOptions, Scene, render};
-use shapegrasp_sensor::views::{ViewSampling, hemisphere_views, resting_pose};
+use shapegrasp_sensor::views::{ViewSampling, bounding_radius, hemisphere_views, resting_pose};
 
 pub use error::{DatagenError, Result};
 pub use watertight::{WatertightOptions, make_watertight};
@@ -753,7 +753,7 @@ fn write_object(
     let table_z = 0.0;
     let rest = resting_pose(mesh, table_z)?;
     let target = mesh.aabb().map(|b| rest.transform_point3(b.center())).unwrap_or(Vec3::ZERO);
-    let poses = hemisphere_views(target, config.views, seed, &config.sampling)?;
+    let poses = hemisphere_views(target, bounding_radius(mesh), config.views, seed, &config.sampling)?;
     let source_from_normalized = norm.matrix().inverse();
     let kinect = KinectConfig::default();
     let mut base_scene: Option<Scene> = None;

@@ -20,7 +20,7 @@ use shapegrasp_geometry::metrics::{ShapeEvalOptions, ShapeMetrics, evaluate_shap
 use shapegrasp_geometry::{Mesh, rng};
 use shapegrasp_sensor::Camera;
 use shapegrasp_sensor::kinect::SensorMode;
-use shapegrasp_sensor::views::{ViewSampling, hemisphere_views, resting_pose};
+use shapegrasp_sensor::views::{ViewSampling, bounding_radius, hemisphere_views, resting_pose};
 
 use crate::pipeline::{self, CompleteOptions};
 use crate::util;
@@ -573,7 +573,8 @@ pub fn eval_cases(
                 let pose = resting_pose(&mesh, 0.0)?;
                 let target = pose.transform_point3(mesh.aabb().context("empty mesh")?.center());
                 let obj_seed = rand::Rng::next_u64(&mut rng::stream(seed, oi as u64));
-                let poses = hemisphere_views(target, views, obj_seed, &ViewSampling::default())?;
+                let radius = bounding_radius(&mesh);
+                let poses = hemisphere_views(target, radius, views, obj_seed, &ViewSampling::default())?;
                 poses
                     .into_iter()
                     .enumerate()

@@ -106,6 +106,10 @@ pub struct ViewsArgs {
     /// Farthest camera distance, metres.
     #[arg(long, default_value_t = 1.2)]
     distance_max: f32,
+    /// Least distance from the camera to the meshes' bounding sphere, metres: a nearer draw is
+    /// moved out to it (the Kinect reads nothing within 0.5 m); 0: no limit.
+    #[arg(long, default_value_t = 0.55)]
+    clearance: f32,
 }
 
 /// Output frame of `cloud`.
@@ -160,7 +164,8 @@ fn load_pose(path: &Path) -> Result<Mat4> {
 }
 
 /// Loads the meshes and places them; returns the scene and the centre of the objects' box.
-fn build_scene(a: &SceneArgs) -> Result<(Scene, shapegrasp_geometry::math::Vec3)> {
+/// The scene of the arguments and the bounding box of its meshes (world).
+fn build_scene(a: &SceneArgs) -> Result<(Scene, shapegrasp_geometry::Aabb)> {
     if !a.pose.is_empty() && a.pose.len() != a.mesh.len() {
         bail!("--pose given {} times for {} meshes: give one per --mesh or none", a.pose.len(), a.mesh.len());
     }
@@ -180,7 +185,7 @@ fn build_scene(a: &SceneArgs) -> Result<(Scene, shapegrasp_geometry::math::Vec3)
             None => b,
         });
     }
-    Ok((scene, bounds.expect("at least one mesh").center()))
+    Ok((scene, bounds.expect("at least one mesh")))
 }
 
 fn sense(
@@ -222,9 +227,11 @@ pub fn run_views(a: ViewsArgs) -> Result<()> {
     let sampling = ViewSampling {
         elevation_deg: (a.elevation_min, a.elevation_max),
         distance: (a.distance_min, a.distance_max),
+        clearance: a.clearance,
     };
-    let (scene, centre) = build_scene(&a.scene)?;
-    let poses = hemisphere_views(centre, a.n, a.scene.seed, &sampling)?;
+    let (scene, bounds) = build_scene(&a.scene)?;
+    let radius = 0.5 * (bounds.max - bounds.min).length();
+    let poses = hemisphere_views(bounds.center(), radius, a.n, a.scene.seed, &sampling)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let pb = crate::util::progress(a.n as u64, "views");
     for (i, pose) in poses.iter().enumerate() {
