@@ -41,6 +41,54 @@ pub struct GraspNetConfig {
     pub rotation_scale: f32,
     /// Unit of the quality output (robust epsilon).
     pub quality_scale: f32,
+    /// Stage 2's local geometry input: the occupancy grid sampled (trilinearly) on a lattice in
+    /// the palm frame, over the box the fingers sweep, so that the joints and the quality see the
+    /// shape where the fingers close rather than only through the global embedding. `None`: off
+    /// (the models of sessions 1-4).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub local: Option<LocalGrid>,
+}
+
+/// A lattice of `points^3` sample points over a box in the palm frame (see
+/// [`GraspNetConfig::local`]); `train grasp --local-points N` fills the box from the hand
+/// (`Hand::finger_workspace`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LocalGrid {
+    /// Lattice points per axis (>= 2).
+    pub points: usize,
+    /// Minimum corner of the box (palm frame, m).
+    pub min: [f32; 3],
+    /// Maximum corner of the box (palm frame, m).
+    pub max: [f32; 3],
+}
+
+impl LocalGrid {
+    /// Number of sample points (`points^3`).
+    pub fn len(&self) -> usize {
+        self.points.pow(3)
+    }
+
+    /// Whether the lattice is empty (never, once validated).
+    pub fn is_empty(&self) -> bool {
+        self.points == 0
+    }
+
+    /// The lattice points (palm frame, m), x slowest.
+    pub fn lattice(&self) -> Vec<shapegrasp_geometry::math::Vec3> {
+        let n = self.points;
+        let at =
+            |i: usize, a: usize| self.min[a] + (self.max[a] - self.min[a]) * i as f32 / (n - 1).max(1) as f32;
+        let mut out = Vec::with_capacity(self.len());
+        for x in 0..n {
+            for y in 0..n {
+                for z in 0..n {
+                    out.push(shapegrasp_geometry::math::Vec3::new(at(x, 0), at(y, 1), at(z, 2)));
+                }
+            }
+        }
+        out
+    }
 }
 
 impl GraspNetConfig {
@@ -62,6 +110,7 @@ impl GraspNetConfig {
             translation_scale: 0.01,
             rotation_scale: 0.1,
             quality_scale: 0.1,
+            local: None,
         }
     }
 
@@ -82,6 +131,7 @@ impl GraspNetConfig {
             translation_scale: 0.01,
             rotation_scale: 0.1,
             quality_scale: 0.1,
+            local: None,
         }
     }
 
@@ -121,6 +171,14 @@ impl GraspNetConfig {
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return err(format!("{name} {v} must be finite and > 0"));
+            }
+        }
+        if let Some(l) = &self.local {
+            if !(2..=16).contains(&l.points) {
+                return err(format!("local.points {} must be in 2..=16", l.points));
+            }
+            if (0..3).any(|a| !(l.min[a].is_finite() && l.max[a].is_finite() && l.min[a] < l.max[a])) {
+                return err(format!("local box {:?}..{:?} must be finite with min < max", l.min, l.max));
             }
         }
         Ok(())

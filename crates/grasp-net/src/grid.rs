@@ -94,6 +94,31 @@ impl OccupancyGrid {
         Ok(())
     }
 
+    /// Trilinear interpolation of the cell values at `rel`, a point relative to the centre (m,
+    /// world axes). Cell centres carry the values; between the outermost centres and the cube's
+    /// faces the nearest layer is held; outside the cube the value is 0 (empty).
+    pub fn trilinear(&self, rel: Vec3) -> f32 {
+        let (r, h) = (self.resolution, self.half_extent);
+        // (glam's max_element skips NaN, hence the finiteness check.)
+        if !rel.is_finite() || rel.abs().max_element() > h {
+            return 0.0;
+        }
+        let last = (r - 1) as f32;
+        let t = ((rel + Vec3::splat(h)) / (2.0 * h) * r as f32 - Vec3::splat(0.5))
+            .clamp(Vec3::ZERO, Vec3::splat(last));
+        let i0 = t.floor();
+        let f = t - i0;
+        let (x0, y0, z0) = (i0.x as usize, i0.y as usize, i0.z as usize);
+        let (x1, y1, z1) = ((x0 + 1).min(r - 1), (y0 + 1).min(r - 1), (z0 + 1).min(r - 1));
+        let v = |x: usize, y: usize, z: usize| self.values[(x * r + y) * r + z];
+        let lerp = |a: f32, b: f32, u: f32| a + (b - a) * u;
+        let c00 = lerp(v(x0, y0, z0), v(x0, y0, z1), f.z);
+        let c01 = lerp(v(x0, y1, z0), v(x0, y1, z1), f.z);
+        let c10 = lerp(v(x1, y0, z0), v(x1, y0, z1), f.z);
+        let c11 = lerp(v(x1, y1, z0), v(x1, y1, z1), f.z);
+        lerp(lerp(c00, c01, f.y), lerp(c10, c11, f.y), f.x)
+    }
+
     /// The centre as a vector (world frame, m).
     pub fn center_vec(&self) -> Vec3 {
         Vec3::from_array(self.center)
@@ -129,6 +154,27 @@ mod tests {
             .unwrap();
         assert_eq!(g.values.iter().sum::<f32>(), 32.0);
         assert_eq!(g.values[49], 1.0);
+    }
+
+    #[test]
+    fn trilinear_is_exact_on_a_linear_field() {
+        // f(p) = 0.5 + 0.8 x - 0.6 y + 0.4 z (relative, m): trilinear interpolation reproduces a
+        // linear field exactly between the cell centres.
+        let f = |p: Vec3| 0.5 + 0.8 * p.x - 0.6 * p.y + 0.4 * p.z;
+        let (c, h, r) = ([0.1, -0.2, 0.3], 0.25, 8);
+        let cv = Vec3::from_array(c);
+        let g = OccupancyGrid::sample(c, h, r, |pts| pts.iter().map(|&p| f(p - cv)).collect()).unwrap();
+        let inner = h - h / r as f32; // the outermost cell centres
+        for &p in
+            &[Vec3::ZERO, Vec3::new(0.1, -0.05, 0.17), Vec3::new(-inner, inner, 0.0), Vec3::splat(0.013)]
+        {
+            assert!((g.trilinear(p) - f(p)).abs() < 1e-5, "{p:?}: {} vs {}", g.trilinear(p), f(p));
+        }
+        // Beyond the last centre the layer is held; outside the cube (and for NaN) it is empty.
+        let edge = Vec3::new(h - 1e-4, 0.0, 0.0);
+        assert!((g.trilinear(edge) - f(Vec3::new(inner, 0.0, 0.0))).abs() < 1e-5);
+        assert_eq!(g.trilinear(Vec3::new(h + 1e-3, 0.0, 0.0)), 0.0);
+        assert_eq!(g.trilinear(Vec3::new(f32::NAN, 0.0, 0.0)), 0.0);
     }
 
     #[test]

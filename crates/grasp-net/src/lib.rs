@@ -42,7 +42,7 @@ pub mod pose;
 pub mod predict;
 pub mod train;
 
-pub use config::{GraspNetConfig, GraspTrainConfig};
+pub use config::{GraspNetConfig, GraspTrainConfig, LocalGrid};
 pub use data::{GraspDataset, GraspExample, GraspKind, GraspMeta};
 pub use error::{GraspNetError, Result};
 pub use grid::OccupancyGrid;

@@ -220,6 +220,11 @@ pub struct JointModel {
     encoder: GridEncoder,
     emb: Linear,
     pose: Linear,
+    /// The local lattice's samples (with [`GraspNetConfig::local`]); a layer of its own so that
+    /// the pose features keep their initial scale next to hundreds of occupancy inputs.
+    local: Option<Linear>,
+    /// Width of the pose features (the first columns of the stage-2 input).
+    pose_inputs: usize,
     hidden: Vec<Linear>,
     out: Linear,
     heads: usize,
@@ -236,6 +241,8 @@ impl JointModel {
             encoder,
             emb: linear(cfg.embedding, h, true, &mut rng, device),
             pose: linear(pose::stage2_features(cfg.fourier), h, false, &mut rng, device),
+            local: cfg.local.as_ref().map(|l| linear(l.len(), h, false, &mut rng, device)),
+            pose_inputs: pose::stage2_features(cfg.fourier),
             hidden: (1..cfg.joint_layers).map(|_| linear(h, h, true, &mut rng, device)).collect(),
             out: linear(h, cfg.heads * (dof + 8), true, &mut rng, device),
             heads: cfg.heads,
@@ -258,12 +265,25 @@ impl JointModel {
         self.encoder.forward(grids)
     }
 
-    /// `[M, P]` tensor of stage-2 pose features.
-    pub fn pose_features(cfg: &GraspNetConfig, poses: &[RelPose], device: &Device) -> Tensor<2> {
-        let p = pose::stage2_features(cfg.fourier);
+    /// `[M, P]` tensor of stage-2 input features: each pose's features and, with
+    /// [`GraspNetConfig::local`], the occupancy of its grid `grids[grid_index[m]]` at the local
+    /// lattice placed at the pose (shifted to `[-0.5, 0.5]` as the grid input).
+    pub fn pose_features(
+        cfg: &GraspNetConfig,
+        poses: &[RelPose],
+        grids: &[&OccupancyGrid],
+        grid_index: &[usize],
+        device: &Device,
+    ) -> Tensor<2> {
+        let p = stage2_inputs(cfg);
+        let lattice = cfg.local.as_ref().map(|l| l.lattice()).unwrap_or_default();
         let mut f = Vec::with_capacity(poses.len() * p);
-        for q in poses {
+        for (q, &gi) in poses.iter().zip(grid_index) {
             pose::push_stage2_features(&mut f, q, cfg.position_range, cfg.fourier);
+            if !lattice.is_empty() {
+                let grid = grids[gi];
+                f.extend(lattice.iter().map(|&l| grid.trilinear(q.position + q.orientation * l) - 0.5));
+            }
         }
         float_tensor(f, [poses.len(), p], device)
     }
@@ -278,7 +298,13 @@ impl JointModel {
         } else {
             e.select(0, int_tensor(grid_index.iter().map(|&i| i as i64).collect(), &device))
         };
-        let mut h = relu(e + self.pose.forward(pose_features));
+        let p = self.pose_inputs;
+        let mut h = e + self.pose.forward(pose_features.clone().narrow(1, 0, p));
+        if let Some(l) = &self.local {
+            let n = pose_features.dims()[1] - p;
+            h = h + l.forward(pose_features.narrow(1, p, n));
+        }
+        let mut h = relu(h);
         for l in &self.hidden {
             h = relu(l.forward(h));
         }
@@ -291,6 +317,11 @@ impl JointModel {
             logits: o.narrow(2, j + 7, 1).reshape([m, k]),
         }
     }
+}
+
+/// Width of stage 2's pose input: the pose features and the local lattice's samples.
+fn stage2_inputs(cfg: &GraspNetConfig) -> usize {
+    pose::stage2_features(cfg.fourier) + cfg.local.as_ref().map_or(0, |l| l.len())
 }
 
 /// Labels of stage 2 for `M` poses, in network units.

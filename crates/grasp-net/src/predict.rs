@@ -185,7 +185,7 @@ impl GraspPredictor {
         check_grid(self.config(), grid)?;
         let device = &self.sampler.device;
         let emb = self.joint.embed(grids_tensor(&[grid], device));
-        let feats = JointModel::pose_features(self.config(), poses, device);
+        let feats = JointModel::pose_features(self.config(), poses, &[grid], &vec![0; poses.len()], device);
         Ok(self.joint.forward(emb, feats, &vec![0; poses.len()]))
     }
 

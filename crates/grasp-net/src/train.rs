@@ -214,7 +214,8 @@ impl StageNet for JointModel {
     ) -> (Tensor<1>, StepLosses) {
         let m = batch.poses.len();
         let emb = self.embed(grids_tensor(&batch.grids, device));
-        let feats = JointModel::pose_features(&tcfg.net, &batch.poses, device);
+        let feats =
+            JointModel::pose_features(&tcfg.net, &batch.poses, &batch.grids, &batch.grid_index, device);
         let out = self.forward(emb, feats, &batch.grid_index);
         let t2 = |v: &[f32], c: usize| Tensor::<2>::from_data(TensorData::new(v.to_vec(), [m, c]), device);
         let labels = JointLabels {

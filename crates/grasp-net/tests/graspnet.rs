@@ -15,7 +15,7 @@ use shapegrasp_grasp_net::predict::{HostOutputs, decode, max_logit_heads};
 use shapegrasp_grasp_net::train::EpochMetrics;
 use shapegrasp_grasp_net::{
     Device, GraspDataset, GraspExample, GraspKind, GraspMeta, GraspNetConfig, GraspPredictor,
-    GraspTrainConfig, OccupancyGrid, PoseSampler, Stage, train,
+    GraspTrainConfig, LocalGrid, OccupancyGrid, PoseSampler, Stage, train,
 };
 
 use burn::prelude::*;
@@ -549,4 +549,50 @@ fn stage1_conditions_on_the_grid() {
         eprintln!("{name}: {right}/500 samples in its mode");
         assert!(right > 400, "{name} object: only {right} of 500 samples in its grasp mode");
     }
+}
+
+#[test]
+fn local_lattice_samples_the_grid_in_the_palm_frame() {
+    let local = LocalGrid { points: 2, min: [0.02, -0.01, -0.03], max: [0.06, 0.01, 0.03] };
+    let cfg = GraspNetConfig { local: Some(local.clone()), ..GraspNetConfig::tiny() };
+    cfg.validate().unwrap();
+    assert!(
+        GraspNetConfig { local: Some(LocalGrid { points: 1, ..local.clone() }), ..cfg.clone() }
+            .validate()
+            .is_err()
+    );
+    // A linear occupancy field 0.5 + 2 x (x relative to the centre): trilinear sampling is exact,
+    // so each lattice feature (value - 0.5) is twice the x of its world point.
+    let c = [0.3, -0.1, 0.2];
+    let cv = Vec3::from_array(c);
+    let grid =
+        OccupancyGrid::sample(c, 0.18, 8, |p| p.iter().map(|q| 0.5 + 2.0 * (q.x - cv.x)).collect()).unwrap();
+    let at = Vec3::new(0.05, 0.01, 0.0);
+    let poses = [
+        RelPose { position: at, orientation: Quat::IDENTITY },
+        // Turned half about z: the lattice's +x points to world -x.
+        RelPose { position: at, orientation: Quat::from_rotation_z(std::f32::consts::PI) },
+    ];
+    let f: Vec<f32> = JointModel::pose_features(&cfg, &poses, &[&grid], &[0, 0], &Device::flex())
+        .into_data()
+        .iter::<f32>()
+        .collect();
+    let width = f.len() / 2;
+    let pose_part = shapegrasp_grasp_net::pose::stage2_features(cfg.fourier);
+    assert_eq!(width, pose_part + 8);
+    for (row, sign) in [(0usize, 1.0f32), (1, -1.0)] {
+        for (k, l) in local.lattice().iter().enumerate() {
+            let want = 2.0 * (at.x + sign * l.x);
+            let got = f[row * width + pose_part + k];
+            assert!((got - want).abs() < 1e-5, "row {row} point {k} ({l:?}): {got} vs {want}");
+        }
+    }
+    // The stage-2 network takes the wider input, and a model with it saves and loads exactly.
+    let d = Device::flex();
+    let sampler = PoseSampler::new(cfg.clone(), PoseModel::new(&cfg, 4, &d), &d);
+    let p = GraspPredictor::new(sampler, meta(8), JointModel::new(&cfg, DOF, 4, &d)).unwrap();
+    let grasps = p.predict(&grid, 50, 2).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    p.save(tmp.path()).unwrap();
+    assert_eq!(GraspPredictor::load(tmp.path()).unwrap().predict(&grid, 50, 2).unwrap(), grasps);
 }

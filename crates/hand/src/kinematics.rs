@@ -4,7 +4,7 @@
 //! tree of revolute/prismatic joints is a few lines on glam, so it is written here.
 
 use rayon::prelude::*;
-use shapegrasp_geometry::math::{Pose, Quat};
+use shapegrasp_geometry::math::{Pose, Quat, Vec3};
 
 use crate::error::{HandError, Result};
 use crate::model::{Hand, JointKind};
@@ -57,6 +57,48 @@ impl Hand {
         let mut out = vec![Pose::IDENTITY; self.links.len()];
         self.forward_into(q, palm_pose, &mut out);
         Ok(out)
+    }
+
+    /// The palm-frame box `(min, max)` (m) that the fingers sweep: the finger links' origins,
+    /// contact points and tips over the pre-grasp postures and 512 configurations spread
+    /// uniformly within the joint limits (a Kronecker sequence, so the box is a property of
+    /// the hand, with no random draw).
+    /// `None` for a hand without finger links. Grasp networks sample the object's shape in it.
+    pub fn finger_workspace(&self) -> Option<(Vec3, Vec3)> {
+        let mut configs: Vec<Vec<f32>> = vec![self.pregrasp.clone()];
+        configs.extend(self.postures.iter().map(|p| p.q.clone()));
+        // Fractional parts of k * sqrt(p_d) (p_d the d-th prime: irrational, independent steps)
+        // fill the unit cube evenly in every dimension; the two corners come first.
+        let primes = (2u64..).filter(|n| (2..*n).take_while(|d| d * d <= *n).all(|d| n % d != 0));
+        let alpha: Vec<f64> = primes.take(self.dof()).map(|p| (p as f64).sqrt().fract()).collect();
+        configs.push(self.dofs.iter().map(|d| d.lower).collect());
+        configs.push(self.dofs.iter().map(|d| d.upper).collect());
+        configs.extend((1..=512).map(|k| {
+            self.dofs
+                .iter()
+                .zip(&alpha)
+                .map(|(d, a)| d.lower + (d.upper - d.lower) * (k as f64 * a).fract() as f32)
+                .collect()
+        }));
+        let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+        let mut poses = vec![Pose::IDENTITY; self.links.len()];
+        for q in &configs {
+            self.forward_into(q, &Pose::IDENTITY, &mut poses);
+            for (link, pose) in self.links.iter().zip(&poses) {
+                if link.finger.is_none() {
+                    continue;
+                }
+                for p in std::iter::once(Vec3::ZERO).chain(link.contact_points.iter().map(|c| c.position)) {
+                    let w = pose.transform_point(p);
+                    (lo, hi) = (lo.min(w), hi.max(w));
+                }
+            }
+            for (l, t) in self.fingers.iter().filter_map(|f| f.tip) {
+                let w = poses[l].transform_point(t);
+                (lo, hi) = (lo.min(w), hi.max(w));
+            }
+        }
+        lo.x.is_finite().then_some((lo, hi))
     }
 
     /// Batched forward kinematics: `qs` holds `n` configurations back to back (`n * dof()`

@@ -208,3 +208,21 @@ fn dlr_tabletop_posture_closes_at_constant_fingertip_height() {
     let rise = tips(&g.q).iter().zip(&start).map(|(a, b)| (a.z - b.z).abs()).fold(0.0f32, f32::max);
     assert!(rise > 0.02, "fixed ratios: tips move {rise} m in height");
 }
+
+#[test]
+fn dlr_finger_workspace_holds_every_posture_and_is_hand_sized() {
+    let hand = dlr();
+    let (lo, hi) = hand.finger_workspace().expect("the DLR hand has fingers");
+    let size = hi - lo;
+    // Four fingers of about 19 cm (index to thumb tip): a box of 15-45 cm per axis.
+    assert!(size.min_element() > 0.1 && size.max_element() < 0.45, "{lo:?}..{hi:?}");
+    for p in &hand.postures {
+        let poses = hand.forward(&p.q, &Pose::IDENTITY).unwrap();
+        for f in &hand.fingers {
+            if let Some((l, t)) = f.tip {
+                let w = poses[l].transform_point(t);
+                assert!(w.cmpge(lo - 1e-5).all() && w.cmple(hi + 1e-5).all(), "{} tip {w:?}", p.name);
+            }
+        }
+    }
+}

@@ -14,8 +14,8 @@ use shapegrasp_geometry::math::{Pose, Vec3};
 use shapegrasp_geometry::{Mesh, rng};
 use shapegrasp_grasp_net::data::EXAMPLES_DIR;
 use shapegrasp_grasp_net::{
-    GraspDataset, GraspExample, GraspKind, GraspMeta, GraspPredictor, GraspTrainConfig, OccupancyGrid,
-    PoseSampler, PredictedGrasp, Stage,
+    GraspDataset, GraspExample, GraspKind, GraspMeta, GraspPredictor, GraspTrainConfig, LocalGrid,
+    OccupancyGrid, PoseSampler, PredictedGrasp, Stage,
 };
 use shapegrasp_hand::Hand;
 use shapegrasp_planner::format::{ContactRecord, GraspFile, GraspRecord};
@@ -323,6 +323,15 @@ pub struct TrainGraspArgs {
     /// Seed (overrides the configuration).
     #[arg(long)]
     seed: Option<u64>,
+    /// Stage 2 also sees the occupancy on an N^3 lattice in the palm frame over the box the
+    /// fingers sweep (computed from --hand); 0: off. A configuration setting, so give the same
+    /// value to both stages of a run (stage 1 ignores it).
+    #[arg(long, default_value_t = 0)]
+    local_points: usize,
+    /// The hand the GDATA was labelled with (for --local-points; its name and joints must match
+    /// the GDATA's meta.json).
+    #[arg(long, default_value = DEFAULT_HAND)]
+    hand: PathBuf,
 }
 
 /// Runs `train grasp`.
@@ -345,6 +354,26 @@ pub fn run_train(a: TrainGraspArgs) -> Result<()> {
     }
     if let Some(s) = a.seed {
         cfg.seed = s;
+    }
+    if a.local_points > 0 {
+        let meta_file = a.data.join(shapegrasp_grasp_net::data::META_FILE);
+        let meta = GraspMeta::load(&meta_file)?;
+        let hand = Hand::load(&a.hand).with_context(|| format!("loading hand {}", a.hand.display()))?;
+        if hand.name != meta.hand || hand.dof() != meta.dof {
+            bail!(
+                "--hand {} is \"{}\" with {} joints; {} was made for \"{}\" with {}",
+                a.hand.display(),
+                hand.name,
+                hand.dof(),
+                meta_file.display(),
+                meta.hand,
+                meta.dof
+            );
+        }
+        let (lo, hi) = hand
+            .finger_workspace()
+            .with_context(|| format!("hand {} has no finger links for --local-points", a.hand.display()))?;
+        cfg.net.local = Some(LocalGrid { points: a.local_points, min: lo.to_array(), max: hi.to_array() });
     }
     let pb = util::progress(0, "epoch");
     let mut last = 0;
