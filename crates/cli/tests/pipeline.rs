@@ -177,6 +177,14 @@ fn train_complete_and_grasp_on_a_tiny_dataset() {
     assert_eq!(m[0]["all"], m[1]["all"]);
     assert!(m[0]["all"]["poses"].as_u64().unwrap() >= 1);
     assert!(m[0]["all"]["joint_rmse_rad"].as_f64().unwrap().is_finite());
+    // The model-free sets are computed once per label and scored alike for equal models.
+    assert_eq!(m[0]["planner_ambiguous"], m[1]["planner_ambiguous"]);
+    assert_eq!(m[0]["jump"], m[1]["jump"]);
+    let hit = m[0]["logit_picks_nearest_head"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&hit), "{h}");
+    let (all, amb) =
+        (m[0]["all"]["poses"].as_u64().unwrap(), m[0]["planner_ambiguous"]["poses"].as_u64().unwrap());
+    assert!(amb <= all && h["jump_mean_configuration"]["poses"].as_u64().unwrap() <= all, "{h}");
 
     let gout = p("grasps.json");
     ok(shapegrasp().args([

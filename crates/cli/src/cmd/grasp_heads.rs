@@ -7,6 +7,20 @@
 //! joints are from the label and how often that configuration, placed at the labelled pose on the
 //! TRUE mesh, penetrates the object or the table. "Ambiguous" poses are those where the first
 //! model (normally the multi-head one) gives two distinct likely finger configurations.
+//!
+//! A second, model-free set answers the paper's butter-box question directly: "planner-ambiguous"
+//! poses are labelled poses where the fingers closed from another of the model's pre-grasp
+//! postures, at the same palm pose, also make a valid grasp (no back-off, within the planner's
+//! penetration limit, force closure) with different joints. Both configurations are right there,
+//! so a prediction is scored against the nearer one, and the mean of the two (what one head
+//! regressing both would learn) is reported as well.
+//!
+//! A third set looks for the jump across neighbouring poses that the butter box shows (a finger
+//! that lands on the box at one pose and passes beside it at the next): "jump" poses are
+//! labelled poses where the fingers closed from the label's posture at a slightly moved palm pose
+//! (seeded, up to `--jitter` and `--jitter-deg`) make a valid closing with joints further than
+//! `--spread` from the label. A network fitting the pose -> joints map smoothly averages across
+//! the jump; the mean of the two configurations placed at the label's pose shows what that costs.
 
 use std::path::PathBuf;
 
@@ -19,9 +33,10 @@ use shapegrasp_geometry::math::Pose;
 use shapegrasp_grasp_net::GraspPredictor;
 use shapegrasp_hand::Hand;
 use shapegrasp_planner::plan::{PlanParams, Planner};
+use shapegrasp_planner::quality::QualityEvaluator;
 
 use crate::cmd::completion::DEFAULT_MODEL as DEFAULT_COMPLETION;
-use crate::cmd::grasp::{DEFAULT_HAND, load_grasp_model, occupancy_grid, read_labels};
+use crate::cmd::grasp::{DEFAULT_HAND, load_grasp_model, nearest_known_posture, occupancy_grid, read_labels};
 use crate::{pipeline, util};
 
 /// Arguments of `eval heads`.
@@ -59,6 +74,22 @@ pub struct EvalHeadsArgs {
     /// RMS joint difference (rad) between two likely heads that makes a pose ambiguous.
     #[arg(long, default_value_t = 0.25)]
     spread: f32,
+    /// Back-off (m) up to which another posture's closing still counts as the same palm pose
+    /// (planner-ambiguous poses).
+    #[arg(long, default_value_t = 2e-3)]
+    same_pose: f32,
+    /// Moved palm poses tried per label for jump poses.
+    #[arg(long, default_value_t = 8)]
+    neighbours: usize,
+    /// Largest palm shift (m, per axis) of the moved poses.
+    #[arg(long, default_value_t = 1e-2)]
+    jitter: f32,
+    /// Largest palm rotation (degrees, per axis of the rotation vector) of the moved poses.
+    #[arg(long, default_value_t = 5.0)]
+    jitter_deg: f32,
+    /// Seed of the moved poses.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
     /// Penetration (m) above which a configuration counts as colliding.
     #[arg(long, default_value_t = 2e-3)]
     collision: f32,
@@ -86,6 +117,92 @@ struct Tally {
 /// Mean squared joint difference (rad^2).
 fn joint_mse(q: &[f32], label: &[f32]) -> f64 {
     q.iter().zip(label).map(|(a, b)| f64::from(a - b).powi(2)).sum::<f64>() / q.len().max(1) as f64
+}
+
+/// RMS joint difference (rad).
+fn joint_rms(a: &[f32], b: &[f32]) -> f32 {
+    joint_mse(a, b).sqrt() as f32
+}
+
+/// The valid finger configurations at a labelled palm pose other than the label's own: the
+/// fingers closed from each of `postures` at `pose`, kept when the hand did not have to back off
+/// more than `same_pose`, stays within the planner's penetration limit, holds the object in force
+/// closure, and differs from the label by more than `spread` (RMS rad) and from the ones already
+/// kept.
+fn alternatives(
+    planner: &Planner,
+    pose: &Pose,
+    label: &[f32],
+    postures: &[usize],
+    (same_pose, spread): (f32, f32),
+    eval: &mut QualityEvaluator,
+) -> Result<Vec<Vec<f32>>> {
+    let limit = PlanParams::default().max_penetration;
+    let mut out: Vec<Vec<f32>> = Vec::new();
+    for &s in postures {
+        let Some(closed) = planner.close_at_posture(pose, s)? else { continue };
+        if closed.backoff > same_pose
+            || closed.penetration.object > limit
+            || closed.penetration.table > limit
+            || joint_rms(&closed.q, label) <= spread
+            || out.iter().any(|q| joint_rms(q, &closed.q) <= spread)
+        {
+            continue;
+        }
+        let q = closed.q.clone();
+        if planner.score_posture(closed, s, eval)?.epsilon > 0.0 {
+            out.push(q);
+        }
+    }
+    Ok(out)
+}
+
+/// The first valid closing (no back-off beyond `same_pose`, within the penetration limit) from
+/// `posture` at a palm pose moved from `pose` by at most `jitter` (m, per axis) and `jitter_rad`
+/// (per rotation-vector axis) whose joints differ from `label` by more than `spread`; `tries`
+/// moved poses, drawn from `seed`.
+#[allow(clippy::too_many_arguments)]
+fn jump(
+    planner: &Planner,
+    pose: &Pose,
+    label: &[f32],
+    posture: usize,
+    tries: usize,
+    (jitter, jitter_rad): (f32, f32),
+    (same_pose, spread): (f32, f32),
+    seed: u64,
+) -> Result<Option<Vec<f32>>> {
+    use rand::RngExt;
+    use shapegrasp_geometry::math::{Quat, Vec3};
+    let limit = PlanParams::default().max_penetration;
+    let mut rng = shapegrasp_geometry::rng::seeded(seed);
+    let mut u = || 2.0 * rng.random::<f32>() - 1.0;
+    for _ in 0..tries {
+        let d = Vec3::new(u(), u(), u()) * jitter;
+        let w = Vec3::new(u(), u(), u()) * jitter_rad;
+        let moved = Pose::from_parts(pose.translation + d, Quat::from_scaled_axis(w) * pose.rotation);
+        let Some(closed) = planner.close_at_posture(&moved, posture)? else { continue };
+        if closed.backoff <= same_pose
+            && closed.penetration.object <= limit
+            && closed.penetration.table <= limit
+            && joint_rms(&closed.q, label) > spread
+        {
+            return Ok(Some(closed.q));
+        }
+    }
+    Ok(None)
+}
+
+/// Element-wise mean of configurations.
+fn mean_config(configs: &[Vec<f32>]) -> Vec<f32> {
+    let n = configs.len().max(1) as f32;
+    let mut mean = vec![0f32; configs.first().map_or(0, Vec::len)];
+    for c in configs {
+        for (m, x) in mean.iter_mut().zip(c) {
+            *m += x / n;
+        }
+    }
+    mean
 }
 
 impl Tally {
@@ -147,9 +264,21 @@ pub fn run(a: EvalHeadsArgs) -> Result<()> {
     let ds = Dataset::open(&a.data, &a.split, InputDepth::Kinect, Some(a.views))?;
     let n = a.limit.map_or(ds.objects.len(), |l| l.min(ds.objects.len()));
     let th = (a.collision, a.deep);
-    // [model][0 = all, 1 = ambiguous, 2 = all with the head nearest the label (oracle)]
-    let mut tallies = vec![[Tally::default(), Tally::default(), Tally::default()]; models.len()];
+    // [model][0 = all, 1 = ambiguous, 2 = all with the head nearest the label (oracle),
+    //  3 = planner-ambiguous, against the nearest valid configuration, 4 = jump poses]
+    let mut tallies = vec![std::array::from_fn::<Tally, 5, _>(|_| Tally::default()); models.len()];
+    // Per model: poses where the largest logit picked the head nearest the label.
+    let mut logit_hits = vec![0usize; models.len()];
     let mut labels_tally = Tally::default();
+    // Planner-ambiguous poses: the mean of the label and its alternatives, scored against the label.
+    let mut mean_tally = Tally::default();
+    // Jump poses: the mean of the label and the moved pose's configuration, at the label's pose.
+    let mut jump_mean_tally = Tally::default();
+    let known: Vec<usize> = match &models[0].meta().postures {
+        Some(names) => (0..hand.postures.len()).filter(|&i| names.contains(&hand.postures[i].name)).collect(),
+        None => (0..hand.postures.len()).collect(),
+    };
+    let mut eval = QualityEvaluator::new(PlanParams::default().friction);
     let (mut objects, mut skipped) = (0usize, 0usize);
     let pb = util::progress(n as u64, "objects");
     for o in 0..n {
@@ -171,9 +300,30 @@ pub fn run(a: EvalHeadsArgs) -> Result<()> {
         let mesh = ds.world_mesh(o, views[0])?;
         let planner = Planner::new(&hand, &mesh, Some(obj.views[views[0]].table_z), PlanParams::default())?;
         let poses: Vec<Pose> = labels.iter().map(|(p, _, _)| *p).collect();
+        // Per label: every valid configuration at its pose (the label first).
+        let mut valid: Vec<Vec<Vec<f32>>> = Vec::with_capacity(labels.len());
+        let mut jumps: Vec<bool> = Vec::with_capacity(labels.len());
         for (p, q, _) in &labels {
             let pen = planner.penetration_at(q, p)?;
             labels_tally.add(q, q, pen.object.max(pen.table), th);
+            let mut v = vec![q.clone()];
+            v.extend(alternatives(&planner, p, q, &known, (a.same_pose, a.spread), &mut eval)?);
+            if v.len() > 1 {
+                let mean = mean_config(&v);
+                let pen = planner.penetration_at(&mean, p)?;
+                mean_tally.add(&mean, q, pen.object.max(pen.table), th);
+            }
+            valid.push(v);
+            let posture = nearest_known_posture(&hand, q, models[0].meta().postures.as_deref());
+            let seed = a.seed ^ ((o as u64) << 32) ^ valid.len() as u64;
+            let jitter = (a.jitter, a.jitter_deg.to_radians());
+            let j = jump(&planner, p, q, posture, a.neighbours, jitter, (a.same_pose, a.spread), seed)?;
+            if let Some(other) = &j {
+                let mean = mean_config(&[q.clone(), other.clone()]);
+                let pen = planner.penetration_at(&mean, p)?;
+                jump_mean_tally.add(&mean, q, pen.object.max(pen.table), th);
+            }
+            jumps.push(j.is_some());
         }
         for &v in &views {
             let enc = pipeline::encode_cloud(&completion, ds.cloud(o, v)?.as_ref().clone())?;
@@ -203,6 +353,17 @@ pub fn run(a: EvalHeadsArgs) -> Result<()> {
                                 .total_cmp(&joint_mse(raw.head_joints(i, y), &labels[i].1))
                         })
                         .unwrap_or(0);
+                    logit_hits[mi] += usize::from(g.head == nearest);
+                    if valid[i].len() > 1 {
+                        let target = valid[i]
+                            .iter()
+                            .min_by(|x, y| joint_mse(&q, x).total_cmp(&joint_mse(&q, y)))
+                            .expect("the label is valid");
+                        tallies[mi][3].add(&q, target, depth, th);
+                    }
+                    if jumps[i] {
+                        tallies[mi][4].add(&q, &labels[i].1, depth, th);
+                    }
                     let mut qn = raw.head_joints(i, nearest).to_vec();
                     hand.clamp(&mut qn);
                     let pen = planner.penetration_at(&qn, &poses[i])?;
@@ -227,7 +388,7 @@ pub fn run(a: EvalHeadsArgs) -> Result<()> {
     );
     let mut report = Vec::new();
     for (mi, model) in models.iter().enumerate() {
-        let [all, amb, nearest] = &tallies[mi];
+        let [all, amb, nearest, _, _] = &tallies[mi];
         println!(
             "| {} | {} | {} | {:.3} | {:.1} | {:.1} | {:.2} | {} | {:.3} | {:.1} | {:.1} | {:.3} | {:.1} | {:.1} |",
             a.models[mi].display(),
@@ -247,13 +408,72 @@ pub fn run(a: EvalHeadsArgs) -> Result<()> {
         );
         report.push(serde_json::json!({
             "model": a.models[mi], "heads": model.config().heads, "all": all.summary(), "ambiguous": amb.summary(),
-            "nearest_head": nearest.summary(),
+            "nearest_head": nearest.summary(), "planner_ambiguous": tallies[mi][3].summary(),
+            "jump": tallies[mi][4].summary(),
+            "logit_picks_nearest_head": logit_hits[mi] as f64 / all.n(),
         }));
+    }
+    println!(
+        "\nplanner-ambiguous poses (another known posture closes in force closure at the same pose): \
+         {} of {} labels; the mean of their valid configurations: {:.1} % colliding, {:.1} % deep, \
+         {:.2} mm mean penetration\n\
+         | model | heads | poses x views | joint RMSE to the nearest valid (rad) | colliding % | deep % | \
+         mean penetration (mm) | logit picks the nearest head, all poses % |\n|---|---|---|---|---|---|---|---|",
+        mean_tally.poses,
+        labels_tally.poses,
+        100.0 * mean_tally.colliding(),
+        100.0 * mean_tally.deep(),
+        mean_tally.mean_penetration_mm(),
+    );
+    for (mi, model) in models.iter().enumerate() {
+        let t = &tallies[mi][3];
+        println!(
+            "| {} | {} | {} | {:.3} | {:.1} | {:.1} | {:.2} | {:.1} |",
+            a.models[mi].display(),
+            model.config().heads,
+            t.poses,
+            t.joint_rmse(),
+            100.0 * t.colliding(),
+            100.0 * t.deep(),
+            t.mean_penetration_mm(),
+            100.0 * logit_hits[mi] as f64 / tallies[mi][0].n(),
+        );
+    }
+    println!(
+        "\njump poses (a palm moved by up to {:.0} mm / {:.0} deg closes validly to joints {:.2} rad RMS \
+         away): {} of {} labels; the mean of the two configurations at the label's pose: \
+         {:.1} % colliding, {:.1} % deep, {:.2} mm mean penetration\n\
+         | model | heads | poses x views | joint RMSE (rad) | colliding % | deep % | mean penetration (mm) |\n\
+         |---|---|---|---|---|---|---|",
+        1e3 * a.jitter,
+        a.jitter_deg,
+        a.spread,
+        jump_mean_tally.poses,
+        labels_tally.poses,
+        100.0 * jump_mean_tally.colliding(),
+        100.0 * jump_mean_tally.deep(),
+        jump_mean_tally.mean_penetration_mm(),
+    );
+    for (mi, model) in models.iter().enumerate() {
+        let t = &tallies[mi][4];
+        println!(
+            "| {} | {} | {} | {:.3} | {:.1} | {:.1} | {:.2} |",
+            a.models[mi].display(),
+            model.config().heads,
+            t.poses,
+            t.joint_rmse(),
+            100.0 * t.colliding(),
+            100.0 * t.deep(),
+            t.mean_penetration_mm(),
+        );
     }
     if let Some(out) = &a.out {
         let j = serde_json::json!({
             "objects": objects, "skipped": skipped, "split": a.split, "views": a.views,
             "labels": labels_tally.summary(), "models": report,
+            "planner_ambiguous_mean_configuration": mean_tally.summary(),
+            "jump_mean_configuration": jump_mean_tally.summary(),
+            "jump": {"neighbours": a.neighbours, "jitter_m": a.jitter, "jitter_deg": a.jitter_deg, "seed": a.seed},
             "ambiguity": {"min_probability": a.min_probability, "spread_rad": a.spread},
             "thresholds_m": {"colliding": a.collision, "deep": a.deep},
         });
