@@ -481,7 +481,7 @@ pub fn verify_on(
                 let posture = nearest_known_posture(hand, &q, known);
                 let open = planner.penetration_at(&planner.preshape_posture(&pose, posture), &pose)?;
                 let approach_free = open.object.max(open.table) <= 2e-3;
-                let limit = PlanParams::default().max_penetration;
+                let limit = planner.params.max_penetration;
                 let mut admissible = false;
                 let (epsilon, quality, record) = match planner.close_at_posture(&pose, posture)? {
                     Some(closed) => {

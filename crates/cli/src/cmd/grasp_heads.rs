@@ -137,7 +137,7 @@ fn alternatives(
     (same_pose, spread): (f32, f32),
     eval: &mut QualityEvaluator,
 ) -> Result<Vec<Vec<f32>>> {
-    let limit = PlanParams::default().max_penetration;
+    let limit = planner.params.max_penetration;
     let mut out: Vec<Vec<f32>> = Vec::new();
     for &s in postures {
         let Some(closed) = planner.close_at_posture(pose, s)? else { continue };
@@ -174,7 +174,7 @@ fn jump(
 ) -> Result<Option<Vec<f32>>> {
     use rand::RngExt;
     use shapegrasp_geometry::math::{Quat, Vec3};
-    let limit = PlanParams::default().max_penetration;
+    let limit = planner.params.max_penetration;
     let mut rng = shapegrasp_geometry::rng::seeded(seed);
     let mut u = || 2.0 * rng.random::<f32>() - 1.0;
     for _ in 0..tries {
