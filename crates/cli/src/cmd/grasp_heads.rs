@@ -303,6 +303,7 @@ pub fn run(a: EvalHeadsArgs) -> Result<()> {
         // Per label: every valid configuration at its pose (the label first).
         let mut valid: Vec<Vec<Vec<f32>>> = Vec::with_capacity(labels.len());
         let mut jumps: Vec<bool> = Vec::with_capacity(labels.len());
+        let mut label_seeds = shapegrasp_geometry::rng::stream(a.seed, o as u64);
         for (p, q, _) in &labels {
             let pen = planner.penetration_at(q, p)?;
             labels_tally.add(q, q, pen.object.max(pen.table), th);
@@ -315,7 +316,8 @@ pub fn run(a: EvalHeadsArgs) -> Result<()> {
             }
             valid.push(v);
             let posture = nearest_known_posture(&hand, q, models[0].meta().postures.as_deref());
-            let seed = a.seed ^ ((o as u64) << 32) ^ valid.len() as u64;
+            // One stream per object, one draw per label: independent of the other objects.
+            let seed = rand::Rng::next_u64(&mut label_seeds);
             let jitter = (a.jitter, a.jitter_deg.to_radians());
             let j = jump(&planner, p, q, posture, a.neighbours, jitter, (a.same_pose, a.spread), seed)?;
             if let Some(other) = &j {
