@@ -205,6 +205,41 @@ fn mean_config(configs: &[Vec<f32>]) -> Vec<f32> {
     mean
 }
 
+/// Prints the table of one pose set: a title line with the set's size (of `labels`) and the
+/// figures of its mean configurations (`mean`), then one row per model (`names`: path, heads)
+/// from `sets`, with an optional last column.
+fn print_set(
+    title: &str,
+    rmse_header: &str,
+    (mean, labels): (&Tally, usize),
+    names: &[(String, usize)],
+    sets: &[&Tally],
+    extra: Option<(&str, &[f64])>,
+) {
+    let (extra_header, extra_rule) = extra.map_or((String::new(), ""), |(h, _)| (format!(" {h} |"), "---|"));
+    println!(
+        "\n{title}: {} of {labels} labels; their mean configuration: {:.1} % colliding, {:.1} % deep, \
+         {:.2} mm mean penetration\n\
+         | model | heads | poses x views | {rmse_header} | colliding % | deep % | mean penetration (mm) |{extra_header}\n\
+         |---|---|---|---|---|---|---|{extra_rule}",
+        mean.poses,
+        100.0 * mean.colliding(),
+        100.0 * mean.deep(),
+        mean.mean_penetration_mm(),
+    );
+    for (i, ((name, heads), t)) in names.iter().zip(sets).enumerate() {
+        let last = extra.map_or(String::new(), |(_, v)| format!(" {:.1} |", 100.0 * v[i]));
+        println!(
+            "| {name} | {heads} | {} | {:.3} | {:.1} | {:.1} | {:.2} |{last}",
+            t.poses,
+            t.joint_rmse(),
+            100.0 * t.colliding(),
+            100.0 * t.deep(),
+            t.mean_penetration_mm(),
+        );
+    }
+}
+
 impl Tally {
     fn add(&mut self, q: &[f32], label: &[f32], penetration: f32, thresholds: (f32, f32)) {
         self.poses += 1;
@@ -415,60 +450,30 @@ pub fn run(a: EvalHeadsArgs) -> Result<()> {
             "logit_picks_nearest_head": logit_hits[mi] as f64 / all.n(),
         }));
     }
-    println!(
-        "\nplanner-ambiguous poses (another known posture closes in force closure at the same pose): \
-         {} of {} labels; the mean of their valid configurations: {:.1} % colliding, {:.1} % deep, \
-         {:.2} mm mean penetration\n\
-         | model | heads | poses x views | joint RMSE to the nearest valid (rad) | colliding % | deep % | \
-         mean penetration (mm) | logit picks the nearest head, all poses % |\n|---|---|---|---|---|---|---|---|",
-        mean_tally.poses,
-        labels_tally.poses,
-        100.0 * mean_tally.colliding(),
-        100.0 * mean_tally.deep(),
-        mean_tally.mean_penetration_mm(),
+    let names: Vec<(String, usize)> =
+        models.iter().zip(&a.models).map(|(m, p)| (p.display().to_string(), m.config().heads)).collect();
+    let hits: Vec<f64> = (0..models.len()).map(|mi| logit_hits[mi] as f64 / tallies[mi][0].n()).collect();
+    print_set(
+        "planner-ambiguous poses (another known posture closes in force closure at the same pose)",
+        "joint RMSE to the nearest valid (rad)",
+        (&mean_tally, labels_tally.poses),
+        &names,
+        &tallies.iter().map(|t| &t[3]).collect::<Vec<_>>(),
+        Some(("logit picks the nearest head, all poses %", &hits)),
     );
-    for (mi, model) in models.iter().enumerate() {
-        let t = &tallies[mi][3];
-        println!(
-            "| {} | {} | {} | {:.3} | {:.1} | {:.1} | {:.2} | {:.1} |",
-            a.models[mi].display(),
-            model.config().heads,
-            t.poses,
-            t.joint_rmse(),
-            100.0 * t.colliding(),
-            100.0 * t.deep(),
-            t.mean_penetration_mm(),
-            100.0 * logit_hits[mi] as f64 / tallies[mi][0].n(),
-        );
-    }
-    println!(
-        "\njump poses (a palm moved by up to {:.0} mm / {:.0} deg closes validly to joints {:.2} rad RMS \
-         away): {} of {} labels; the mean of the two configurations at the label's pose: \
-         {:.1} % colliding, {:.1} % deep, {:.2} mm mean penetration\n\
-         | model | heads | poses x views | joint RMSE (rad) | colliding % | deep % | mean penetration (mm) |\n\
-         |---|---|---|---|---|---|---|",
-        1e3 * a.jitter,
-        a.jitter_deg,
-        a.spread,
-        jump_mean_tally.poses,
-        labels_tally.poses,
-        100.0 * jump_mean_tally.colliding(),
-        100.0 * jump_mean_tally.deep(),
-        jump_mean_tally.mean_penetration_mm(),
+    print_set(
+        &format!(
+            "jump poses (a palm moved by up to {:.0} mm / {:.0} deg closes validly to joints {:.2} rad RMS away)",
+            1e3 * a.jitter,
+            a.jitter_deg,
+            a.spread
+        ),
+        "joint RMSE (rad)",
+        (&jump_mean_tally, labels_tally.poses),
+        &names,
+        &tallies.iter().map(|t| &t[4]).collect::<Vec<_>>(),
+        None,
     );
-    for (mi, model) in models.iter().enumerate() {
-        let t = &tallies[mi][4];
-        println!(
-            "| {} | {} | {} | {:.3} | {:.1} | {:.1} | {:.2} |",
-            a.models[mi].display(),
-            model.config().heads,
-            t.poses,
-            t.joint_rmse(),
-            100.0 * t.colliding(),
-            100.0 * t.deep(),
-            t.mean_penetration_mm(),
-        );
-    }
     if let Some(out) = &a.out {
         let j = serde_json::json!({
             "objects": objects, "skipped": skipped, "split": a.split, "views": a.views,
