@@ -32,6 +32,11 @@ impl Aabb {
         self.max - self.min
     }
 
+    /// Half the diagonal: the radius of the sphere about the centre that holds the box.
+    pub fn half_diagonal(&self) -> f32 {
+        0.5 * self.extent().length()
+    }
+
     /// Whether `p` lies in the closed box.
     pub fn contains(&self, p: Vec3) -> bool {
         p.cmpge(self.min).all() && p.cmple(self.max).all()

@@ -223,8 +223,6 @@ pub struct JointModel {
     /// The local lattice's samples (with [`GraspNetConfig::local`]); a layer of its own so that
     /// the pose features keep their initial scale next to hundreds of occupancy inputs.
     local: Option<Linear>,
-    /// Width of the pose features (the first columns of the stage-2 input).
-    pose_inputs: usize,
     hidden: Vec<Linear>,
     out: Linear,
     heads: usize,
@@ -242,7 +240,6 @@ impl JointModel {
             emb: linear(cfg.embedding, h, true, &mut rng, device),
             pose: linear(pose::stage2_features(cfg.fourier), h, false, &mut rng, device),
             local: cfg.local.as_ref().map(|l| linear(l.len(), h, false, &mut rng, device)),
-            pose_inputs: pose::stage2_features(cfg.fourier),
             hidden: (1..cfg.joint_layers).map(|_| linear(h, h, true, &mut rng, device)).collect(),
             out: linear(h, cfg.heads * (dof + 8), true, &mut rng, device),
             heads: cfg.heads,
@@ -298,7 +295,8 @@ impl JointModel {
         } else {
             e.select(0, int_tensor(grid_index.iter().map(|&i| i as i64).collect(), &device))
         };
-        let p = self.pose_inputs;
+        // The pose features are the first columns, as wide as the pose layer's input.
+        let p = self.pose.weight.dims()[0];
         let mut h = e + self.pose.forward(pose_features.clone().narrow(1, 0, p));
         if let Some(l) = &self.local {
             let n = pose_features.dims()[1] - p;

@@ -532,8 +532,9 @@ impl<'a> Planner<'a> {
         }
     }
 
-    /// Within the penetration limits.
-    fn admissible(&self, closed: &ClosedGrasp) -> bool {
+    /// Whether a closed hand stays within the planner's penetration limit
+    /// ([`PlanParams::max_penetration`]) into the object and the table, as its own grasps must.
+    pub fn admissible(&self, closed: &ClosedGrasp) -> bool {
         closed.penetration.object <= self.params.max_penetration
             && closed.penetration.table <= self.params.max_penetration
     }

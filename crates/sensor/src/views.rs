@@ -20,8 +20,8 @@ pub struct ViewSampling {
     /// Camera-to-target distance range, metres.
     pub distance: (f32, f32),
     /// Least distance (m) from the camera to the object's bounding sphere (radius given to
-    /// [`hemisphere_views`]); a drawn distance below `radius + clearance` is raised to it, so
-    /// the views of objects that fit are unchanged. 0: no limit.
+    /// [`hemisphere_views`]); a drawn distance below `radius + clearance` is raised to it, and
+    /// views drawn farther are unchanged. 0: no limit.
     pub clearance: f32,
 }
 
@@ -91,7 +91,7 @@ pub fn hemisphere_views(
 /// Radius of the sphere about the centre of `mesh`'s bounding box that holds the mesh (half
 /// the box diagonal; 0 for an empty mesh): the `radius` of [`hemisphere_views`].
 pub fn bounding_radius(mesh: &Mesh) -> f32 {
-    mesh.aabb().map_or(0.0, |b| 0.5 * (b.max - b.min).length())
+    mesh.aabb().map_or(0.0, |b| b.half_diagonal())
 }
 
 /// The pose that puts `mesh` on the table z = `table_z`: translated so that its bounding box is

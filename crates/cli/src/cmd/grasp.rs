@@ -416,20 +416,25 @@ pub struct Verified {
     pub admissible: bool,
 }
 
-/// The hand's pre-grasp posture nearest `q` in joint space (the grasp type the prediction is
-/// of, e.g. the DLR hand's power pre-grasp or its pinch from above).
-///
-/// Only the postures named in `known` are considered (a grasp model's [`GraspMeta::postures`]:
+/// Indices of the hand's postures named in `known` (a grasp model's [`GraspMeta::postures`]:
 /// the grasp types of its training labels); `None` or no match: all of them.
-pub fn nearest_known_posture(hand: &Hand, q: &[f32], known: Option<&[String]>) -> usize {
-    let d = |p: &[f32]| p.iter().zip(q).map(|(a, b)| (a - b) * (a - b)).sum::<f32>();
-    let allowed: Vec<usize> = match known {
-        Some(names) => (0..hand.postures.len()).filter(|&i| names.contains(&hand.postures[i].name)).collect(),
+pub fn known_postures(hand: &Hand, known: Option<&[String]>) -> Vec<usize> {
+    let all = 0..hand.postures.len();
+    let named: Vec<usize> = match known {
+        Some(names) => all.clone().filter(|&i| names.contains(&hand.postures[i].name)).collect(),
         None => Vec::new(),
     };
-    let candidates = if allowed.is_empty() { (0..hand.postures.len()).collect() } else { allowed };
+    if named.is_empty() { all.collect() } else { named }
+}
+
+/// The posture of `candidates` (indices into the hand's postures) nearest `q` in joint space:
+/// the grasp type a prediction is of (e.g. the DLR hand's power pre-grasp or its pinch from
+/// above).
+pub fn nearest_posture_among(hand: &Hand, q: &[f32], candidates: &[usize]) -> usize {
+    let d = |p: &[f32]| p.iter().zip(q).map(|(a, b)| (a - b) * (a - b)).sum::<f32>();
     candidates
-        .into_iter()
+        .iter()
+        .copied()
         .min_by(|&a, &b| d(&hand.postures[a].q).total_cmp(&d(&hand.postures[b].q)))
         .unwrap_or(0)
 }
@@ -468,6 +473,7 @@ pub fn verify_on(
     known: Option<&[String]>,
 ) -> Result<Vec<(Verified, Option<GraspRecord>)>> {
     use rayon::prelude::*;
+    let known = known_postures(hand, known);
     grasps
         .par_iter()
         .map_init(
@@ -478,14 +484,13 @@ pub fn verify_on(
                 hand.clamp(&mut q);
                 let pen = planner.penetration_at(&q, &pose)?;
                 let penetration = pen.object.max(pen.table);
-                let posture = nearest_known_posture(hand, &q, known);
+                let posture = nearest_posture_among(hand, &q, &known);
                 let open = planner.penetration_at(&planner.preshape_posture(&pose, posture), &pose)?;
                 let approach_free = open.object.max(open.table) <= 2e-3;
-                let limit = planner.params.max_penetration;
                 let mut admissible = false;
                 let (epsilon, quality, record) = match planner.close_at_posture(&pose, posture)? {
                     Some(closed) => {
-                        admissible = closed.penetration.object <= limit && closed.penetration.table <= limit;
+                        admissible = planner.admissible(&closed);
                         let mut pg = planner.score_posture(closed, posture, eval)?;
                         if let Some(rp) = robust {
                             let failed = planner.robustness_failures(&pg.closed, rp)?;
@@ -699,8 +704,8 @@ pub struct GraspArgs {
     /// With --verify: first screen this many best predictions on the completed mesh (fingers
     /// closed, epsilon, no robustness check) and verify the --top best of them (0 or <= --top:
     /// verify the --top best predictions only). With the shipped models 50 raises the
-    /// force-closure rate of the top 10 on the true meshes from about 28 to 45 % (YCB) and 38
-    /// to 69 % (procedural validation objects), for about 0.2 s per 10 screened grasps on 2
+    /// force-closure rate of the top 10 on the true meshes from about 29 to 50 % (YCB) and 47
+    /// to 71 % (procedural validation objects), for about 0.2 s per 10 screened grasps on 2
     /// cores. Ignored without --verify.
     #[arg(long, default_value_t = 0)]
     pool: usize,
@@ -873,8 +878,7 @@ pub fn record_pose(r: &GraspRecord) -> Pose {
 /// whose predicted configuration is collision-free, both, and the mean robust quality.
 pub fn run_eval(a: EvalGraspArgs) -> Result<()> {
     let (cm, gm, hand) = load_models(&a.completion, &a.model, &a.hand)?;
-    let known = gm.meta().postures.clone();
-    let known = known.as_deref();
+    let known = gm.meta().postures.as_deref();
     let cases = crate::cmd::completion::eval_cases(
         a.data.as_deref(),
         &a.split,
@@ -1018,6 +1022,10 @@ mod tests {
         assert!(rec.contacts.len() >= 3 && rec.epsilon == v[1].0.epsilon);
         let kept = screen(&planner, &hand, &grasps, 1, None).unwrap();
         assert_eq!(kept, vec![grasps[1].clone()]);
+    }
+
+    fn nearest_known_posture(hand: &Hand, q: &[f32], known: Option<&[String]>) -> usize {
+        nearest_posture_among(hand, q, &known_postures(hand, known))
     }
 
     #[test]

@@ -31,12 +31,14 @@ use shapegrasp_completion::CompletionModel;
 use shapegrasp_datagen::read::{Dataset, InputDepth};
 use shapegrasp_geometry::math::Pose;
 use shapegrasp_grasp_net::GraspPredictor;
-use shapegrasp_hand::Hand;
+use shapegrasp_hand::{ClosedGrasp, Hand};
 use shapegrasp_planner::plan::{PlanParams, Planner};
 use shapegrasp_planner::quality::QualityEvaluator;
 
 use crate::cmd::completion::DEFAULT_MODEL as DEFAULT_COMPLETION;
-use crate::cmd::grasp::{DEFAULT_HAND, load_grasp_model, nearest_known_posture, occupancy_grid, read_labels};
+use crate::cmd::grasp::{
+    DEFAULT_HAND, known_postures, load_grasp_model, nearest_posture_among, occupancy_grid, read_labels,
+};
 use crate::{pipeline, util};
 
 /// Arguments of `eval heads`.
@@ -124,6 +126,12 @@ fn joint_rms(a: &[f32], b: &[f32]) -> f32 {
     joint_mse(a, b).sqrt() as f32
 }
 
+/// Whether `closed` is a valid closing at the palm pose it was started from: no back-off beyond
+/// `same_pose` (m) and within `planner`'s penetration limit.
+fn valid_closing(planner: &Planner, closed: &ClosedGrasp, same_pose: f32) -> bool {
+    closed.backoff <= same_pose && planner.admissible(closed)
+}
+
 /// The valid finger configurations at a labelled palm pose other than the label's own: the
 /// fingers closed from each of `postures` at `pose`, kept when the hand did not have to back off
 /// more than `same_pose`, stays within the planner's penetration limit, holds the object in force
@@ -137,13 +145,10 @@ fn alternatives(
     (same_pose, spread): (f32, f32),
     eval: &mut QualityEvaluator,
 ) -> Result<Vec<Vec<f32>>> {
-    let limit = planner.params.max_penetration;
     let mut out: Vec<Vec<f32>> = Vec::new();
     for &s in postures {
         let Some(closed) = planner.close_at_posture(pose, s)? else { continue };
-        if closed.backoff > same_pose
-            || closed.penetration.object > limit
-            || closed.penetration.table > limit
+        if !valid_closing(planner, &closed, same_pose)
             || joint_rms(&closed.q, label) <= spread
             || out.iter().any(|q| joint_rms(q, &closed.q) <= spread)
         {
@@ -174,7 +179,6 @@ fn jump(
 ) -> Result<Option<Vec<f32>>> {
     use rand::RngExt;
     use shapegrasp_geometry::math::{Quat, Vec3};
-    let limit = planner.params.max_penetration;
     let mut rng = shapegrasp_geometry::rng::seeded(seed);
     let mut u = || 2.0 * rng.random::<f32>() - 1.0;
     for _ in 0..tries {
@@ -182,11 +186,7 @@ fn jump(
         let w = Vec3::new(u(), u(), u()) * jitter_rad;
         let moved = Pose::from_parts(pose.translation + d, Quat::from_scaled_axis(w) * pose.rotation);
         let Some(closed) = planner.close_at_posture(&moved, posture)? else { continue };
-        if closed.backoff <= same_pose
-            && closed.penetration.object <= limit
-            && closed.penetration.table <= limit
-            && joint_rms(&closed.q, label) > spread
-        {
+        if valid_closing(planner, &closed, same_pose) && joint_rms(&closed.q, label) > spread {
             return Ok(Some(closed.q));
         }
     }
@@ -309,10 +309,8 @@ pub fn run(a: EvalHeadsArgs) -> Result<()> {
     let mut mean_tally = Tally::default();
     // Jump poses: the mean of the label and the moved pose's configuration, at the label's pose.
     let mut jump_mean_tally = Tally::default();
-    let known: Vec<usize> = match &models[0].meta().postures {
-        Some(names) => (0..hand.postures.len()).filter(|&i| names.contains(&hand.postures[i].name)).collect(),
-        None => (0..hand.postures.len()).collect(),
-    };
+    let known = known_postures(&hand, models[0].meta().postures.as_deref());
+    let jitter = (a.jitter, a.jitter_deg.to_radians());
     let mut eval = QualityEvaluator::new(PlanParams::default().friction);
     let (mut objects, mut skipped) = (0usize, 0usize);
     let pb = util::progress(n as u64, "objects");
@@ -344,21 +342,23 @@ pub fn run(a: EvalHeadsArgs) -> Result<()> {
             labels_tally.add(q, q, pen.object.max(pen.table), th);
             let mut v = vec![q.clone()];
             v.extend(alternatives(&planner, p, q, &known, (a.same_pose, a.spread), &mut eval)?);
-            if v.len() > 1 {
-                let mean = mean_config(&v);
+            // What one head fitting every valid configuration would give, scored at the label's pose.
+            let add_mean = |tally: &mut Tally, configs: &[Vec<f32>]| -> Result<()> {
+                let mean = mean_config(configs);
                 let pen = planner.penetration_at(&mean, p)?;
-                mean_tally.add(&mean, q, pen.object.max(pen.table), th);
+                tally.add(&mean, q, pen.object.max(pen.table), th);
+                Ok(())
+            };
+            if v.len() > 1 {
+                add_mean(&mut mean_tally, &v)?;
             }
             valid.push(v);
-            let posture = nearest_known_posture(&hand, q, models[0].meta().postures.as_deref());
+            let posture = nearest_posture_among(&hand, q, &known);
             // One stream per object, one draw per label: independent of the other objects.
             let seed = rand::Rng::next_u64(&mut label_seeds);
-            let jitter = (a.jitter, a.jitter_deg.to_radians());
             let j = jump(&planner, p, q, posture, a.neighbours, jitter, (a.same_pose, a.spread), seed)?;
             if let Some(other) = &j {
-                let mean = mean_config(&[q.clone(), other.clone()]);
-                let pen = planner.penetration_at(&mean, p)?;
-                jump_mean_tally.add(&mean, q, pen.object.max(pen.table), th);
+                add_mean(&mut jump_mean_tally, &[q.clone(), other.clone()])?;
             }
             jumps.push(j.is_some());
         }

@@ -163,8 +163,8 @@ fn load_pose(path: &Path) -> Result<Mat4> {
     Ok(m)
 }
 
-/// Loads the meshes and places them; returns the scene and the centre of the objects' box.
-/// The scene of the arguments and the bounding box of its meshes (world).
+/// Loads the meshes and places them; returns the scene and the bounding box of its meshes
+/// (world).
 fn build_scene(a: &SceneArgs) -> Result<(Scene, shapegrasp_geometry::Aabb)> {
     if !a.pose.is_empty() && a.pose.len() != a.mesh.len() {
         bail!("--pose given {} times for {} meshes: give one per --mesh or none", a.pose.len(), a.mesh.len());
@@ -230,8 +230,7 @@ pub fn run_views(a: ViewsArgs) -> Result<()> {
         clearance: a.clearance,
     };
     let (scene, bounds) = build_scene(&a.scene)?;
-    let radius = 0.5 * (bounds.max - bounds.min).length();
-    let poses = hemisphere_views(bounds.center(), radius, a.n, a.scene.seed, &sampling)?;
+    let poses = hemisphere_views(bounds.center(), bounds.half_diagonal(), a.n, a.scene.seed, &sampling)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let pb = crate::util::progress(a.n as u64, "views");
     for (i, pose) in poses.iter().enumerate() {
