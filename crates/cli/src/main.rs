@@ -1,15 +1,16 @@
 //! `shapegrasp`: grasp unknown objects with a multi-fingered hand from one depth image.
 //!
-//! A thin command-line layer: each subcommand parses its flags, calls the library crates and
-//! writes conventional files. Errors print one line on stderr naming the file and the problem,
+//! A thin command-line layer: each subcommand parses and checks its flags (clap value parsers
+//! refuse unusable numbers), calls the `shapegrasp` facade or a stage crate, and prints or writes
+//! the results. The pipeline, verification, evaluation and data logic live in the facade. Errors print one line on stderr naming the file and the problem,
 //! and the exit code is non-zero.
 
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod args;
 mod cmd;
-mod pipeline;
 mod util;
 
 /// Grasp unknown objects with a multi-fingered hand from one depth image.

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 
 /// Sets up `tracing` on stderr; RUST_LOG overrides the level chosen by the flags.
@@ -19,7 +19,6 @@ pub fn init_logging(verbose: u8, quiet: bool) {
 }
 
 /// A progress bar with rate and ETA, drawn on stderr (hidden when stderr is not a terminal).
-#[allow(dead_code)]
 pub fn progress(len: u64, what: &str) -> ProgressBar {
     let pb = ProgressBar::new(len);
     pb.set_style(
@@ -31,8 +30,15 @@ pub fn progress(len: u64, what: &str) -> ProgressBar {
     pb
 }
 
+/// A facade progress callback that advances `pb` (its length from the callback's total).
+pub fn tick(pb: &ProgressBar) -> impl Fn(usize, usize) + Sync + '_ {
+    move |_, total| {
+        pb.set_length(total as u64);
+        pb.inc(1)
+    }
+}
+
 /// Writes `value` as pretty JSON to `path` atomically, or to stdout when `path` is `None`.
-#[allow(dead_code)]
 pub fn write_json<T: serde::Serialize>(value: &T, path: Option<&Path>) -> Result<()> {
     let text = serde_json::to_string_pretty(value)?;
     match path {
@@ -46,4 +52,20 @@ pub fn write_json<T: serde::Serialize>(value: &T, path: Option<&Path>) -> Result
             Ok(())
         }
     }
+}
+
+/// Checks, before any work, that every output file can be created: its folder exists and the
+/// path is not a folder. A command with several outputs then fails before writing the first
+/// one, rather than leaving some outputs behind.
+pub fn check_outputs<'a>(paths: impl IntoIterator<Item = &'a Path>) -> Result<()> {
+    for p in paths {
+        let dir = p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        if !dir.is_dir() {
+            bail!("{}: the folder {} does not exist", p.display(), dir.display());
+        }
+        if p.is_dir() {
+            bail!("{}: is a folder, not a file", p.display());
+        }
+    }
+    Ok(())
 }

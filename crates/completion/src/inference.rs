@@ -86,10 +86,25 @@ impl CompletionModel {
 
     /// Loads `dir/config.json` and `dir/model.bpk` onto `device`.
     pub fn load_on(dir: &Path, device: &Device) -> Result<Self> {
+        let config = store::read_required(&dir.join(CONFIG_FILE), "model configuration")?;
+        // A bad configuration is reported before missing weights.
+        Self::parse_config(dir, &config)?;
+        let weights = store::read_required(&dir.join(WEIGHTS_FILE), "model weights")?;
+        Self::from_bytes(dir, &config, weights, device)
+    }
+
+    fn parse_config(dir: &Path, config: &[u8]) -> Result<VqdifConfig> {
         let cfg_path = dir.join(CONFIG_FILE);
-        let config: VqdifConfig = store::read_json(&cfg_path, "model configuration")?;
+        let config: VqdifConfig = store::parse_json(config, &cfg_path)?;
         config.validate().map_err(|e| CompletionError::corrupt(&cfg_path, e))?;
-        let net = store::load_module(Vqdif::new(&config, 0, device), &dir.join(WEIGHTS_FILE))?;
+        Ok(config)
+    }
+
+    /// A model from the contents of a model directory's `config.json` and `model.bpk` (e.g.
+    /// embedded in a binary); errors name the files as if they were in `dir`.
+    pub fn from_bytes(dir: &Path, config: &[u8], weights: Vec<u8>, device: &Device) -> Result<Self> {
+        let config = Self::parse_config(dir, config)?;
+        let net = store::load_module_bytes(Vqdif::new(&config, 0, device), weights, &dir.join(WEIGHTS_FILE))?;
         Ok(Self::new(config, net, device))
     }
 

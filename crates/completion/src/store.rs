@@ -35,7 +35,12 @@ pub fn read_required(path: &Path, what: &str) -> Result<Vec<u8>> {
 /// Reads a JSON file.
 pub fn read_json<T: serde::de::DeserializeOwned>(path: &Path, what: &str) -> Result<T> {
     let bytes = read_required(path, what)?;
-    serde_json::from_slice(&bytes).map_err(|e| CompletionError::corrupt(path, e))
+    parse_json(&bytes, path)
+}
+
+/// Parses JSON read from `path` (or embedded under that name); errors name `path`.
+pub fn parse_json<T: serde::de::DeserializeOwned>(bytes: &[u8], path: &Path) -> Result<T> {
+    serde_json::from_slice(bytes).map_err(|e| CompletionError::corrupt(path, e))
 }
 
 /// Saves the parameters of `module` (burnpack format) to `path` atomically.
@@ -46,7 +51,12 @@ pub fn save_module<M: Module>(module: &M, path: &Path) -> Result<()> {
 
 /// Loads parameters saved by [`save_module`] into `module` (which must have the same structure).
 pub fn load_module<M: Module>(module: M, path: &Path) -> Result<M> {
-    let bytes = read_required(path, "model weights")?;
+    load_module_bytes(module, read_required(path, "model weights")?, path)
+}
+
+/// Loads parameters saved by [`save_module`] from memory (e.g. weights embedded in a binary);
+/// errors name `path`.
+pub fn load_module_bytes<M: Module>(module: M, bytes: Vec<u8>, path: &Path) -> Result<M> {
     let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes))
         .map_err(|e| CompletionError::corrupt(path, format!("not a burnpack weight file: {e}")))?;
     module

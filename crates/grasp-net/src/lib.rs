@@ -46,7 +46,7 @@ pub use config::{GraspNetConfig, GraspTrainConfig, LocalGrid};
 pub use data::{GraspDataset, GraspExample, GraspKind, GraspMeta};
 pub use error::{GraspNetError, Result};
 pub use grid::OccupancyGrid;
-pub use predict::{GraspPredictor, PoseSampler, PredictedGrasp};
+pub use predict::{GraspPredictor, ModelBytes, PoseSampler, PredictedGrasp};
 pub use train::{Progress, Stage, TrainOutcome, train};
 
 /// Re-export of burn's device type.

@@ -60,11 +60,39 @@ fn check_grid(cfg: &GraspNetConfig, grid: &OccupancyGrid) -> Result<()> {
 }
 
 fn load_config(dir: &Path) -> Result<(GraspNetConfig, GraspMeta)> {
-    let path = dir.join(CONFIG_FILE);
-    let cfg: GraspNetConfig = store::read_json(&path, "grasp network configuration")?;
-    cfg.validate().map_err(|e| GraspNetError::corrupt(&path, e))?;
+    let config = store::read_required(&dir.join(CONFIG_FILE), "grasp network configuration")?;
+    let cfg = parse_net_config(dir, &config)?;
     let meta = GraspMeta::load(&dir.join(META_FILE))?;
     Ok((cfg, meta))
+}
+
+fn parse_net_config(dir: &Path, config: &[u8]) -> Result<GraspNetConfig> {
+    let path = dir.join(CONFIG_FILE);
+    let cfg: GraspNetConfig = store::parse_json(config, &path)?;
+    cfg.validate().map_err(|e| GraspNetError::corrupt(&path, e))?;
+    Ok(cfg)
+}
+
+fn parse_config(dir: &Path, config: &[u8], meta: &[u8]) -> Result<(GraspNetConfig, GraspMeta)> {
+    let cfg = parse_net_config(dir, config)?;
+    let meta_path = dir.join(META_FILE);
+    let meta: GraspMeta = store::parse_json(meta, &meta_path)?;
+    meta.validate(&meta_path)?;
+    Ok((cfg, meta))
+}
+
+/// The contents of a model directory's files (e.g. embedded in a binary), for
+/// [`GraspPredictor::from_bytes`].
+#[derive(Debug, Clone, Copy)]
+pub struct ModelBytes<'a> {
+    /// `config.json`.
+    pub config: &'a [u8],
+    /// `meta.json`.
+    pub meta: &'a [u8],
+    /// `stage1.bpk`.
+    pub stage1: &'a [u8],
+    /// `stage2.bpk`.
+    pub stage2: &'a [u8],
 }
 
 /// Stage 1 alone: samples palm poses (e.g. for labelling stage 2's extra data).
@@ -146,6 +174,19 @@ impl GraspPredictor {
         let (_, meta) = load_config(dir)?;
         let joint = JointModel::new(&sampler.config, meta.dof, 0, &sampler.device);
         let joint = store::load_module(joint, &dir.join(STAGE2_FILE))?;
+        Self::new(sampler, meta, joint)
+    }
+
+    /// A model from the contents of a model directory's files (e.g. embedded in a binary);
+    /// errors name the files as if they were in `dir`.
+    pub fn from_bytes(dir: &Path, files: ModelBytes) -> Result<Self> {
+        let (config, meta) = parse_config(dir, files.config, files.meta)?;
+        let device = Device::flex();
+        let pose = PoseModel::new(&config, 0, &device);
+        let pose = store::load_module_bytes(pose, files.stage1.to_vec(), &dir.join(STAGE1_FILE))?;
+        let sampler = PoseSampler::new(config, pose, &device);
+        let joint = JointModel::new(&sampler.config, meta.dof, 0, &sampler.device);
+        let joint = store::load_module_bytes(joint, files.stage2.to_vec(), &dir.join(STAGE2_FILE))?;
         Self::new(sampler, meta, joint)
     }
 

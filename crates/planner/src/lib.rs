@@ -6,6 +6,8 @@
 //! - [`object`]: mass properties of a closed mesh (centre of mass, radius) that the wrenches use.
 //! - [`plan`]: the planner (annealing over palm poses, finger closing via `shapegrasp-hand`,
 //!   pose-uncertainty devaluation).
+//! - [`verify`]: verification of proposed grasps (e.g. the grasp network's): penetration,
+//!   fingers closed from the proposed pose, epsilon, robustness; screening of a pool.
 //! - [`format`]: the grasp JSON format (docs/GRASPS.md).
 //!
 //! Units are metres and newtons (forces are unit-normal-force primitives); frames are the
@@ -18,6 +20,7 @@ pub mod hull;
 pub mod object;
 pub mod plan;
 pub mod quality;
+pub mod verify;
 
 pub use error::{PlannerError, Result};
 pub use plan::{ObjectPlan, PlanParams, plan_object};

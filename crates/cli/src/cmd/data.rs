@@ -1,19 +1,25 @@
-//! `shapegrasp data`: training-data generation (see the `shapegrasp-datagen` crate).
+//! `shapegrasp data`: training-data generation (`data make`: the `shapegrasp-datagen` crate;
+//! `data grasps` and `data grasp-train`: `shapegrasp::data`). All three are resumable and
+//! shardable, and fail with a summary when an object failed unless `--keep-going`.
 
 use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Result, bail};
 use clap::{Args, Subcommand};
-use shapegrasp_datagen::{Config, Outcome, collection_jobs, procedural_jobs, run, shard};
+use shapegrasp::data::{LabelOptions, label_dataset};
+use shapegrasp::datagen::{Config, Outcome, collection_jobs, procedural_jobs, run, shard};
+
+use crate::args::{HandArgs, ShardArgs, failure_policy, job_policy, positive};
 
 /// Dataset commands.
 #[derive(Subcommand, Debug)]
 pub enum DataCmd {
     /// Generate a dataset (one folder per object; resumable, shardable; see docs/DATASET.md).
     Make(MakeArgs),
-    /// Grasp labels for every object of a dataset (resumable, shardable; see docs/GRASPS.md).
-    Grasps(super::data_grasps::GraspsArgs),
+    /// Grasp labels for every object of a dataset: its mesh at real size on the table, one
+    /// `<id>.json` per object (resumable, shardable; see docs/GRASPS.md).
+    Grasps(GraspsArgs),
     /// Training data of the grasp network (GDATA): planner labels on each training object's GT
     /// mesh with the completion network's occupancy grid of its Kinect views as input; with
     /// --sampler, stage-2 extra poses from a trained stage 1 (resumable, shardable).
@@ -33,7 +39,7 @@ pub struct MakeArgs {
     #[arg(long, value_name = "DATA")]
     out: PathBuf,
     /// Views per object (default 100; 3 with --small).
-    #[arg(long)]
+    #[arg(long, value_parser = positive)]
     views: Option<usize>,
     /// Scale each view's object along its up axis by up to +-20 % (recorded per view).
     #[arg(long)]
@@ -41,22 +47,42 @@ pub struct MakeArgs {
     /// Run seed.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// This process's shard (0-based); object i belongs to shard i % num-shards.
-    #[arg(long, default_value_t = 0)]
-    shard: usize,
-    /// Number of shards.
-    #[arg(long, default_value_t = 1)]
-    num_shards: usize,
+    #[command(flatten)]
+    shard: ShardArgs,
     /// Small settings (few query points and views, 160x120 camera), for tests and previews.
     #[arg(long)]
     small: bool,
+}
+
+/// Arguments of `data grasps`.
+#[derive(Args, Debug)]
+pub struct GraspsArgs {
+    /// Dataset root (made by `data make`).
+    #[arg(long, value_name = "DATA")]
+    data: PathBuf,
+    /// Output folder: one `<id>.json` per object.
+    #[arg(long, value_name = "GRASPS")]
+    out: PathBuf,
+    #[command(flatten)]
+    hand: HandArgs,
+    /// Grasps per object.
+    #[arg(long, alias = "per-object", default_value_t = 10, value_parser = positive)]
+    grasps: usize,
+    /// Annealing chains per object (default: 2.4 per requested grasp, at least 8).
+    #[arg(long, value_parser = positive)]
+    chains: Option<usize>,
+    /// Run seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[command(flatten)]
+    shard: ShardArgs,
 }
 
 /// Runs a `data` subcommand.
 pub fn run_cmd(c: DataCmd) -> Result<()> {
     match c {
         DataCmd::Make(a) => make(a),
-        DataCmd::Grasps(a) => super::data_grasps::run(a),
+        DataCmd::Grasps(a) => grasps(a),
         DataCmd::GraspTrain(a) => super::grasp::run_data(a),
     }
 }
@@ -72,18 +98,18 @@ fn make(a: MakeArgs) -> Result<()> {
         (None, Some(dir)) => collection_jobs(dir)?,
         _ => bail!("give exactly one of --procedural N and --meshes DIR"),
     };
-    let mine = shard(&all, a.shard, a.num_shards)?;
+    let mine = shard(&all, a.shard.shard, a.shard.num_shards)?;
     tracing::info!(
         objects = mine.len(),
         total = all.len(),
-        shard = a.shard,
-        num_shards = a.num_shards,
+        shard = a.shard.shard,
+        num_shards = a.shard.num_shards,
         views = config.views,
         "generating"
     );
     let pb = crate::util::progress(mine.len() as u64, "objects");
     let start = Instant::now();
-    let on_done = |job: &shapegrasp_datagen::Job, o: &Outcome| {
+    let on_done = |job: &shapegrasp::datagen::Job, o: &Outcome| {
         if let Outcome::Failed(r) = o {
             pb.println(format!("failed: {}: {r}", job.id));
         }
@@ -95,8 +121,8 @@ fn make(a: MakeArgs) -> Result<()> {
     eprintln!(
         "shard {}/{}: {} objects written ({} views), {} already complete, {} failed, {} partial folders \
          cleaned; {:.1} s ({:.2} objects/s)",
-        a.shard,
-        a.num_shards,
+        a.shard.shard,
+        a.shard.num_shards,
         s.done,
         s.views,
         s.skipped,
@@ -105,8 +131,34 @@ fn make(a: MakeArgs) -> Result<()> {
         secs,
         s.done as f64 / secs.max(1e-9)
     );
-    for (id, reason) in &s.failures {
-        eprintln!("  failed {id}: {reason}");
-    }
-    Ok(())
+    failure_policy(&s.failures, mine.len(), a.shard.keep_going)
+}
+
+fn grasps(a: GraspsArgs) -> Result<()> {
+    let o = LabelOptions {
+        data: a.data,
+        out: a.out,
+        hand: a.hand.hand,
+        grasps: a.grasps,
+        chains: a.chains,
+        seed: a.seed,
+        shard: a.shard.shard(),
+    };
+    let pb = crate::util::progress(0, "objects");
+    let s = label_dataset(&o, &crate::util::tick(&pb))?;
+    pb.finish_and_clear();
+    eprintln!(
+        "shard {}/{}: {} objects labelled ({} grasps, {} robust), {} already done, {} failed; {:.1} s ({:.2} \
+         s/object)",
+        o.shard.index,
+        o.shard.count,
+        s.done,
+        s.grasps,
+        s.robust,
+        s.skipped,
+        s.failures.len(),
+        s.seconds,
+        s.seconds / s.done.max(1) as f64
+    );
+    job_policy(&s, a.shard.keep_going)
 }

@@ -4,7 +4,6 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::{Args, Subcommand};
-use serde::Serialize;
 use shapegrasp_geometry::io::{load_mesh, npy};
 use shapegrasp_geometry::{sample, topology};
 
@@ -69,46 +68,13 @@ pub struct SampleArgs {
     normals_out: Option<PathBuf>,
 }
 
-/// `mesh info` output. Metres (or the mesh's unit): bounds as [min, max], area m^2, signed
-/// volume m^3 (positive for outward faces). `watertight`: every edge has exactly two faces in
-/// opposite directions; `closed_volume`: faces pair up on every edge (shells may touch along an
-/// edge); `components`: connected by shared vertices.
-#[derive(Serialize)]
-struct Info {
-    vertices: usize,
-    faces: usize,
-    watertight: bool,
-    components: usize,
-    bounds: [[f32; 3]; 2],
-    area: f64,
-    volume: f64,
-    closed_volume: bool,
-    boundary_edges: usize,
-    non_manifold_edges: usize,
-}
-
 /// Runs a mesh subcommand.
 pub fn run(cmd: MeshCmd) -> Result<()> {
     match cmd {
         MeshCmd::Iso(a) => iso(a),
         MeshCmd::Watertight(a) => watertight(a),
         MeshCmd::Info(a) => {
-            let mesh = load_mesh(&a.mesh)?;
-            let b = mesh.aabb().expect("a loaded mesh has faces, so vertices");
-            let edges = topology::edge_report(&mesh);
-            let info = Info {
-                vertices: mesh.vertices.len(),
-                faces: mesh.faces.len(),
-                watertight: edges.is_watertight(),
-                components: topology::component_count(&mesh),
-                bounds: [b.min.to_array(), b.max.to_array()],
-                area: mesh.area(),
-                volume: mesh.signed_volume(),
-                closed_volume: edges.is_closed_volume(),
-                boundary_edges: edges.boundary_edges,
-                non_manifold_edges: edges.non_manifold_edges,
-            };
-            crate::util::write_json(&info, None)
+            crate::util::write_json(&shapegrasp::tools::mesh_info(&load_mesh(&a.mesh)?), None)
         }
         MeshCmd::Sample(a) => {
             let mesh = load_mesh(&a.mesh)?;
@@ -172,8 +138,8 @@ fn watertight(a: WatertightArgs) -> Result<()> {
 
 fn iso(a: IsoArgs) -> Result<()> {
     use anyhow::{Context, bail};
+    use shapegrasp_geometry::Aabb;
     use shapegrasp_geometry::math::Vec3;
-    use shapegrasp_geometry::{Aabb, mc};
     let b: Vec<f32> = a
         .bounds
         .split(',')
@@ -190,22 +156,7 @@ fn iso(a: IsoArgs) -> Result<()> {
         arr.shape.as_slice().try_into().map_err(|_| {
             anyhow::anyhow!("{ctx}: expected a 3-D array (X, Y, Z), found shape {:?}", arr.shape)
         })?;
-    let values = arr.to_f32(&ctx)?;
-    let mut mesh = if a.close {
-        let (lo, hi) = values.iter().fold((f32::MAX, f32::MIN), |(l, h), &v| (l.min(v), h.max(v)));
-        let fill = a.level.min(lo) - 1.0 - (hi - lo);
-        let (pv, pd, pb) = mc::pad(&values, dims, bounds, fill).with_context(|| ctx.clone())?;
-        mc::marching_cubes(&pv, pd, pb, a.level)
-    } else {
-        mc::marching_cubes(&values, dims, bounds, a.level)
-    }
-    .with_context(|| ctx.clone())?;
-    if mesh.faces.is_empty() {
-        bail!("{ctx}: the grid does not cross level {} (no surface)", a.level);
-    }
-    // Zero-area triangles (from samples exactly at the level) are kept: dropping them could open
-    // the surface; loaders drop them where needed.
-    mesh.vertices.shrink_to_fit();
+    let mesh = shapegrasp::tools::iso_surface(&arr.to_f32(&ctx)?, dims, bounds, a.level, a.close, &ctx)?;
     shapegrasp_geometry::io::save_mesh(&a.out, &mesh)?;
     tracing::info!("{}: {} vertices, {} faces", a.out.display(), mesh.vertices.len(), mesh.faces.len());
     Ok(())

@@ -3,15 +3,11 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Args;
 use shapegrasp_geometry::io::load_mesh;
-use shapegrasp_geometry::io::npy::{NpzBuilder, read_points, write_npy};
-use shapegrasp_geometry::occupancy::Occupancy;
-use shapegrasp_geometry::queries::{QueryConfig, sample_queries_with};
-
-/// Points labelled per pass, so the label buffer stays small for huge inputs.
-const STREAM: usize = 1 << 20;
+use shapegrasp_geometry::io::npy::{read_points, write_npy};
+use shapegrasp_geometry::queries::QueryConfig;
 
 /// Arguments of `mesh occupancy`.
 #[derive(Args, Debug)]
@@ -80,32 +76,16 @@ pub struct QueriesArgs {
 pub fn occupancy(a: OccupancyArgs) -> Result<()> {
     let mesh = load_mesh(&a.mesh)?;
     let points = read_points(&a.points)?;
-    let occ =
-        Occupancy::new(&mesh).with_context(|| format!("{}: cannot build occupancy", a.mesh.display()))?;
-    let mut labels = Vec::with_capacity(points.len());
-    let mut buf = vec![false; STREAM.min(points.len())];
-    for chunk in points.chunks(STREAM) {
-        let out = &mut buf[..chunk.len()];
-        occ.contains_into(chunk, out);
-        labels.extend(out.iter().map(|&b| b as u8));
-    }
+    let labels = shapegrasp::tools::occupancy_labels(&mesh, &points, &a.mesh.display().to_string())?;
     write_npy(&a.out, &[labels.len()], &labels)?;
     let inside = labels.iter().filter(|&&l| l == 1).count();
     tracing::info!("{} points, {inside} inside -> {}", labels.len(), a.out.display());
     Ok(())
 }
 
-/// `np.packbits` (big bit order).
-fn packbits(bits: &[bool]) -> Vec<u8> {
-    bits.chunks(8)
-        .map(|c| c.iter().enumerate().fold(0u8, |acc, (i, &b)| acc | ((b as u8) << (7 - i))))
-        .collect()
-}
-
 /// Runs `mesh queries`.
 pub fn queries(a: QueriesArgs) -> Result<()> {
-    let mut mesh = load_mesh(&a.mesh)?;
-    let norm = mesh.normalize().with_context(|| format!("{}: cannot normalise", a.mesh.display()))?;
+    let mesh = load_mesh(&a.mesh)?;
     let defaults = QueryConfig::default();
     let config = QueryConfig {
         padding: a.padding,
@@ -116,48 +96,13 @@ pub fn queries(a: QueriesArgs) -> Result<()> {
         n_per_ball: a.n_per_ball,
         n_surface: a.n_surface,
     };
-    let occ =
-        Occupancy::new(&mesh).with_context(|| format!("{}: cannot build occupancy", a.mesh.display()))?;
-    let q = sample_queries_with(&mesh, &occ, &config, a.seed)?;
-    let mut npz = NpzBuilder::new();
-    for (name, set) in [("uniform", &q.uniform), ("noisy", &q.noisy), ("ball", &q.balls)] {
-        npz.add_points(&format!("{name}_points"), &set.points)?;
-        let occ_name = format!("{name}_occupancies");
-        if a.unpacked {
-            let bytes: Vec<u8> = set.occupancies.iter().map(|&b| b as u8).collect();
-            npz.add(&occ_name, &[bytes.len()], &bytes)?;
-        } else {
-            let packed = packbits(&set.occupancies);
-            npz.add(&occ_name, &[packed.len()], &packed)?;
-        }
-    }
-    npz.add("noise_sigmas", &[q.noise_sigmas.len()], &q.noise_sigmas)?;
-    npz.add("ball_radii", &[q.ball_radii.len()], &q.ball_radii)?;
-    npz.add_points("surface_points", &q.surface_points)?;
-    npz.add_points("surface_normals", &q.surface_normals)?;
-    npz.add("normalization_center", &[3], &norm.center.to_array())?;
-    npz.add("normalization_scale", &[1], &[norm.scale])?;
+    let name = a.mesh.display().to_string();
+    let (npz, [uniform, noisy, ball, surface]) =
+        shapegrasp::tools::query_npz(&mesh, &config, a.seed, a.unpacked, &name)?;
     npz.write(&a.out)?;
     tracing::info!(
-        "{} uniform, {} noisy, {} ball, {} surface points -> {}",
-        q.uniform.points.len(),
-        q.noisy.points.len(),
-        q.balls.points.len(),
-        q.surface_points.len(),
+        "{uniform} uniform, {noisy} noisy, {ball} ball, {surface} surface points -> {}",
         a.out.display()
     );
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::packbits;
-
-    #[test]
-    fn packbits_matches_numpy() {
-        // np.packbits([1,0,1,1,0,0,0,0, 1]) == [176, 128]
-        let bits = [true, false, true, true, false, false, false, false, true];
-        assert_eq!(packbits(&bits), vec![176, 128]);
-        assert!(packbits(&[]).is_empty());
-    }
 }

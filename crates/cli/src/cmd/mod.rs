@@ -2,7 +2,6 @@
 
 pub mod completion;
 pub mod data;
-pub mod data_grasps;
 pub mod demo;
 pub mod eval;
 pub mod grasp;

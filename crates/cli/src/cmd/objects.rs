@@ -1,16 +1,11 @@
 //! `shapegrasp objects ...`: the procedural object library and mesh collections.
 
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::{Args, Subcommand};
-use rayon::prelude::*;
-use serde::Serialize;
+use shapegrasp::tools::{ObjectsOptions, make_objects};
 use shapegrasp_objects::collection::{Collection, ScanOptions};
-use shapegrasp_objects::{
-    Category, IndexEntry, MeshOptions, generate, object_seed, parse_categories, preview,
-};
 
 /// Generate procedural objects (default), or scan a mesh collection.
 #[derive(Args, Debug)]
@@ -48,7 +43,7 @@ struct ScanArgs {
 #[derive(Args, Debug)]
 struct MakeArgs {
     /// Number of objects; categories take turns (object i has category i mod #categories).
-    #[arg(long, default_value_t = 26)]
+    #[arg(long, default_value_t = 26, value_parser = crate::args::positive)]
     n: usize,
     /// Run seed; object i gets seed `object_seed(seed, i)` (listed in index.json).
     #[arg(long, default_value_t = 0)]
@@ -72,13 +67,9 @@ struct MakeArgs {
     /// Edge of one preview tile in pixels.
     #[arg(long, default_value_t = 180)]
     preview_tile: u32,
-}
-
-#[derive(Serialize)]
-struct Index<'a> {
-    seed: u64,
-    categories: Vec<&'static str>,
-    objects: &'a [IndexEntry],
+    /// Exit successfully even when some objects failed (index.json lists the others).
+    #[arg(long)]
+    keep_going: bool,
 }
 
 /// Runs `objects`.
@@ -96,63 +87,30 @@ fn scan(a: ScanArgs) -> Result<()> {
 }
 
 fn make(a: MakeArgs) -> Result<()> {
-    let Some(out) = a.out.as_deref() else { bail!("--out DIR is required to generate objects") };
-    if a.n == 0 {
-        bail!("--n must be at least 1");
-    }
-    let cats = parse_categories(&a.categories)?;
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let opts = MeshOptions { target_triangles: a.triangles, ..MeshOptions::default() };
+    let Some(out) = a.out else { bail!("--out DIR is required to generate objects") };
+    let o = ObjectsOptions {
+        n: a.n,
+        seed: a.seed,
+        out,
+        categories: a.categories,
+        triangles: a.triangles,
+        preview: a.preview,
+        preview_cols: a.preview_cols,
+        preview_tile: a.preview_tile,
+    };
     let pb = crate::util::progress(a.n as u64, "objects");
-    let failures = AtomicUsize::new(0);
-    let results: Vec<_> = (0..a.n)
-        .into_par_iter()
-        .map(|i| {
-            let category = cats[i % cats.len()];
-            let seed = object_seed(a.seed, i as u64);
-            let file = format!("{i:04}_{category}.ply");
-            let r = generate(category, seed, &opts).map_err(anyhow::Error::from).and_then(|g| {
-                shapegrasp_geometry::io::save_mesh(&out.join(&file), &g.mesh)?;
-                Ok(g)
-            });
-            pb.inc(1);
-            match r {
-                Ok(g) => Some((IndexEntry::new(&g, file), g)),
-                Err(e) => {
-                    failures.fetch_add(1, Ordering::Relaxed);
-                    pb.suspend(|| eprintln!("object {i} ({category}, seed {seed}) failed: {e:#}"));
-                    None
-                }
-            }
-        })
-        .collect();
+    let (written, failures) = make_objects(&o, &|_, _| pb.inc(1))?;
     pb.finish_and_clear();
-    let entries: Vec<IndexEntry> = results.iter().flatten().map(|(e, _)| e.clone()).collect();
-    let index =
-        Index { seed: a.seed, categories: cats.iter().map(|c| c.name()).collect(), objects: &entries };
-    crate::util::write_json(&index, Some(&out.join("index.json")))?;
-    tracing::info!("wrote {} objects to {}", entries.len(), out.display());
-    if let Some(png) = &a.preview {
-        let cols = a.preview_cols.max(1);
-        let items: Vec<_> = results
-            .iter()
-            .flatten()
-            .take(4 * cols)
-            .map(|(_, g)| {
-                let k = Category::ALL.iter().position(|c| *c == g.spec.category).unwrap_or(0);
-                (&g.mesh, preview::palette(k))
-            })
-            .collect();
-        if let Some(dir) = png.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        }
-        let img = preview::render_grid(&items, cols, a.preview_tile)?;
-        preview::save_png(&img, png)?;
-        tracing::info!("preview of {} objects: {}", items.len(), png.display());
+    tracing::info!("wrote {written} objects to {}", o.out.display());
+    for f in &failures {
+        eprintln!("{f}");
     }
-    let failed = failures.into_inner();
-    if failed > 0 {
-        bail!("{failed} of {} objects failed (see above); index.json lists the others", a.n);
+    if !failures.is_empty() && !a.keep_going {
+        bail!(
+            "{} of {} objects failed (see above); index.json lists the others; --keep-going accepts them",
+            failures.len(),
+            a.n
+        );
     }
     Ok(())
 }

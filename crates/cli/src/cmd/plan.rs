@@ -5,10 +5,12 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::Args;
+use shapegrasp::assets;
 use shapegrasp_geometry::io::load_mesh;
-use shapegrasp_hand::Hand;
 use shapegrasp_planner::plan::{PlanParams, Planner, RobustnessParams};
 use shapegrasp_planner::quality::Friction;
+
+use crate::args::{HandArgs, finite, fraction, non_negative, positive, positive_f64};
 
 /// Arguments of `plan`.
 #[derive(Args, Debug)]
@@ -16,15 +18,14 @@ pub struct PlanArgs {
     /// The object mesh (PLY, OBJ, STL or OFF), metres, in the world frame.
     #[arg(long)]
     mesh: PathBuf,
-    /// The hand: a directory with hand.json (or one URDF), a sidecar .json or a .urdf.
-    #[arg(long, default_value = "hands/dlr_hand2")]
-    hand: PathBuf,
+    #[command(flatten)]
+    hand: HandArgs,
     /// Number of grasps to return.
-    #[arg(long = "n", default_value_t = 10)]
+    #[arg(long = "n", default_value_t = 10, value_parser = positive)]
     n: usize,
     /// Table height (world z, metres). Default: the mesh's lowest point (the object stands on
     /// the table).
-    #[arg(long, allow_hyphen_values = true)]
+    #[arg(long, allow_hyphen_values = true, value_parser = finite)]
     table_z: Option<f32>,
     /// Plan without a table.
     #[arg(long, conflicts_with = "table_z")]
@@ -33,22 +34,22 @@ pub struct PlanArgs {
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Annealing chains (default: 2.4 per requested grasp, at least 8).
-    #[arg(long)]
+    #[arg(long, value_parser = positive)]
     chains: Option<usize>,
     /// Annealing steps per chain.
-    #[arg(long, default_value_t = 12)]
+    #[arg(long, default_value_t = 12, value_parser = positive)]
     steps: usize,
     /// Coefficient of friction.
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = 0.5, value_parser = positive_f64)]
     mu: f64,
     /// Object shift of the robustness check (metres; 0 disables the check).
-    #[arg(long, default_value_t = 0.02)]
+    #[arg(long, default_value_t = 0.02, value_parser = non_negative)]
     shift: f32,
     /// Joint-change threshold of the robustness check (degrees).
-    #[arg(long, default_value_t = 23.0)]
+    #[arg(long, default_value_t = 23.0, value_parser = non_negative)]
     max_joint_change: f32,
     /// Quality factor of grasps that fail the robustness check.
-    #[arg(long, default_value_t = 0.3)]
+    #[arg(long, default_value_t = 0.3, value_parser = fraction)]
     devaluation: f64,
     /// Output grasp JSON (docs/GRASPS.md).
     #[arg(long)]
@@ -58,7 +59,7 @@ pub struct PlanArgs {
 /// Runs `plan`.
 pub fn run(a: PlanArgs) -> Result<()> {
     let mesh = load_mesh(&a.mesh)?;
-    let hand = Hand::load(&a.hand).with_context(|| format!("loading hand {}", a.hand.display()))?;
+    let hand = assets::load_hand(a.hand.hand.as_deref())?;
     let table_z = if a.no_table {
         None
     } else {

@@ -1,18 +1,15 @@
 //! `shapegrasp render | views | cloud`: depth rendering, random views, depth -> point cloud.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use anyhow::{Context, Result, bail};
+use anyhow::Result;
 use clap::{Args, ValueEnum};
-use shapegrasp_geometry::Mesh;
-use shapegrasp_geometry::io::load_mesh;
+use shapegrasp::tools::{SceneSpec, build_scene, depth_cloud, render_views, sense};
 use shapegrasp_geometry::math::Mat4;
-use shapegrasp_sensor::camera::{check_rigid, parse_mat4};
-use shapegrasp_sensor::cloud::{SegmentConfig, backproject, save_points, segment_object};
+use shapegrasp_sensor::cloud::{SegmentConfig, save_points};
 use shapegrasp_sensor::depth::{save_depth_preview, save_normals_png};
-use shapegrasp_sensor::kinect::{KinectConfig, SensorMode, simulate};
-use shapegrasp_sensor::render::{RenderOptions, Scene, render};
-use shapegrasp_sensor::views::{ViewSampling, hemisphere_views, resting_pose};
+use shapegrasp_sensor::kinect::SensorMode;
+use shapegrasp_sensor::views::ViewSampling;
 use shapegrasp_sensor::{Camera, DepthImage};
 
 /// Sensor model of the rendered depth.
@@ -153,57 +150,16 @@ pub struct CloudArgs {
     max_table_tilt: Option<f32>,
 }
 
-fn load_pose(path: &Path) -> Result<Mat4> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
-    let value: serde_json::Value = serde_json::from_str(&text)
-        .map_err(|e| anyhow::anyhow!("{}: not valid JSON: {e}", path.display()))?;
-    let value = value.get("world_from_object").cloned().unwrap_or(value);
-    let m = parse_mat4(&value).map_err(|e| anyhow::anyhow!("{}: pose: {e}", path.display()))?;
-    check_rigid(&m).map_err(|e| anyhow::anyhow!("{}: pose: {e}", path.display()))?;
-    Ok(m)
-}
-
-/// Loads the meshes and places them; returns the scene and the bounding box of its meshes
-/// (world).
-fn build_scene(a: &SceneArgs) -> Result<(Scene, shapegrasp_geometry::Aabb)> {
-    if !a.pose.is_empty() && a.pose.len() != a.mesh.len() {
-        bail!("--pose given {} times for {} meshes: give one per --mesh or none", a.pose.len(), a.mesh.len());
-    }
-    let mut scene = if a.table { Scene::new().with_table(a.table_z) } else { Scene::new() };
-    let mut bounds: Option<shapegrasp_geometry::Aabb> = None;
-    for (i, path) in a.mesh.iter().enumerate() {
-        let mesh: Mesh = load_mesh(path)?;
-        let pose = match a.pose.get(i) {
-            Some(p) => load_pose(p)?,
-            None if a.table => resting_pose(&mesh, a.table_z)?,
-            None => Mat4::IDENTITY,
-        };
-        let id = scene.add_mesh(&mesh, &pose).with_context(|| format!("{}", path.display()))?;
-        let b = scene.object_aabb(id);
-        bounds = Some(match bounds {
-            Some(o) => shapegrasp_geometry::Aabb { min: o.min.min(b.min), max: o.max.max(b.max) },
-            None => b,
-        });
-    }
-    Ok((scene, bounds.expect("at least one mesh")))
-}
-
-fn sense(
-    scene: &Scene,
-    camera: &Camera,
-    a: &SceneArgs,
-    seed: u64,
-) -> Result<(DepthImage, Vec<shapegrasp_geometry::math::Vec3>)> {
-    let r = render(scene, camera, &RenderOptions::default());
-    let depth = simulate(a.sensor.into(), &r, scene, camera, &KinectConfig::default(), seed)?;
-    Ok((depth, r.normals))
+/// The scene of the flags.
+fn scene_spec(a: &SceneArgs) -> SceneSpec {
+    SceneSpec { meshes: a.mesh.clone(), poses: a.pose.clone(), table_z: a.table.then_some(a.table_z) }
 }
 
 /// Runs `render`.
 pub fn run_render(a: RenderArgs) -> Result<()> {
     let camera = Camera::load(&a.camera)?;
-    let (scene, _) = build_scene(&a.scene)?;
-    let (depth, normals) = sense(&scene, &camera, &a.scene, a.scene.seed)?;
+    let (scene, _) = build_scene(&scene_spec(&a.scene))?;
+    let (depth, normals) = sense(&scene, &camera, a.scene.sensor.into(), a.scene.seed)?;
     if depth.valid_count() == 0 {
         tracing::warn!("the camera sees nothing: the depth image has no reading");
     }
@@ -229,19 +185,9 @@ pub fn run_views(a: ViewsArgs) -> Result<()> {
         distance: (a.distance_min, a.distance_max),
         clearance: a.clearance,
     };
-    let (scene, bounds) = build_scene(&a.scene)?;
-    let poses = hemisphere_views(bounds.center(), bounds.half_diagonal(), a.n, a.scene.seed, &sampling)?;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let pb = crate::util::progress(a.n as u64, "views");
-    for (i, pose) in poses.iter().enumerate() {
-        let cam = template.with_pose(*pose);
-        // A per-view noise seed, so views differ but stay reproducible.
-        let seed = a.scene.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(i as u64);
-        let (depth, _) = sense(&scene, &cam, &a.scene, seed)?;
-        cam.save(&a.out.join(format!("{i:04}.json")))?;
-        depth.save(&a.out.join(format!("{i:04}.png")), cam.depth_scale)?;
-        pb.inc(1);
-    }
+    let (spec, mode) = (scene_spec(&a.scene), a.scene.sensor.into());
+    render_views(&spec, &template, (a.n, a.scene.seed), &sampling, mode, &a.out, &|_, _| pb.inc(1))?;
     pb.finish_and_clear();
     tracing::info!(n = a.n, out = %a.out.display(), "views written");
     Ok(())
@@ -251,26 +197,14 @@ pub fn run_views(a: ViewsArgs) -> Result<()> {
 pub fn run_cloud(a: CloudArgs) -> Result<()> {
     let camera = Camera::load(&a.camera)?;
     let depth = DepthImage::load(&a.depth, camera.depth_scale)?;
-    let name = a.depth.display().to_string();
-    let mut cloud = backproject(&depth, &camera, &name)?;
-    cloud.transform(&camera.world_from_camera);
-    if a.segment_table {
-        let config = SegmentConfig {
-            plane_tolerance: a.plane_tolerance,
-            roi: a.roi.as_ref().map(|r| [r[0], r[1], r[2], r[3]]),
-            max_tilt_deg: a.max_table_tilt,
-            ..SegmentConfig::default()
-        };
-        let seg = segment_object(&cloud, &camera, camera.position(), &config, a.seed)
-            .with_context(|| name.clone())?;
-        tracing::info!(
-            points = seg.object.len(),
-            recovered = seg.recovered,
-            outliers = seg.outliers,
-            "object segmented"
-        );
-        cloud = seg.object;
-    }
+    let config = SegmentConfig {
+        plane_tolerance: a.plane_tolerance,
+        roi: a.roi.as_ref().map(|r| [r[0], r[1], r[2], r[3]]),
+        max_tilt_deg: a.max_table_tilt,
+        ..SegmentConfig::default()
+    };
+    let segment = a.segment_table.then_some(&config);
+    let mut cloud = depth_cloud(&depth, &camera, segment, a.seed, &a.depth.display().to_string())?;
     if a.frame == Frame::Camera {
         cloud.transform(&camera.camera_from_world());
     }

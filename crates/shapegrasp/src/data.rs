@@ -1,0 +1,502 @@
+//! Adapters between datasets (made by `shapegrasp-datagen`) and the learned stages: the
+//! completion trainer's example source, planner labels for every object (`data grasps`), and the
+//! grasp network's training data (GDATA, `data grasp-train`).
+//!
+//! They live in the facade rather than in `datagen` because they need the planner, the
+//! completion network and the grasp network, which sit further down the pipeline than dataset
+//! generation: `datagen` depending on them would turn the crate graph's direction around.
+
+use std::path::{Path, PathBuf};
+
+use shapegrasp_completion::{CompletionError, Example, ExampleSource};
+use shapegrasp_datagen::read::{Dataset, InputDepth};
+use shapegrasp_geometry::io::load_mesh;
+use shapegrasp_geometry::math::{Pose, Quat, Vec3};
+use shapegrasp_geometry::{Mesh, rng};
+use shapegrasp_grasp_net::data::EXAMPLES_DIR;
+use shapegrasp_grasp_net::{GraspDataset, GraspExample, GraspKind, GraspMeta, OccupancyGrid, PoseSampler};
+use shapegrasp_hand::Hand;
+use shapegrasp_planner::format::GraspFile;
+use shapegrasp_planner::plan::{PlanParams, Planner, plan_object};
+use shapegrasp_planner::quality::QualityEvaluator;
+
+use crate::assets;
+use crate::complete::{encode_cloud, occupancy_grid};
+use crate::error::{Context, Result, bail};
+use crate::eval::Progress;
+
+/// A dataset split as examples for the completion trainer.
+pub struct DatasetSource {
+    ds: Dataset,
+    pairs: Vec<(usize, usize)>,
+    queries: usize,
+}
+
+impl DatasetSource {
+    /// Opens `split` of `data`; `queries` query points per example.
+    pub fn open(
+        data: &Path,
+        split: &str,
+        input: InputDepth,
+        max_views: Option<usize>,
+        queries: usize,
+    ) -> Result<Self> {
+        let ds = Dataset::open(data, split, input, max_views)?;
+        if ds.objects.is_empty() {
+            bail!("{}: the {split} split has no objects", data.display());
+        }
+        let pairs = ds.pairs();
+        Ok(Self { ds, pairs, queries })
+    }
+}
+
+impl ExampleSource for DatasetSource {
+    fn len(&self) -> usize {
+        self.pairs.len()
+    }
+    fn example(&self, index: usize, seed: u64) -> shapegrasp_completion::Result<Example> {
+        let (o, v) = self.pairs[index];
+        // A view whose cloud is unusable (too few points after table removal, no query in its
+        // cube) is replaced by the object's next usable view, deterministically, so that one bad
+        // rendering does not stop a long run.
+        let n = self.ds.objects[o].views.len();
+        let mut first_err = None;
+        let mut sample = None;
+        for k in 0..n {
+            match self.ds.sample(o, (v + k) % n, self.queries, seed) {
+                Ok(s) => {
+                    sample = Some(s);
+                    break;
+                }
+                Err(e) => {
+                    if first_err.is_none() {
+                        tracing::debug!("{e}; using another view of the object");
+                        first_err = Some(e);
+                    }
+                }
+            }
+        }
+        let Some(s) = sample else {
+            let e = first_err.map(|e| e.to_string()).unwrap_or_default();
+            return Err(CompletionError::Input(format!("no usable view of {}: {e}", self.ds.objects[o].id)));
+        };
+        Ok(Example {
+            cloud: s.cloud,
+            queries: s.queries,
+            labels: s.occupancies.iter().map(|&b| if b { 1.0 } else { 0.0 }).collect(),
+        })
+    }
+    fn object_of(&self, index: usize) -> usize {
+        self.pairs[index].0
+    }
+    fn num_objects(&self) -> usize {
+        self.ds.objects.len()
+    }
+    fn class_of(&self, object: usize) -> usize {
+        self.ds.objects[object].class
+    }
+}
+
+/// This process's share of a job: item `i` belongs to shard `i % count`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    /// This shard (0-based).
+    pub index: usize,
+    /// Number of shards.
+    pub count: usize,
+}
+
+impl Default for Shard {
+    fn default() -> Self {
+        Self { index: 0, count: 1 }
+    }
+}
+
+impl Shard {
+    /// Checks `index < count`.
+    pub fn validate(&self) -> Result<()> {
+        if self.count == 0 || self.index >= self.count {
+            bail!("shard {} of {}: need 0 <= shard < number of shards", self.index, self.count);
+        }
+        Ok(())
+    }
+
+    /// Whether item `i` is this shard's.
+    pub fn owns(&self, i: usize) -> bool {
+        i % self.count == self.index
+    }
+}
+
+/// What a labelling job did.
+#[derive(Clone, Debug, Default)]
+pub struct JobSummary {
+    /// Objects labelled now.
+    pub done: usize,
+    /// Objects found done and skipped (resumed).
+    pub skipped: usize,
+    /// Planner grasps written (or used) now.
+    pub grasps: usize,
+    /// Of those, grasps that passed the robustness check (`data grasps` only).
+    pub robust: usize,
+    /// `(object id, reason)` of each failed object, in order.
+    pub failures: Vec<(String, String)>,
+    /// Wall time, s.
+    pub seconds: f64,
+}
+
+/// A planner label: palm pose (world), joint angles, robust quality.
+pub type Label = (Pose, Vec<f32>, f32);
+
+/// The grasps of a `data grasps` file as labels (joints in `hand`'s dof order).
+pub fn read_labels(hand: &Hand, file: &Path) -> Result<Vec<Label>> {
+    GraspFile::read(file)?
+        .grasps
+        .iter()
+        .map(|r| {
+            let q = hand.config_from_map(&r.joints)?;
+            let rotation = Quat::from_array(r.orientation).normalize();
+            Ok((Pose::from_parts(Vec3::from_array(r.position), rotation), q, r.quality as f32))
+        })
+        .collect::<Result<_>>()
+        .with_context(|| format!("{}: bad grasp labels", file.display()))
+}
+
+/// Options of [`label_dataset`] (`data grasps`).
+#[derive(Clone, Debug)]
+pub struct LabelOptions {
+    /// Dataset root (made by `data make`).
+    pub data: PathBuf,
+    /// Output folder: one `<id>.json` per object.
+    pub out: PathBuf,
+    /// The hand (path or name; `None`: the default).
+    pub hand: Option<PathBuf>,
+    /// Grasps per object.
+    pub grasps: usize,
+    /// Annealing chains per object (`None`: 2.4 per requested grasp, at least 8).
+    pub chains: Option<usize>,
+    /// Run seed.
+    pub seed: u64,
+    /// This process's share.
+    pub shard: Shard,
+}
+
+/// The complete objects of a dataset (folders with a `meta.json`), sorted by id.
+fn dataset_objects(data: &Path) -> Result<Vec<String>> {
+    let mut ids = Vec::new();
+    let read = std::fs::read_dir(data).map_err(|e| shapegrasp_geometry::GeometryError::io(data, e));
+    for e in read.with_context(|| format!("reading dataset {}", data.display()))? {
+        let e = e.map_err(|e| shapegrasp_geometry::GeometryError::io(data, e))?;
+        let name = e.file_name().to_string_lossy().into_owned();
+        if !name.starts_with('.') && e.path().join("meta.json").is_file() {
+            ids.push(name);
+        }
+    }
+    ids.sort();
+    Ok(ids)
+}
+
+/// The object's seed: the run seed mixed with a hash of its id (FNV-1a), independent of the
+/// object's position in the dataset.
+fn object_seed(seed: u64, id: &str) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64 ^ seed.wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    for b in id.bytes() {
+        h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+/// The object's mesh in the dataset's world frame (metres, standing on `z = 0`).
+fn world_mesh(object_dir: &Path) -> Result<Mesh> {
+    let meta = shapegrasp_datagen::read_meta(object_dir)?;
+    let mut mesh = load_mesh(&object_dir.join("mesh.ply"))?;
+    let source_from_normalized = meta.normalization.matrix().inverse();
+    mesh.transform(&source_from_normalized);
+    let rest = shapegrasp_sensor::views::resting_pose(&mesh, 0.0)?;
+    mesh.transform(&rest);
+    Ok(mesh)
+}
+
+/// Grasp labels for every object of a dataset made by `data make`.
+///
+/// Each object's `mesh.ply` (normalised frame) is brought to its real size and placed on the
+/// table as the dataset's views place it without `--scale-aug` stretch (bounding box centred on
+/// the z axis, base on `z = 0`, the table plane): `world_from_normalized = resting_pose *
+/// source_from_normalized`. One grasp JSON per object, `out/<id>.json` (docs/GRASPS.md), in that
+/// world frame, written atomically; objects with a file are skipped (resumable); each object's
+/// seed is derived from the run seed and its id, so results do not depend on sharding or
+/// thread count. A failed object is logged and listed in the summary; the others go on.
+pub fn label_dataset(o: &LabelOptions, progress: Progress) -> Result<JobSummary> {
+    o.shard.validate()?;
+    if o.grasps == 0 {
+        bail!("grasps = 0: at least one grasp per object");
+    }
+    let hand = assets::load_hand(o.hand.as_deref())?;
+    let params = PlanParams {
+        num_grasps: o.grasps,
+        chains: o.chains.unwrap_or((o.grasps * 12).div_ceil(5).max(8)),
+        ..PlanParams::default()
+    };
+    let all = dataset_objects(&o.data)?;
+    std::fs::create_dir_all(&o.out)
+        .map_err(|e| shapegrasp_geometry::GeometryError::io(&o.out, e))
+        .with_context(|| format!("creating {}", o.out.display()))?;
+    let start = std::time::Instant::now();
+    let mut s = JobSummary::default();
+    let mine: Vec<&String> =
+        all.iter().enumerate().filter(|(i, _)| o.shard.owns(*i)).map(|(_, id)| id).collect();
+    for (k, id) in mine.iter().copied().enumerate() {
+        let out = o.out.join(format!("{id}.json"));
+        if out.is_file() {
+            s.skipped += 1;
+        } else {
+            let dir = o.data.join(id);
+            let labelled = world_mesh(&dir).with_context(|| format!("object {id}")).and_then(|mesh| {
+                let plan = plan_object(&mesh, Some(0.0), &hand, &params, object_seed(o.seed, id))
+                    .with_context(|| format!("object {id}: {}", dir.join("mesh.ply").display()))?;
+                plan.file.write(&out)?;
+                Ok(plan)
+            });
+            match labelled {
+                Ok(plan) => {
+                    s.done += 1;
+                    s.grasps += plan.grasps.len();
+                    s.robust += plan.grasps.iter().filter(|g| g.robust == Some(true)).count();
+                }
+                Err(e) => {
+                    tracing::warn!("failed: {id}: {e}");
+                    s.failures.push((id.clone(), e.to_string()));
+                }
+            }
+        }
+        progress(k + 1, mine.len());
+    }
+    s.seconds = start.elapsed().as_secs_f64();
+    Ok(s)
+}
+
+/// Options of [`make_gdata`] (`data grasp-train`).
+#[derive(Clone, Debug)]
+pub struct GdataOptions {
+    /// Dataset made by `data make` (its train split is used).
+    pub data: PathBuf,
+    /// Completion model whose predictions on each view's Kinect cloud form the network inputs.
+    pub completion: Option<PathBuf>,
+    /// Output GDATA folder (meta.json, examples/*.npz).
+    pub out: PathBuf,
+    /// The hand.
+    pub hand: Option<PathBuf>,
+    /// Views per object (the first V of the dataset's views).
+    pub views: usize,
+    /// Planner labels made by `data grasps` (`<id>.json` per object, the dataset's world frame),
+    /// used instead of planning again; objects without a file are planned.
+    pub labels: Option<PathBuf>,
+    /// Grasps the planner keeps per object.
+    pub grasps: usize,
+    /// Annealing chains of the planner.
+    pub chains: usize,
+    /// At most this many objects.
+    pub limit: Option<usize>,
+    /// Stage-2 extra data: a trained grasp model (or stage-1 run) whose pose samples on each
+    /// view are labelled by the planner at that pose (kind 1 grasps).
+    pub sampler: Option<PathBuf>,
+    /// Stage-2 extra poses per view (with `sampler`).
+    pub extra: usize,
+    /// Resolution of the network input grid.
+    pub resolution: usize,
+    /// Half edge of the input cube (m).
+    pub half_extent: f32,
+    /// Run seed.
+    pub seed: u64,
+    /// This process's share.
+    pub shard: Shard,
+}
+
+fn example_path(out: &Path, id: &str, view: usize, extra: bool) -> PathBuf {
+    let suffix = if extra { "_s2" } else { "" };
+    out.join(EXAMPLES_DIR).join(format!("{id}_v{view:04}{suffix}.npz"))
+}
+
+/// The grasp network's training data: planner labels on each training object's true mesh with
+/// the completion network's occupancy grid of its Kinect views as input; with a sampler, stage-2
+/// extra poses. Resumable (objects with all their examples are skipped) and shardable; a failed
+/// object is logged and listed in the summary.
+pub fn make_gdata(o: &GdataOptions, progress: Progress) -> Result<JobSummary> {
+    o.shard.validate()?;
+    if o.views == 0 || o.grasps == 0 || o.resolution < 2 {
+        bail!(
+            "views {}, grasps {}, resolution {}: need at least 1, 1 and 2",
+            o.views,
+            o.grasps,
+            o.resolution
+        );
+    }
+    let hand = assets::load_hand(o.hand.as_deref())?;
+    let model = assets::load_completion(o.completion.as_deref())?;
+    let sampler = match &o.sampler {
+        Some(p) => {
+            Some(PoseSampler::load(p).with_context(|| format!("loading pose sampler {}", p.display()))?)
+        }
+        None => None,
+    };
+    let ds = Dataset::open(&o.data, "train", InputDepth::Kinect, Some(o.views))?;
+    let meta = GraspMeta {
+        hand: hand.name.clone(),
+        dof: hand.dof(),
+        joint_names: hand.dofs.iter().map(|d| d.name.clone()).collect(),
+        resolution: o.resolution,
+        half_extent: o.half_extent,
+        // The labels are closed from the hand's postures as loaded now (`data grasps` with the
+        // same hand).
+        postures: Some(hand.postures.iter().map(|p| p.name.clone()).collect()),
+    };
+    GraspDataset::create(&o.out, &meta)?;
+    let n = o.limit.map_or(ds.objects.len(), |l| l.min(ds.objects.len()));
+    let params = PlanParams { num_grasps: o.grasps, chains: o.chains, ..PlanParams::default() };
+    let ctx = Labelling { ds: &ds, hand: &hand, model: &model, sampler: sampler.as_ref(), params, meta, o };
+    let start = std::time::Instant::now();
+    let mut s = JobSummary::default();
+    let mine: Vec<usize> = (0..n).filter(|&i| o.shard.owns(i)).collect();
+    for (k, &obj) in mine.iter().enumerate() {
+        let id = &ds.objects[obj].id;
+        let done = (0..ds.objects[obj].views.len()).all(|v| {
+            example_path(&o.out, id, v, false).exists()
+                && (sampler.is_none() || example_path(&o.out, id, v, true).exists())
+        });
+        if done {
+            s.skipped += 1;
+        } else {
+            let oseed = rand::Rng::next_u64(&mut rng::stream(o.seed, obj as u64));
+            match ctx.label_object(obj, oseed) {
+                Ok(k) => {
+                    s.done += 1;
+                    s.grasps += k;
+                }
+                Err(e) => {
+                    tracing::warn!(object = %id, "skipped: {e}");
+                    s.failures.push((id.clone(), e.to_string()));
+                }
+            }
+        }
+        progress(k + 1, mine.len());
+    }
+    s.seconds = start.elapsed().as_secs_f64();
+    Ok(s)
+}
+
+/// What labelling one object needs.
+struct Labelling<'a> {
+    ds: &'a Dataset,
+    hand: &'a Hand,
+    model: &'a shapegrasp_completion::CompletionModel,
+    sampler: Option<&'a PoseSampler>,
+    params: PlanParams,
+    meta: GraspMeta,
+    o: &'a GdataOptions,
+}
+
+impl Labelling<'_> {
+    /// Labels the views of object `o`; returns the number of planner grasps.
+    fn label_object(&self, o: usize, seed: u64) -> Result<usize> {
+        let (ds, hand, meta) = (self.ds, self.hand, &self.meta);
+        let obj = &ds.objects[o];
+        // Views of one object share its pose unless the dataset is scale-augmented: one world mesh,
+        // one planner and one set of labels per distinct scale.
+        let mut scales: Vec<f32> = obj.views.iter().map(|v| v.scale_z).collect();
+        scales.sort_by(f32::total_cmp);
+        scales.dedup();
+        let mut planner_grasps = 0;
+        for scale in scales {
+            let views: Vec<usize> = (0..obj.views.len()).filter(|&v| obj.views[v].scale_z == scale).collect();
+            let mesh = ds.world_mesh(o, views[0])?;
+            let planner = Planner::new(hand, &mesh, Some(obj.views[views[0]].table_z), self.params.clone())?;
+            let file =
+                self.o.labels.as_ref().map(|d| d.join(format!("{}.json", obj.id))).filter(|f| f.is_file());
+            let labels: Vec<Label> = match file {
+                // `data grasps` labels the unaugmented pose only.
+                Some(f) if scale == 1.0 => read_labels(hand, &f)?,
+                _ => planner
+                    .plan(seed)?
+                    .0
+                    .iter()
+                    .map(|g| (g.closed.palm_pose, g.closed.q.clone(), g.quality as f32))
+                    .collect(),
+            };
+            tracing::debug!(object = %obj.id, grasps = labels.len(), "planned");
+            if labels.is_empty() {
+                bail!("the planner found no force-closure grasp");
+            }
+            planner_grasps += labels.len();
+            for v in views {
+                let enc = encode_cloud(self.model, ds.cloud(o, v)?.as_ref().clone())?;
+                let grid = occupancy_grid(self.model, &enc, meta.resolution, meta.half_extent)?;
+                let ex = example_of(
+                    grid.clone(),
+                    labels.iter().map(|(p, q, s)| (*p, q.clone(), *s, GraspKind::Planner)),
+                );
+                ex.write(&example_path(&self.o.out, &obj.id, v, false), meta.dof)?;
+                if let Some(sampler) = self.sampler {
+                    let poses = sampler.sample(&grid, self.o.extra, seed ^ (v as u64) << 32)?;
+                    let mut eval = QualityEvaluator::new(self.params.friction);
+                    let mut extra = Vec::new();
+                    for pose in poses {
+                        if let Some(closed) = planner.close_at(&pose)? {
+                            let g = planner.score(closed, &mut eval)?;
+                            extra.push((
+                                g.closed.palm_pose,
+                                g.closed.q.clone(),
+                                g.quality as f32,
+                                GraspKind::Sampled,
+                            ));
+                        }
+                    }
+                    example_of(grid, extra.into_iter())
+                        .write(&example_path(&self.o.out, &obj.id, v, true), meta.dof)?;
+                }
+            }
+        }
+        Ok(planner_grasps)
+    }
+}
+
+/// A GDATA example: the grid and its labelled grasps (quality clamped at 0).
+fn example_of(
+    grid: OccupancyGrid,
+    grasps: impl Iterator<Item = (Pose, Vec<f32>, f32, GraspKind)>,
+) -> GraspExample {
+    let mut ex = GraspExample {
+        grid,
+        positions: Vec::new(),
+        orientations: Vec::new(),
+        joints: Vec::new(),
+        quality: Vec::new(),
+        kind: Vec::new(),
+    };
+    for (p, q, s, k) in grasps {
+        ex.positions.push(p.translation);
+        ex.orientations.push(p.rotation.normalize());
+        ex.joints.extend(q);
+        ex.quality.push(s.max(0.0));
+        ex.kind.push(k);
+    }
+    ex
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn object_seeds_differ_by_id_and_run_seed() {
+        assert_eq!(object_seed(3, "box_0001"), object_seed(3, "box_0001"));
+        assert_ne!(object_seed(3, "box_0001"), object_seed(3, "box_0002"));
+        assert_ne!(object_seed(3, "box_0001"), object_seed(4, "box_0001"));
+    }
+
+    #[test]
+    fn shards_split_the_items() {
+        assert!(Shard { index: 2, count: 2 }.validate().is_err());
+        assert!(Shard { index: 0, count: 0 }.validate().is_err());
+        let s = Shard { index: 1, count: 3 };
+        assert_eq!((0..7).filter(|&i| s.owns(i)).collect::<Vec<_>>(), vec![1, 4]);
+    }
+}

@@ -1,0 +1,399 @@
+//! [`GraspPipeline`]: depth image -> cloud -> completion -> grid -> stage 1 -> stage 2 ->
+//! ranked grasps, optionally verified on the completed mesh by the analytical planner.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use shapegrasp_completion::CompletionModel;
+use shapegrasp_geometry::math::{Pose, Vec3};
+use shapegrasp_grasp_net::{GraspMeta, GraspPredictor, PredictedGrasp};
+use shapegrasp_hand::Hand;
+use shapegrasp_planner::format::{GraspFile, GraspRecord};
+use shapegrasp_planner::plan::RobustnessParams;
+use shapegrasp_planner::verify::{Candidate, Verified, screen, screening_planner, verify_on};
+use shapegrasp_sensor::{Camera, DepthImage};
+
+use crate::assets;
+use crate::complete::{self, CompleteOptions, Completion, View};
+use crate::error::{Error, Result, bail};
+
+/// Which models and hand to load: a path or a name each; `None`: the shipped default (see
+/// [`crate::assets`] for where they are looked for).
+#[derive(Clone, Debug, Default)]
+pub struct ModelPaths {
+    /// The completion model.
+    pub completion: Option<PathBuf>,
+    /// The grasp model.
+    pub grasp: Option<PathBuf>,
+    /// The hand.
+    pub hand: Option<PathBuf>,
+}
+
+/// Options of a [`GraspPipeline`].
+#[derive(Clone, Debug)]
+pub struct PipelineOptions {
+    /// Which models and hand.
+    pub models: ModelPaths,
+    /// Final resolution of the mesh extraction (at least 8).
+    pub resolution: usize,
+    /// Hand poses sampled from stage 1 (at least 1).
+    pub n: usize,
+    /// Grasps kept (best predicted quality first; at least 1).
+    pub top: usize,
+    /// Verify the kept grasps on the completed mesh and write the fingers closed there.
+    pub verify: bool,
+    /// With `verify`: screen this many best predictions on the completed mesh first (epsilon
+    /// of the closed fingers) and keep the `top` best of them; 0 or <= `top`: no screening.
+    pub pool: usize,
+    /// Seed of pose sampling and the table RANSAC.
+    pub seed: u64,
+}
+
+impl Default for PipelineOptions {
+    /// The `grasp` command's defaults.
+    fn default() -> Self {
+        Self {
+            models: ModelPaths::default(),
+            resolution: 64,
+            n: 1000,
+            top: 100,
+            verify: false,
+            pool: 0,
+            seed: 0,
+        }
+    }
+}
+
+impl PipelineOptions {
+    /// Checks the values; the message names the option.
+    pub fn validate(&self) -> Result<()> {
+        complete::mise_levels(self.resolution)?;
+        if self.n == 0 {
+            bail!("n = 0: at least one pose must be sampled");
+        }
+        if self.top == 0 {
+            bail!("top = 0: at least one grasp must be kept");
+        }
+        Ok(())
+    }
+}
+
+/// Wall time of each stage, in seconds. Stages that did not run are `None` (and absent from
+/// [`Timings::to_map`], the `timings` of the grasp JSON).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Timings {
+    /// Loading the models (when the pipeline was built by [`GraspPipeline::new`]).
+    pub model_load_s: Option<f64>,
+    /// Back-projection, table removal and object segmentation (0 from a cloud).
+    pub cloud_s: f64,
+    /// Encoder + quantiser + feature decoder.
+    pub encode_s: f64,
+    /// Multi-resolution iso-surface extraction (implicit decoder calls included).
+    pub mesh_s: f64,
+    /// The grasp network's input grid.
+    pub grid_s: Option<f64>,
+    /// Both stages of the grasp network.
+    pub grasp_network_s: Option<f64>,
+    /// The planner on the completed mesh (distance grid).
+    pub verify_setup_s: Option<f64>,
+    /// Screening the pool.
+    pub screen_s: Option<f64>,
+    /// Verifying the kept grasps.
+    pub verify_s: Option<f64>,
+}
+
+impl Timings {
+    /// Depth image -> mesh.
+    pub fn depth_to_mesh_s(&self) -> f64 {
+        self.cloud_s + self.encode_s + self.mesh_s
+    }
+
+    /// Depth image -> mesh + ranked grasps (without verification and model loading).
+    pub fn depth_to_grasps_s(&self) -> f64 {
+        self.cloud_s
+            + self.encode_s
+            + self.grasp_network_s.unwrap_or(0.0)
+            + self.grid_s.unwrap_or(0.0)
+            + self.mesh_s
+    }
+
+    /// The stages that ran by key (`cloud_s`, ..., `depth_to_grasps_s`), as the grasp JSON
+    /// and the `grasp` command print them.
+    pub fn to_map(&self) -> BTreeMap<String, f64> {
+        let mut m = BTreeMap::new();
+        let mut put = |k: &str, v: Option<f64>| {
+            if let Some(v) = v {
+                m.insert(k.to_string(), v);
+            }
+        };
+        put("model_load_s", self.model_load_s);
+        put("cloud_s", Some(self.cloud_s));
+        put("encode_s", Some(self.encode_s));
+        put("mesh_s", Some(self.mesh_s));
+        put("grid_s", self.grid_s);
+        put("grasp_network_s", self.grasp_network_s);
+        put("verify_setup_s", self.verify_setup_s);
+        put("screen_s", self.screen_s);
+        put("verify_s", self.verify_s);
+        put("depth_to_grasps_s", self.grasp_network_s.map(|_| self.depth_to_grasps_s()));
+        m
+    }
+}
+
+/// Everything one run of the grasp pipeline produced.
+#[derive(Debug)]
+pub struct GraspRun {
+    /// The completion: input cloud (`completion.cloud()`) and completed mesh (world frame).
+    pub completion: Completion,
+    /// The predictions, in the order of `grasps.grasps` (best predicted quality first; with
+    /// verification, best verified quality first).
+    pub predicted: Vec<PredictedGrasp>,
+    /// The grasp file (world frame; with verification the fingers closed onto the completed
+    /// mesh).
+    pub grasps: GraspFile,
+    /// Verification of each kept grasp on the completed mesh (empty without `verify`).
+    pub verified: Vec<Verified>,
+    /// Stage timings.
+    pub timings: Timings,
+}
+
+impl GraspRun {
+    /// The completed mesh (world frame).
+    pub fn mesh(&self) -> &shapegrasp_geometry::Mesh {
+        &self.completion.mesh
+    }
+
+    /// The segmented object cloud (world frame).
+    pub fn cloud(&self) -> &[Vec3] {
+        self.completion.cloud()
+    }
+}
+
+/// The whole pipeline with its models loaded once: call [`GraspPipeline::grasp`] per image.
+pub struct GraspPipeline {
+    completion: CompletionModel,
+    predictor: GraspPredictor,
+    hand: Hand,
+    options: PipelineOptions,
+    load_s: Option<f64>,
+}
+
+impl GraspPipeline {
+    /// Validates `options` and loads the models and the hand they name.
+    pub fn new(options: PipelineOptions) -> Result<Self> {
+        options.validate()?;
+        let t = Instant::now();
+        let completion = assets::load_completion(options.models.completion.as_deref())?;
+        let hand = assets::load_hand(options.models.hand.as_deref())?;
+        let predictor = assets::load_grasp(options.models.grasp.as_deref(), &hand)?;
+        let load_s = Some(t.elapsed().as_secs_f64());
+        Ok(Self { completion, predictor, hand, options, load_s })
+    }
+
+    /// A pipeline over models loaded elsewhere (`options.models` is ignored).
+    pub fn from_parts(
+        completion: CompletionModel,
+        predictor: GraspPredictor,
+        hand: Hand,
+        options: PipelineOptions,
+    ) -> Result<Self> {
+        options.validate()?;
+        if predictor.meta().dof != hand.dof() || predictor.meta().hand != hand.name {
+            bail!("the grasp model was trained for hand {}, not {}", predictor.meta().hand, hand.name);
+        }
+        Ok(Self { completion, predictor, hand, options, load_s: None })
+    }
+
+    /// The options.
+    pub fn options(&self) -> &PipelineOptions {
+        &self.options
+    }
+
+    /// The options, to change per run (they are validated again on each run).
+    pub fn options_mut(&mut self) -> &mut PipelineOptions {
+        &mut self.options
+    }
+
+    /// The hand.
+    pub fn hand(&self) -> &Hand {
+        &self.hand
+    }
+
+    /// The completion model.
+    pub fn completion_model(&self) -> &CompletionModel {
+        &self.completion
+    }
+
+    /// The grasp model.
+    pub fn predictor(&self) -> &GraspPredictor {
+        &self.predictor
+    }
+
+    /// Time spent loading the models in [`GraspPipeline::new`], s.
+    pub fn model_load_s(&self) -> Option<f64> {
+        self.load_s
+    }
+
+    /// Depth image -> completed mesh (no grasps), at the options' resolution and threshold 0.5.
+    pub fn complete(&self, depth: &DepthImage, camera: &Camera) -> Result<(Completion, Timings)> {
+        self.complete_view(&View { depth: depth.clone(), camera: *camera, name: "depth image".into() })
+    }
+
+    /// As [`GraspPipeline::complete`], errors naming `view.name`.
+    pub fn complete_view(&self, view: &View) -> Result<(Completion, Timings)> {
+        self.options.validate()?;
+        let t = Instant::now();
+        let (cloud, _) = complete::object_cloud(&view.depth, &view.camera, &view.name, self.options.seed)?;
+        let cloud_s = t.elapsed().as_secs_f64();
+        let c = complete::complete_cloud(&self.completion, cloud, &self.complete_options())?;
+        let timings = Timings {
+            model_load_s: self.load_s,
+            cloud_s,
+            encode_s: c.encoded.encode_s,
+            mesh_s: c.mesh_s,
+            ..Timings::default()
+        };
+        Ok((c, timings))
+    }
+
+    fn complete_options(&self) -> CompleteOptions {
+        CompleteOptions { resolution: self.options.resolution, threshold: 0.5 }
+    }
+
+    /// Depth image -> cloud -> completion -> grid -> stage 1 -> stage 2 -> ranked grasps
+    /// (verified on the completed mesh with `options.verify`).
+    pub fn grasp(&self, depth: &DepthImage, camera: &Camera) -> Result<GraspRun> {
+        self.grasp_view(&View { depth: depth.clone(), camera: *camera, name: "depth image".into() })
+    }
+
+    /// As [`GraspPipeline::grasp`], errors naming `view.name`.
+    pub fn grasp_view(&self, view: &View) -> Result<GraspRun> {
+        self.options.validate()?;
+        let t = Instant::now();
+        let (cloud, table_z) =
+            complete::object_cloud(&view.depth, &view.camera, &view.name, self.options.seed)?;
+        let cloud_s = t.elapsed().as_secs_f64();
+        let mut run = self.grasp_cloud(cloud, table_z)?;
+        run.timings.cloud_s = cloud_s;
+        run.grasps.timings = Some(run.timings.to_map());
+        Ok(run)
+    }
+
+    /// The pipeline from a segmented object cloud (world frame, metres) and the table height
+    /// under it (world z; `None`: no table).
+    pub fn grasp_cloud(&self, cloud: Vec<Vec3>, table_z: Option<f32>) -> Result<GraspRun> {
+        self.grasp_cloud_with(cloud, table_z, &self.options)
+    }
+
+    /// As [`GraspPipeline::grasp_cloud`] with other options (their `models` are ignored).
+    pub fn grasp_cloud_with(
+        &self,
+        cloud: Vec<Vec3>,
+        table_z: Option<f32>,
+        opts: &PipelineOptions,
+    ) -> Result<GraspRun> {
+        opts.validate()?;
+        let hand = &self.hand;
+        let complete_options = CompleteOptions { resolution: opts.resolution, threshold: 0.5 };
+        let known = self.predictor.meta().postures.as_deref();
+        let c = complete::complete_cloud(&self.completion, cloud, &complete_options)?;
+        let mut timings = Timings {
+            model_load_s: self.load_s,
+            encode_s: c.encoded.encode_s,
+            mesh_s: c.mesh_s,
+            ..Timings::default()
+        };
+        let t = Instant::now();
+        let cfg = self.predictor.config();
+        let grid = complete::occupancy_grid(&self.completion, &c.encoded, cfg.resolution, cfg.half_extent)?;
+        timings.grid_s = Some(t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        let mut predicted = self.predictor.predict(&grid, opts.n, opts.seed)?;
+        timings.grasp_network_s = Some(t.elapsed().as_secs_f64());
+        if opts.verify && c.is_empty() {
+            // Unverified grasps written as if verified would be a silent failure.
+            return Err(Error::invalid(
+                "the completed mesh is empty (no occupancy probability above 0.5): there is no surface to \
+                 verify the grasps on (run without verification, or with another completion model)",
+            ));
+        }
+        let planner = if opts.verify {
+            let t = Instant::now();
+            let p = screening_planner(hand, &c.mesh, table_z)?;
+            timings.verify_setup_s = Some(t.elapsed().as_secs_f64());
+            Some(p)
+        } else {
+            None
+        };
+        if let Some(planner) = planner.as_ref().filter(|_| opts.pool > opts.top) {
+            let t = Instant::now();
+            predicted.truncate(opts.pool);
+            let kept = screen(planner, hand, &candidates(&predicted), opts.top, known)?;
+            predicted = kept.into_iter().map(|i| predicted[i].clone()).collect();
+            timings.screen_s = Some(t.elapsed().as_secs_f64());
+        }
+        predicted.truncate(opts.top);
+        let meta = self.predictor.meta();
+        let mut records: Vec<GraspRecord> = predicted.iter().map(|g| record_of(hand, meta, g)).collect();
+        let mut verified = Vec::new();
+        if let Some(planner) = &planner {
+            let t = Instant::now();
+            let v =
+                verify_on(planner, hand, &candidates(&predicted), Some(&RobustnessParams::default()), known)?;
+            // The verified grasp replaces the prediction: its pose (after any back-off), joints
+            // (closed onto the completed surface), epsilon, robust quality and contacts belong
+            // together, and its joints do not reach into the completed shape as the regressed
+            // ones usually do. A hand that could not be freed, or closes deeper than the planner's
+            // 1 mm limit, keeps the prediction and scores 0. Re-ranked by the verified robust
+            // quality (the file is sorted best first).
+            for (rec, (ver, closed)) in records.iter_mut().zip(&v) {
+                match closed {
+                    Some(cl) if ver.admissible => *rec = cl.clone(),
+                    _ => (rec.epsilon, rec.quality) = (0.0, 0.0),
+                }
+            }
+            let mut order: Vec<usize> = (0..records.len()).collect();
+            order.sort_by(|&x, &y| records[y].quality.total_cmp(&records[x].quality));
+            records = order.iter().map(|&i| records[i].clone()).collect();
+            predicted = order.iter().map(|&i| predicted[i].clone()).collect();
+            verified = order.iter().map(|&i| v[i].0.clone()).collect();
+            timings.verify_s = Some(t.elapsed().as_secs_f64());
+        }
+        let grasps =
+            GraspFile { hand: hand.name.clone(), frame: "world".into(), grasps: records, timings: None };
+        Ok(GraspRun { completion: c, predicted, grasps, verified, timings })
+    }
+}
+
+/// Predictions as the planner's verification candidates (palm pose, joints).
+pub fn candidates(predicted: &[PredictedGrasp]) -> Vec<Candidate<'_>> {
+    predicted.iter().map(|g| (g.pose(), g.joints.as_slice())).collect()
+}
+
+/// The palm poses of predictions.
+pub fn poses(predicted: &[PredictedGrasp]) -> Vec<Pose> {
+    predicted.iter().map(PredictedGrasp::pose).collect()
+}
+
+/// A predicted grasp as a grasp-file record (predicted joints and quality; `epsilon` 0 and no
+/// contacts until verified). Joints the model does not predict keep the hand's pre-grasp value.
+pub fn record_of(hand: &Hand, meta: &GraspMeta, g: &PredictedGrasp) -> GraspRecord {
+    let mut q = hand.pregrasp.clone();
+    for (name, v) in meta.joint_names.iter().zip(&g.joints) {
+        if let Some(i) = hand.dof_index(name) {
+            q[i] = *v;
+        }
+    }
+    hand.clamp(&mut q);
+    GraspRecord {
+        position: g.position.to_array(),
+        orientation: g.orientation.normalize().to_array(),
+        joints: hand.joint_map(&q).into_iter().collect(),
+        epsilon: 0.0,
+        quality: g.quality as f64,
+        volume: None,
+        robust: None,
+        contacts: Vec::new(),
+    }
+}
