@@ -11,6 +11,7 @@ use serde::Serialize;
 use shapegrasp_geometry::io::load_mesh;
 use shapegrasp_geometry::io::npy::NpzBuilder;
 use shapegrasp_geometry::math::{Mat4, Vec3};
+use shapegrasp_geometry::metrics::{ShapeEvalOptions, ShapeMetrics, evaluate_shape};
 use shapegrasp_geometry::occupancy::Occupancy;
 use shapegrasp_geometry::queries::{QueryConfig, sample_queries_with};
 use shapegrasp_geometry::{Aabb, Mesh, mc, topology};
@@ -261,6 +262,39 @@ pub fn depth_cloud(
         cloud = seg.object;
     }
     Ok(cloud)
+}
+
+/// `mesh watertight`: `input` made watertight (mesh-fusion) and written to `output`; returns
+/// the summary (faces before and after, decimation, removed components, seconds).
+pub fn watertight(input: &Path, output: &Path, resolution: usize, views: usize) -> Result<serde_json::Value> {
+    use shapegrasp_datagen::watertight::{WatertightOptions, make_watertight};
+    let mesh = load_mesh(input)?;
+    let opts = WatertightOptions { resolution, views, ..Default::default() };
+    let t = std::time::Instant::now();
+    let w = make_watertight(&mesh, &opts).with_context(|| input.display().to_string())?;
+    let seconds = t.elapsed().as_secs_f64();
+    shapegrasp_geometry::io::save_mesh(output, &w.mesh)?;
+    Ok(serde_json::json!({
+        "input_faces": mesh.faces.len(),
+        "raw_triangles": w.raw_triangles,
+        "faces": w.mesh.faces.len(),
+        "decimated": w.decimated,
+        "removed_components": w.removed_components,
+        "watertight": topology::is_watertight(&w.mesh),
+        "seconds": seconds,
+    }))
+}
+
+/// `eval shape`: the shape metrics of the mesh file `pred` against `gt` (both in the truth's
+/// normalised frame). A prediction without faces (as marching cubes writes when nothing is
+/// inside) is scored as the worst case, as ONet does, not refused.
+pub fn shape_metrics(pred: &Path, gt: &Path, opts: &ShapeEvalOptions) -> Result<ShapeMetrics> {
+    let p = match load_mesh(pred) {
+        Err(shapegrasp_geometry::GeometryError::NoFaces { .. }) => Mesh::default(),
+        r => r?,
+    };
+    evaluate_shape(&p, &load_mesh(gt)?, opts)
+        .with_context(|| format!("evaluating {} against {}", pred.display(), gt.display()))
 }
 
 /// Writes `value` as pretty JSON (with a final newline) to `path`, atomically.

@@ -2,11 +2,9 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::{Args, Subcommand};
-use shapegrasp_geometry::io::load_mesh;
-use shapegrasp_geometry::metrics::{ShapeEvalOptions, evaluate_shape};
-use shapegrasp_geometry::{GeometryError, Mesh};
+use shapegrasp_geometry::metrics::ShapeEvalOptions;
 
 /// Evaluation subcommands.
 #[derive(Subcommand, Debug)]
@@ -64,13 +62,6 @@ pub fn run(cmd: EvalCmd) -> Result<()> {
         EvalCmd::Grasp(a) => crate::cmd::grasp::run_eval(a),
         EvalCmd::Heads(a) => crate::cmd::grasp_heads::run(a),
         EvalCmd::Shape(a) => {
-            // An empty prediction (a file with no faces, as marching cubes writes when nothing is
-            // inside) is scored as the worst case, as ONet does, not refused.
-            let pred = match load_mesh(&a.pred) {
-                Err(GeometryError::NoFaces { .. }) => Mesh::default(),
-                r => r?,
-            };
-            let gt = load_mesh(&a.gt)?;
             let opts = ShapeEvalOptions {
                 n_points: a.n_points,
                 tau: a.tau,
@@ -78,9 +69,10 @@ pub fn run(cmd: EvalCmd) -> Result<()> {
                 seed: a.seed,
                 ..Default::default()
             };
-            let m = evaluate_shape(&pred, &gt, &opts)
-                .with_context(|| format!("evaluating {} against {}", a.pred.display(), a.gt.display()))?;
-            crate::util::write_json(&m, a.out.as_deref())
+            crate::util::write_json(
+                &shapegrasp::tools::shape_metrics(&a.pred, &a.gt, &opts)?,
+                a.out.as_deref(),
+            )
         }
     }
 }

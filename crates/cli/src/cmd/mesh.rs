@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::{Args, Subcommand};
 use shapegrasp_geometry::io::{load_mesh, npy};
-use shapegrasp_geometry::{sample, topology};
+use shapegrasp_geometry::sample;
 
 /// Mesh subcommands.
 #[derive(Subcommand, Debug)]
@@ -117,23 +117,7 @@ pub struct IsoArgs {
 }
 
 fn watertight(a: WatertightArgs) -> Result<()> {
-    use shapegrasp_datagen::watertight::{WatertightOptions, make_watertight};
-    let mesh = load_mesh(&a.input)?;
-    let opts = WatertightOptions { resolution: a.resolution, views: a.views, ..Default::default() };
-    let t = std::time::Instant::now();
-    let w = make_watertight(&mesh, &opts).map_err(|e| anyhow::anyhow!("{}: {e}", a.input.display()))?;
-    let seconds = t.elapsed().as_secs_f64();
-    shapegrasp_geometry::io::save_mesh(&a.output, &w.mesh)?;
-    let summary = serde_json::json!({
-        "input_faces": mesh.faces.len(),
-        "raw_triangles": w.raw_triangles,
-        "faces": w.mesh.faces.len(),
-        "decimated": w.decimated,
-        "removed_components": w.removed_components,
-        "watertight": topology::is_watertight(&w.mesh),
-        "seconds": seconds,
-    });
-    crate::util::write_json(&summary, None)
+    crate::util::write_json(&shapegrasp::tools::watertight(&a.input, &a.output, a.resolution, a.views)?, None)
 }
 
 fn iso(a: IsoArgs) -> Result<()> {
