@@ -5,28 +5,8 @@ use std::path::PathBuf;
 
 use anyhow::{Result, bail};
 use clap::Args;
-use shapegrasp::ModelPaths;
+pub use shapegrasp::args::{finite, fraction, non_negative, positive, positive_f64, probability, resolution};
 use shapegrasp::data::{JobSummary, Shard};
-
-/// The models of the grasp pipeline. Each is a model directory, or a name (`grasp-cpu`) looked
-/// for in $SHAPEGRASP_HOME/models and then among the models built into the program.
-#[derive(Args, Debug, Clone)]
-pub struct ModelArgs {
-    /// Completion model (default: the shipped completion-cpu).
-    #[arg(long, value_name = "MODEL")]
-    pub completion: Option<PathBuf>,
-    /// Grasp model: config.json, meta.json, stage1.bpk, stage2.bpk (default: the shipped
-    /// grasp-cpu).
-    #[arg(long, value_name = "MODEL")]
-    pub model: Option<PathBuf>,
-}
-
-impl ModelArgs {
-    /// The facade's model paths, with `hand`.
-    pub fn paths(&self, hand: &HandArgs) -> ModelPaths {
-        ModelPaths { completion: self.completion.clone(), grasp: self.model.clone(), hand: hand.hand.clone() }
-    }
-}
 
 /// The hand.
 #[derive(Args, Debug, Clone)]
@@ -37,25 +17,21 @@ pub struct HandArgs {
     pub hand: Option<PathBuf>,
 }
 
-/// Sharding of a long job over processes.
+/// Sharding of a long job over processes, and its failure policy.
 #[derive(Args, Debug, Clone)]
 pub struct ShardArgs {
-    /// This process's shard (0-based); object i belongs to shard i % num-shards.
-    #[arg(long, default_value_t = 0)]
-    pub shard: usize,
-    /// Number of shards.
-    #[arg(long, default_value_t = 1, value_parser = positive)]
-    pub num_shards: usize,
+    #[command(flatten)]
+    pub shard: Shard,
+    #[command(flatten)]
+    pub keep: KeepGoing,
+}
+
+/// The failure policy of a long job.
+#[derive(Args, Debug, Clone)]
+pub struct KeepGoing {
     /// Exit successfully even when some objects failed (they are listed; the others are kept).
     #[arg(long)]
     pub keep_going: bool,
-}
-
-impl ShardArgs {
-    /// The facade's shard.
-    pub fn shard(&self) -> Shard {
-        Shard { index: self.shard, count: self.num_shards }
-    }
 }
 
 /// The failure policy of long jobs: every failed item is listed on stderr after the summary;
@@ -76,51 +52,6 @@ pub fn failure_policy(failures: &[(String, String)], total: usize, keep_going: b
 /// [`failure_policy`] for a job summary.
 pub fn job_policy(s: &JobSummary, keep_going: bool) -> Result<()> {
     failure_policy(&s.failures, s.done + s.skipped + s.failures.len(), keep_going)
-}
-
-/// A value of type `T` for which `ok` holds, or the error "`s` is not `what`".
-fn checked<T: std::str::FromStr>(s: &str, ok: impl Fn(&T) -> bool, what: &str) -> Result<T, String> {
-    s.parse::<T>().ok().filter(|x| ok(x)).ok_or_else(|| format!("{s:?} is not {what}"))
-}
-
-/// A number of at least 1.
-pub fn positive(s: &str) -> Result<usize, String> {
-    checked(s, |&n| n >= 1, "a whole number of at least 1")
-}
-
-/// A mesh extraction resolution (MISE from a 16..31 coarse grid, doubled): 8..=1024.
-pub fn resolution(s: &str) -> Result<usize, String> {
-    checked(s, |n| (8..=1024).contains(n), "a resolution from 8 to 1024")
-}
-
-/// A probability strictly between 0 and 1.
-pub fn probability(s: &str) -> Result<f32, String> {
-    checked(s, |&p| p > 0.0 && p < 1.0, "a probability strictly between 0 and 1")
-}
-
-/// A finite number of at least 0.
-pub fn non_negative(s: &str) -> Result<f32, String> {
-    checked(s, |&x: &f32| x.is_finite() && x >= 0.0, "a finite number of at least 0")
-}
-
-/// A finite number above 0.
-pub fn positive_f32(s: &str) -> Result<f32, String> {
-    checked(s, |&x: &f32| x.is_finite() && x > 0.0, "a finite number above 0")
-}
-
-/// A finite number.
-pub fn finite(s: &str) -> Result<f32, String> {
-    checked(s, |x: &f32| x.is_finite(), "a finite number")
-}
-
-/// A finite number above 0 (f64).
-pub fn positive_f64(s: &str) -> Result<f64, String> {
-    checked(s, |&x: &f64| x.is_finite() && x > 0.0, "a finite number above 0")
-}
-
-/// A fraction from 0 to 1 (f64).
-pub fn fraction(s: &str) -> Result<f64, String> {
-    checked(s, |x| (0.0..=1.0).contains(x), "a number from 0 to 1")
 }
 
 #[cfg(test)]

@@ -98,11 +98,14 @@ impl ExampleSource for DatasetSource {
 }
 
 /// This process's share of a job: item `i` belongs to shard `i % count`.
+#[cfg_attr(feature = "clap", derive(clap::Args))]
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Shard {
-    /// This shard (0-based).
+    /// This process's shard (0-based); object i belongs to shard i % num-shards.
+    #[cfg_attr(feature = "clap", arg(long = "shard", default_value_t = 0))]
     pub index: usize,
     /// Number of shards.
+    #[cfg_attr(feature = "clap", arg(long = "num-shards", default_value_t = 1, value_parser = crate::args::positive))]
     pub count: usize,
 }
 
@@ -162,21 +165,30 @@ pub fn read_labels(hand: &Hand, file: &Path) -> Result<Vec<Label>> {
 }
 
 /// Options of [`label_dataset`] (`data grasps`).
+#[cfg_attr(feature = "clap", derive(clap::Args))]
 #[derive(Clone, Debug)]
 pub struct LabelOptions {
     /// Dataset root (made by `data make`).
+    #[cfg_attr(feature = "clap", arg(long, value_name = "DATA"))]
     pub data: PathBuf,
     /// Output folder: one `<id>.json` per object.
+    #[cfg_attr(feature = "clap", arg(long, value_name = "GRASPS"))]
     pub out: PathBuf,
-    /// The hand (path or name; `None`: the default).
+    /// The hand: a directory with hand.json (or one URDF), a sidecar .json, a .urdf, or a name
+    /// looked for in $SHAPEGRASP_HOME/hands and the built-in hands (default: dlr_hand2).
+    #[cfg_attr(feature = "clap", arg(long, value_name = "HAND"))]
     pub hand: Option<PathBuf>,
     /// Grasps per object.
+    #[cfg_attr(feature = "clap", arg(long, alias = "per-object", default_value_t = 10, value_parser = crate::args::positive))]
     pub grasps: usize,
-    /// Annealing chains per object (`None`: 2.4 per requested grasp, at least 8).
+    /// Annealing chains per object (default: 2.4 per requested grasp, at least 8).
+    #[cfg_attr(feature = "clap", arg(long, value_parser = crate::args::positive))]
     pub chains: Option<usize>,
     /// Run seed.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 0))]
     pub seed: u64,
     /// This process's share.
+    #[cfg_attr(feature = "clap", command(flatten))]
     pub shard: Shard,
 }
 
@@ -275,39 +287,58 @@ pub fn label_dataset(o: &LabelOptions, progress: Progress) -> Result<JobSummary>
 }
 
 /// Options of [`make_gdata`] (`data grasp-train`).
+#[cfg_attr(feature = "clap", derive(clap::Args))]
 #[derive(Clone, Debug)]
 pub struct GdataOptions {
     /// Dataset made by `data make` (its train split is used).
+    #[cfg_attr(feature = "clap", arg(long, value_name = "DATA"))]
     pub data: PathBuf,
-    /// Completion model whose predictions on each view's Kinect cloud form the network inputs.
+    /// Completion model whose predictions on each view's Kinect cloud form the network inputs
+    /// (default: the shipped completion-cpu).
+    #[cfg_attr(feature = "clap", arg(long, value_name = "MODEL"))]
     pub completion: Option<PathBuf>,
     /// Output GDATA folder (meta.json, examples/*.npz).
+    #[cfg_attr(feature = "clap", arg(long, value_name = "GDATA"))]
     pub out: PathBuf,
-    /// The hand.
+    /// The hand: a directory with hand.json (or one URDF), a sidecar .json, a .urdf, or a name
+    /// looked for in $SHAPEGRASP_HOME/hands and the built-in hands (default: dlr_hand2).
+    #[cfg_attr(feature = "clap", arg(long, value_name = "HAND"))]
     pub hand: Option<PathBuf>,
     /// Views per object (the first V of the dataset's views).
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 2, value_parser = crate::args::positive))]
     pub views: usize,
-    /// Planner labels made by `data grasps` (`<id>.json` per object, the dataset's world frame),
-    /// used instead of planning again; objects without a file are planned.
+    /// Planner labels made by `data grasps` (one `<id>.json` per object, in the dataset's world
+    /// frame): used instead of planning again, so that inputs from a new completion model are
+    /// cheap to remake. Objects without a file are planned.
+    #[cfg_attr(feature = "clap", arg(long, value_name = "GRASPS"))]
     pub labels: Option<PathBuf>,
     /// Grasps the planner keeps per object.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 10, value_parser = crate::args::positive))]
     pub grasps: usize,
     /// Annealing chains of the planner.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 24, value_parser = crate::args::positive))]
     pub chains: usize,
-    /// At most this many objects.
+    /// Use at most this many objects.
+    #[cfg_attr(feature = "clap", arg(long))]
     pub limit: Option<usize>,
-    /// Stage-2 extra data: a trained grasp model (or stage-1 run) whose pose samples on each
-    /// view are labelled by the planner at that pose (kind 1 grasps).
+    /// Stage-2 extra data: a trained grasp model (or stage-1 run) whose pose samples on each view
+    /// are labelled by the planner at that pose (kind 1 grasps).
+    #[cfg_attr(feature = "clap", arg(long, value_name = "MODEL"))]
     pub sampler: Option<PathBuf>,
-    /// Stage-2 extra poses per view (with `sampler`).
+    /// Stage-2 extra poses per view (with --sampler).
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 32))]
     pub extra: usize,
-    /// Resolution of the network input grid.
+    /// Grid resolution of the network input.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 32, value_parser = crate::args::positive))]
     pub resolution: usize,
     /// Half edge of the input cube (m).
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 0.18, value_parser = crate::args::positive_f32))]
     pub half_extent: f32,
     /// Run seed.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 0))]
     pub seed: u64,
     /// This process's share.
+    #[cfg_attr(feature = "clap", command(flatten))]
     pub shard: Shard,
 }
 

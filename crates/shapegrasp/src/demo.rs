@@ -64,22 +64,33 @@ fn head_camera(target: Vec3, seed: u64) -> Result<Camera> {
 }
 
 /// Options of [`run`] (the `demo` flags).
+#[cfg_attr(feature = "clap", derive(clap::Args))]
 #[derive(Clone, Debug)]
 pub struct DemoOptions {
-    /// Object category of the scene.
+    /// Object category of the embedded scene (box, can, bottle, bowl, mug, cup, plate, ellipsoid,
+    /// cone, torus, banana, tool, superquadric).
+    #[cfg_attr(feature = "clap", arg(long, default_value = "mug"))]
     pub object: String,
     /// Seed of the object's shape, the view, the sensor noise and the grasp sampling.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 0))]
     pub seed: u64,
     /// Which models and hand.
+    #[cfg_attr(feature = "clap", command(flatten))]
     pub models: ModelPaths,
     /// Hand poses sampled from stage 1.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 1000, value_parser = crate::args::positive))]
     pub n: usize,
-    /// Grasps written, and checked on the true mesh.
+    /// Grasps written, and checked on the true mesh for the report.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 10, value_parser = crate::args::positive))]
     pub top: usize,
-    /// Best predictions screened on the completed mesh first (0: none).
+    /// Best predictions screened on the completed mesh (fingers closed, epsilon) before the
+    /// --top best of them are verified and written, as `grasp --verify --pool`; 0: no
+    /// screening (the --top best predictions).
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 50))]
     pub pool: usize,
     /// Small settings for tests: 100 poses, 32^3 mesh extraction, few metric points, small
     /// picture.
+    #[cfg_attr(feature = "clap", arg(long))]
     pub small: bool,
 }
 

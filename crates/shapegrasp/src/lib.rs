@@ -35,6 +35,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod args;
 pub mod assets;
 pub mod complete;
 pub mod data;

@@ -20,13 +20,20 @@ use crate::error::{Error, Result, bail};
 
 /// Which models and hand to load: a path or a name each; `None`: the shipped default (see
 /// [`crate::assets`] for where they are looked for).
+#[cfg_attr(feature = "clap", derive(clap::Args))]
 #[derive(Clone, Debug, Default)]
 pub struct ModelPaths {
-    /// The completion model.
+    /// Completion model: a directory, or a name looked for in $SHAPEGRASP_HOME/models and the
+    /// built-in models (default: the shipped completion-cpu).
+    #[cfg_attr(feature = "clap", arg(long, value_name = "MODEL"))]
     pub completion: Option<PathBuf>,
-    /// The grasp model.
+    /// Grasp model: a directory (config.json, meta.json, stage1.bpk, stage2.bpk) or a name, as
+    /// --completion (default: the shipped grasp-cpu).
+    #[cfg_attr(feature = "clap", arg(long = "model", value_name = "MODEL"))]
     pub grasp: Option<PathBuf>,
-    /// The hand.
+    /// The hand: a directory with hand.json (or one URDF), a sidecar .json, a .urdf, or a name
+    /// looked for in $SHAPEGRASP_HOME/hands and the built-in hands (default: dlr_hand2).
+    #[cfg_attr(feature = "clap", arg(long, value_name = "HAND"))]
     pub hand: Option<PathBuf>,
 }
 

@@ -10,7 +10,7 @@ use clap::{Args, Subcommand};
 use shapegrasp::data::{LabelOptions, label_dataset};
 use shapegrasp::datagen::{Config, Outcome, collection_jobs, procedural_jobs, run, shard};
 
-use crate::args::{HandArgs, ShardArgs, failure_policy, job_policy, positive};
+use crate::args::{KeepGoing, ShardArgs, failure_policy, job_policy, positive};
 
 /// Dataset commands.
 #[derive(Subcommand, Debug)]
@@ -57,25 +57,10 @@ pub struct MakeArgs {
 /// Arguments of `data grasps`.
 #[derive(Args, Debug)]
 pub struct GraspsArgs {
-    /// Dataset root (made by `data make`).
-    #[arg(long, value_name = "DATA")]
-    data: PathBuf,
-    /// Output folder: one `<id>.json` per object.
-    #[arg(long, value_name = "GRASPS")]
-    out: PathBuf,
     #[command(flatten)]
-    hand: HandArgs,
-    /// Grasps per object.
-    #[arg(long, alias = "per-object", default_value_t = 10, value_parser = positive)]
-    grasps: usize,
-    /// Annealing chains per object (default: 2.4 per requested grasp, at least 8).
-    #[arg(long, value_parser = positive)]
-    chains: Option<usize>,
-    /// Run seed.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
+    o: LabelOptions,
     #[command(flatten)]
-    shard: ShardArgs,
+    keep: KeepGoing,
 }
 
 /// Runs a `data` subcommand.
@@ -98,12 +83,12 @@ fn make(a: MakeArgs) -> Result<()> {
         (None, Some(dir)) => collection_jobs(dir)?,
         _ => bail!("give exactly one of --procedural N and --meshes DIR"),
     };
-    let mine = shard(&all, a.shard.shard, a.shard.num_shards)?;
+    let mine = shard(&all, a.shard.shard.index, a.shard.shard.count)?;
     tracing::info!(
         objects = mine.len(),
         total = all.len(),
-        shard = a.shard.shard,
-        num_shards = a.shard.num_shards,
+        shard = a.shard.shard.index,
+        num_shards = a.shard.shard.count,
         views = config.views,
         "generating"
     );
@@ -121,8 +106,8 @@ fn make(a: MakeArgs) -> Result<()> {
     eprintln!(
         "shard {}/{}: {} objects written ({} views), {} already complete, {} failed, {} partial folders \
          cleaned; {:.1} s ({:.2} objects/s)",
-        a.shard.shard,
-        a.shard.num_shards,
+        a.shard.shard.index,
+        a.shard.shard.count,
         s.done,
         s.views,
         s.skipped,
@@ -131,27 +116,18 @@ fn make(a: MakeArgs) -> Result<()> {
         secs,
         s.done as f64 / secs.max(1e-9)
     );
-    failure_policy(&s.failures, mine.len(), a.shard.keep_going)
+    failure_policy(&s.failures, mine.len(), a.shard.keep.keep_going)
 }
 
 fn grasps(a: GraspsArgs) -> Result<()> {
-    let o = LabelOptions {
-        data: a.data,
-        out: a.out,
-        hand: a.hand.hand,
-        grasps: a.grasps,
-        chains: a.chains,
-        seed: a.seed,
-        shard: a.shard.shard(),
-    };
     let pb = crate::util::progress(0, "objects");
-    let s = label_dataset(&o, &crate::util::tick(&pb))?;
+    let s = label_dataset(&a.o, &crate::util::tick(&pb))?;
     pb.finish_and_clear();
     eprintln!(
         "shard {}/{}: {} objects labelled ({} grasps, {} robust), {} already done, {} failed; {:.1} s ({:.2} \
          s/object)",
-        o.shard.index,
-        o.shard.count,
+        a.o.shard.index,
+        a.o.shard.count,
         s.done,
         s.grasps,
         s.robust,
@@ -160,5 +136,5 @@ fn grasps(a: GraspsArgs) -> Result<()> {
         s.seconds,
         s.seconds / s.done.max(1) as f64
     );
-    job_policy(&s, a.shard.keep_going)
+    job_policy(&s, a.keep.keep_going)
 }

@@ -7,9 +7,9 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::Args;
 use shapegrasp::demo::{DemoOptions, bench, run as run_demo, scene};
-use shapegrasp::{GraspPipeline, PipelineOptions};
+use shapegrasp::{GraspPipeline, ModelPaths, PipelineOptions};
 
-use crate::args::{HandArgs, ModelArgs, positive, resolution};
+use crate::args::{positive, resolution};
 
 /// Arguments of `demo`.
 #[derive(Args, Debug)]
@@ -17,48 +17,15 @@ pub struct DemoArgs {
     /// Output folder.
     #[arg(long, default_value = "out/demo")]
     out: PathBuf,
-    /// Object category of the embedded scene (box, can, bottle, bowl, mug, cup, plate, ellipsoid,
-    /// cone, torus, banana, tool, superquadric).
-    #[arg(long, default_value = "mug")]
-    object: String,
-    /// Seed of the object's shape, the view, the sensor noise and the grasp sampling.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
     #[command(flatten)]
-    hand: HandArgs,
-    #[command(flatten)]
-    models: ModelArgs,
-    /// Hand poses sampled from stage 1.
-    #[arg(long, default_value_t = 1000, value_parser = positive)]
-    n: usize,
-    /// Grasps written, and checked on the true mesh for the report.
-    #[arg(long, default_value_t = 10, value_parser = positive)]
-    top: usize,
-    /// Best predictions screened on the completed mesh (fingers closed, epsilon) before the
-    /// --top best of them are verified and written, as `grasp --verify --pool`; 0: no
-    /// screening (the --top best predictions).
-    #[arg(long, default_value_t = 50)]
-    pool: usize,
-    /// Small settings for tests: 100 poses, 32^3 mesh extraction, few metric points, small
-    /// picture.
-    #[arg(long)]
-    small: bool,
+    o: DemoOptions,
 }
 
 /// Runs `demo`.
 pub fn run(a: DemoArgs) -> Result<()> {
-    let o = DemoOptions {
-        object: a.object,
-        seed: a.seed,
-        models: a.models.paths(&a.hand),
-        n: a.n,
-        top: a.top,
-        pool: a.pool,
-        small: a.small,
-    };
-    let d = run_demo(&o)?;
+    let d = run_demo(&a.o)?;
     d.write(&a.out)?;
-    print!("{}", d.summary(&a.out, &o));
+    print!("{}", d.summary(&a.out, &a.o));
     Ok(())
 }
 
@@ -85,9 +52,7 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 64, value_parser = resolution)]
     resolution: usize,
     #[command(flatten)]
-    models: ModelArgs,
-    #[command(flatten)]
-    hand: HandArgs,
+    models: ModelPaths,
 }
 
 /// Runs `bench pipeline`: the demo scene's depth image -> mesh + ranked grasps, `runs` times;
@@ -96,7 +61,7 @@ pub struct BenchArgs {
 pub fn run_bench(a: BenchArgs) -> Result<()> {
     let s = scene(&a.object, 0)?;
     let pipeline = GraspPipeline::new(PipelineOptions {
-        models: a.models.paths(&a.hand),
+        models: a.models.clone(),
         n: a.n,
         top: 100,
         resolution: a.resolution,

@@ -9,85 +9,25 @@ use shapegrasp::data::{GdataOptions, make_gdata};
 use shapegrasp::eval::grasp::{GraspEvalOptions, evaluate};
 use shapegrasp::grasp_net::Stage;
 use shapegrasp::train::{GraspTrainOverrides, grasp_train_config, train_grasp};
-use shapegrasp::{GraspPipeline, PipelineOptions, View};
+use shapegrasp::{GraspPipeline, ModelPaths, PipelineOptions, View};
 
-use crate::args::{HandArgs, ModelArgs, ShardArgs, job_policy, positive, positive_f32, resolution};
+use crate::args::{HandArgs, KeepGoing, job_policy, positive, resolution};
 use crate::cmd::completion::{CaseArgs, skipped_policy};
 use crate::util;
 
 /// Arguments of `data grasp-train`.
 #[derive(Args, Debug)]
 pub struct GraspTrainDataArgs {
-    /// Dataset made by `data make` (its train split is used).
-    #[arg(long, value_name = "DATA")]
-    data: PathBuf,
-    /// Completion model whose predictions on each view's Kinect cloud form the network inputs
-    /// (default: the shipped completion-cpu).
-    #[arg(long, value_name = "MODEL")]
-    completion: Option<PathBuf>,
-    /// Output GDATA folder (meta.json, examples/*.npz).
-    #[arg(long, value_name = "GDATA")]
-    out: PathBuf,
     #[command(flatten)]
-    hand: HandArgs,
-    /// Views per object (the first V of the dataset's views).
-    #[arg(long, default_value_t = 2, value_parser = positive)]
-    views: usize,
-    /// Planner labels made by `data grasps` (one `<id>.json` per object, in the dataset's world
-    /// frame): used instead of planning again, so that inputs from a new completion model are
-    /// cheap to remake. Objects without a file are planned.
-    #[arg(long, value_name = "GRASPS")]
-    labels: Option<PathBuf>,
-    /// Grasps the planner keeps per object.
-    #[arg(long, default_value_t = 10, value_parser = positive)]
-    grasps: usize,
-    /// Annealing chains of the planner.
-    #[arg(long, default_value_t = 24, value_parser = positive)]
-    chains: usize,
-    /// Use at most this many objects.
-    #[arg(long)]
-    limit: Option<usize>,
-    /// Stage-2 extra data: a trained grasp model (or stage-1 run) whose pose samples on each view
-    /// are labelled by the planner at that pose (kind 1 grasps).
-    #[arg(long, value_name = "MODEL")]
-    sampler: Option<PathBuf>,
-    /// Stage-2 extra poses per view (with --sampler).
-    #[arg(long, default_value_t = 32)]
-    extra: usize,
-    /// Grid resolution of the network input.
-    #[arg(long, default_value_t = 32, value_parser = positive)]
-    resolution: usize,
-    /// Half edge of the input cube (m).
-    #[arg(long, default_value_t = 0.18, value_parser = positive_f32)]
-    half_extent: f32,
-    /// Run seed.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
+    o: GdataOptions,
     #[command(flatten)]
-    shard: ShardArgs,
+    keep: KeepGoing,
 }
 
 /// Runs `data grasp-train`.
 pub fn run_data(a: GraspTrainDataArgs) -> Result<()> {
-    let o = GdataOptions {
-        data: a.data,
-        completion: a.completion,
-        out: a.out,
-        hand: a.hand.hand,
-        views: a.views,
-        labels: a.labels,
-        grasps: a.grasps,
-        chains: a.chains,
-        limit: a.limit,
-        sampler: a.sampler,
-        extra: a.extra,
-        resolution: a.resolution,
-        half_extent: a.half_extent,
-        seed: a.seed,
-        shard: a.shard.shard(),
-    };
-    let pb = util::progress(0, "objects");
-    let s = make_gdata(&o, &util::tick(&pb))?;
+    let (o, pb) = (&a.o, util::progress(0, "objects"));
+    let s = make_gdata(o, &util::tick(&pb))?;
     pb.finish_and_clear();
     println!(
         "shard {}/{}: {} objects labelled ({} planner grasps), {} already done, {} failed; {:.1} s",
@@ -99,7 +39,7 @@ pub fn run_data(a: GraspTrainDataArgs) -> Result<()> {
         s.failures.len(),
         s.seconds
     );
-    job_policy(&s, a.shard.keep_going)
+    job_policy(&s, a.keep.keep_going)
 }
 
 /// Arguments of `train grasp`.
@@ -184,9 +124,7 @@ pub struct GraspArgs {
     #[arg(long)]
     camera: PathBuf,
     #[command(flatten)]
-    hand: HandArgs,
-    #[command(flatten)]
-    models: ModelArgs,
+    models: ModelPaths,
     /// Hand poses sampled from stage 1.
     #[arg(long, default_value_t = 1000, value_parser = positive)]
     n: usize,
@@ -227,7 +165,7 @@ pub fn run_grasp(a: GraspArgs) -> Result<()> {
     // Every output is checked before any work, and written only when all of them can be.
     util::check_outputs(std::iter::once(a.out.as_path()).chain(a.mesh_out.as_deref()))?;
     let pipeline = GraspPipeline::new(PipelineOptions {
-        models: a.models.paths(&a.hand),
+        models: a.models.clone(),
         n: a.n,
         top: a.top,
         verify: a.verify,
@@ -264,9 +202,7 @@ pub fn run_grasp(a: GraspArgs) -> Result<()> {
 #[derive(Args, Debug)]
 pub struct EvalGraspArgs {
     #[command(flatten)]
-    models: ModelArgs,
-    #[command(flatten)]
-    hand: HandArgs,
+    models: ModelPaths,
     #[command(flatten)]
     cases: CaseArgs,
     /// Views per object.
@@ -296,8 +232,7 @@ pub struct EvalGraspArgs {
 /// Runs `eval grasp`.
 pub fn run_eval(a: EvalGraspArgs) -> Result<()> {
     util::check_outputs(a.out.as_deref())?;
-    let pipeline =
-        GraspPipeline::new(PipelineOptions { models: a.models.paths(&a.hand), ..Default::default() })?;
+    let pipeline = GraspPipeline::new(PipelineOptions { models: a.models.clone(), ..Default::default() })?;
     let o = GraspEvalOptions {
         cases: a.cases.options(a.views, a.seed),
         n: a.n,

@@ -40,37 +40,52 @@ use crate::data::read_labels;
 use crate::error::{Result, bail};
 
 /// Options of [`evaluate`] (the `eval heads` flags).
+#[cfg_attr(feature = "clap", derive(clap::Args))]
 #[derive(Clone, Debug)]
 pub struct HeadsOptions {
     /// Dataset made by `data make`.
+    #[cfg_attr(feature = "clap", arg(long, value_name = "DATA"))]
     pub data: PathBuf,
     /// Planner labels made by `data grasps` (one `<id>.json` per object); objects without one
     /// are skipped.
+    #[cfg_attr(feature = "clap", arg(long, value_name = "GRASPS"))]
     pub labels: PathBuf,
     /// Dataset split.
+    #[cfg_attr(feature = "clap", arg(long, default_value = "val"))]
     pub split: String,
     /// Views per object (the first V).
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 2, value_parser = crate::args::positive))]
     pub views: usize,
     /// At most this many objects.
+    #[cfg_attr(feature = "clap", arg(long))]
     pub limit: Option<usize>,
     /// A pose is ambiguous when two heads of the first model, each with probability at least
     /// this, predict joints further apart than `spread`.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 0.1, value_parser = crate::args::probability))]
     pub min_probability: f32,
     /// RMS joint difference (rad) between two likely heads that makes a pose ambiguous.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 0.25, value_parser = crate::args::non_negative))]
     pub spread: f32,
     /// Back-off (m) up to which another posture's closing still counts as the same palm pose.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 2e-3, value_parser = crate::args::non_negative))]
     pub same_pose: f32,
     /// Moved palm poses tried per label for jump poses.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 8))]
     pub neighbours: usize,
     /// Largest palm shift (m, per axis) of the moved poses.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 1e-2, value_parser = crate::args::non_negative))]
     pub jitter: f32,
     /// Largest palm rotation (degrees, per axis of the rotation vector) of the moved poses.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 5.0, value_parser = crate::args::non_negative))]
     pub jitter_deg: f32,
     /// Seed of the moved poses.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 1))]
     pub seed: u64,
     /// Penetration (m) above which a configuration counts as colliding.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 2e-3, value_parser = crate::args::non_negative))]
     pub collision: f32,
     /// Penetration (m) above which a configuration counts as reaching deep into the object.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 1e-2, value_parser = crate::args::non_negative))]
     pub deep: f32,
 }
 
