@@ -8,7 +8,7 @@
 //!   pose-uncertainty devaluation).
 //! - [`verify`]: verification of proposed grasps (e.g. the grasp network's): penetration,
 //!   fingers closed from the proposed pose, epsilon, robustness; screening of a pool.
-//! - [`format`]: the grasp JSON format (docs/GRASPS.md).
+//! - [`mod@format`]: the grasp JSON format (docs/GRASPS.md).
 //!
 //! Units are metres and newtons (forces are unit-normal-force primitives); frames are the
 //! object's mesh frame unless a function says otherwise.

@@ -314,7 +314,7 @@ pub struct ObjectsOptions {
     pub n: usize,
     /// Run seed; object i gets seed `object_seed(seed, i)`.
     pub seed: u64,
-    /// Output folder: NNNN_<category>.ply and index.json.
+    /// Output folder: `NNNN_<category>.ply` and `index.json`.
     pub out: PathBuf,
     /// Comma-separated categories (empty: all).
     pub categories: String,
