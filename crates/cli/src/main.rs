@@ -70,6 +70,9 @@ enum Command {
     /// a robot head) with the shipped weights: depth, cloud, completed mesh, grasps, a picture
     /// and a report (timings, completion IoU/Chamfer, verified grasp quality).
     Demo(cmd::demo::DemoArgs),
+    /// Execute grasps in physics (rapier3d): settle, approach, close and squeeze, lift 15 cm,
+    /// hold; which grasps lift the object (per-grasp results + summary JSON).
+    Sim(cmd::sim::SimArgs),
     /// Benchmark of the inference pipeline on the demo scene: median time of every stage.
     #[command(subcommand)]
     Bench(cmd::demo::BenchCmd),
@@ -95,6 +98,7 @@ fn main() -> ExitCode {
         Command::Complete(a) => cmd::completion::run_complete(a),
         Command::Grasp(a) => cmd::grasp::run_grasp(a),
         Command::Demo(a) => cmd::demo::run(a),
+        Command::Sim(a) => cmd::sim::run(a),
         Command::Bench(cmd::demo::BenchCmd::Pipeline(a)) => cmd::demo::run_bench(a),
     };
     match result {

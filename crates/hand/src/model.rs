@@ -134,6 +134,10 @@ pub struct Joint {
     pub lower: f32,
     /// Upper limit (radians or metres).
     pub upper: f32,
+    /// Largest torque (N m) or force (N) the joint's actuator exerts (URDF `<limit effort>`; 0
+    /// when the URDF gives none or a negative or non-finite value). The simulator drives the
+    /// joint with at most this.
+    pub effort: f32,
     /// Where the joint's value comes from.
     pub drive: Drive,
 }
@@ -597,6 +601,11 @@ impl Hand {
                 axis: if kind == JointKind::Fixed { Vec3::Z } else { axis.normalize() },
                 lower,
                 upper,
+                effort: if j.limit.effort.is_finite() && j.limit.effort > 0.0 {
+                    j.limit.effort as f32
+                } else {
+                    0.0
+                },
                 drive: Drive::Fixed,
             });
         }

@@ -4,6 +4,7 @@
 //! {"hand": "dlr_hand2", "frame": "world", "grasps": [{
 //!   "position": [x, y, z], "orientation": [qx, qy, qz, qw],
 //!   "joints": {"urdf_joint_name": radians},
+//!   "pregrasp": {"urdf_joint_name": radians}, "approach": [ax, ay, az],
 //!   "epsilon": 0.12, "quality": 0.12, "volume": 0.003, "robust": true,
 //!   "contacts": [{"point": [x, y, z], "normal": [nx, ny, nz], "link": "name", "central": true}]}]}
 //! ```
@@ -11,6 +12,14 @@
 //! Grasps are sorted best first (by `quality`). `position`/`orientation` are the palm frame's
 //! pose in the world (metres, unit quaternion); contact normals are the outward object surface
 //! normals. `volume` and `robust` are optional (writers that do not compute them leave them out).
+//!
+//! The execution plan: `pregrasp` is the opened hand the robot approaches with (the posture the
+//! fingers closed from, at the same palm pose), `approach` the unit direction (world) the palm
+//! travels over the last centimetres. Executing a grasp: palm at `position`/`orientation` backed
+//! off along `-approach`, fingers at `pregrasp`; move along `approach` to the pose; drive the
+//! fingers towards `joints` and beyond (squeeze); lift. Both are optional on read, so files
+//! written before they existed still load (readers then use the hand's main pre-grasp posture
+//! and its approach axis).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -45,6 +54,14 @@ pub struct GraspRecord {
     pub orientation: [f32; 4],
     /// Joint angles by URDF joint name (radians; mimic joints included).
     pub joints: BTreeMap<String, f32>,
+    /// The opened posture the hand approaches with, by URDF joint name (radians; mimic joints
+    /// included): the posture the fingers close from at this palm pose (optional on read).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pregrasp: Option<BTreeMap<String, f32>>,
+    /// Unit direction (world frame) the palm travels over the last centimetres before the
+    /// fingers close (optional on read).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub approach: Option<[f32; 3]>,
     /// Ferrari-Canny epsilon of the contacts (0 without force closure).
     pub epsilon: f64,
     /// Robust quality: epsilon, times the devaluation factor when the pose-uncertainty check
@@ -56,6 +73,10 @@ pub struct GraspRecord {
     /// Whether the pose-uncertainty check passed (optional).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub robust: Option<bool>,
+    /// Simulated success (optional): the share of physics trials of this grasp (unshifted and
+    /// under the six +-2 cm object shifts) that lifted the object, when a writer simulated it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sim_success: Option<f64>,
     /// Contacts with the object.
     pub contacts: Vec<ContactRecord>,
 }
@@ -87,6 +108,8 @@ impl GraspFile {
         for (i, g) in self.grasps.iter().enumerate() {
             let finite = g.position.iter().chain(&g.orientation).all(|x| x.is_finite())
                 && g.joints.values().all(|x| x.is_finite())
+                && g.pregrasp.iter().flat_map(|p| p.values()).all(|x| x.is_finite())
+                && g.approach.iter().flatten().all(|x| x.is_finite())
                 && g.epsilon.is_finite()
                 && g.quality.is_finite()
                 && g.contacts.iter().all(|c| c.point.iter().chain(&c.normal).all(|x| x.is_finite()));
@@ -99,6 +122,21 @@ impl GraspFile {
                     source,
                     format!("grasp {i}: orientation is not a unit quaternion"),
                 ));
+            }
+            if g.sim_success.is_some_and(|s| !(0.0..=1.0).contains(&s)) {
+                return Err(PlannerError::invalid(
+                    source,
+                    format!("grasp {i}: sim_success is not in [0, 1]"),
+                ));
+            }
+            if let Some(a) = g.approach {
+                let n: f32 = a.iter().map(|x| x * x).sum();
+                if (n.sqrt() - 1.0).abs() > 1e-3 {
+                    return Err(PlannerError::invalid(
+                        source,
+                        format!("grasp {i}: approach is not a unit vector"),
+                    ));
+                }
             }
             if i > 0 && self.grasps[i - 1].quality < g.quality {
                 return Err(PlannerError::invalid(
@@ -148,10 +186,13 @@ mod tests {
                 position: [0.1, 0.2, 0.3],
                 orientation: [0.0, 0.0, 0.0, 1.0],
                 joints: [("j1".to_string(), 0.5f32)].into_iter().collect(),
+                pregrasp: Some([("j1".to_string(), 0.1f32)].into_iter().collect()),
+                approach: Some([0.0, 0.0, -1.0]),
                 epsilon: 0.2,
                 quality: 0.06,
                 volume: Some(1e-3),
                 robust: Some(false),
+                sim_success: Some(0.5),
                 contacts: vec![ContactRecord {
                     point: [0.0, 0.0, 0.0],
                     normal: [0.0, 0.0, 1.0],
@@ -173,13 +214,21 @@ mod tests {
         let text = r#"{"hand":"h","frame":"world","grasps":[{"position":[0,0,0],"orientation":[0,0,0,1],
             "joints":{},"epsilon":0.1,"quality":0.1,"contacts":[]}]}"#;
         std::fs::write(&p, text).unwrap();
-        assert_eq!(GraspFile::read(&p).unwrap().grasps[0].volume, None);
+        let old = GraspFile::read(&p).unwrap();
+        assert_eq!(old.grasps[0].volume, None);
+        assert_eq!((old.grasps[0].pregrasp.as_ref(), old.grasps[0].approach), (None, None));
         std::fs::write(&p, "{\"hand\": 1").unwrap();
         let e = GraspFile::read(&p).unwrap_err().to_string();
         assert!(e.contains("g.json") && e.contains("malformed"), "{e}");
         let mut bad = sample();
         bad.grasps[0].orientation = [0.0, 0.0, 0.0, 2.0];
         assert!(bad.validate("x").is_err());
+        let mut bad = sample();
+        bad.grasps[0].approach = Some([0.0, 0.0, -2.0]);
+        assert!(bad.validate("x").unwrap_err().to_string().contains("approach"));
+        let mut bad = sample();
+        bad.grasps[0].pregrasp.as_mut().unwrap().insert("j1".into(), f32::NAN);
+        assert!(bad.validate("x").unwrap_err().to_string().contains("non-finite"));
         let mut bad = sample();
         bad.frame = "object".into();
         assert!(bad.validate("x").is_err());

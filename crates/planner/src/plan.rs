@@ -255,6 +255,52 @@ pub fn pose_distance(a: &Pose, b: &Pose, rotation_weight: f32) -> f32 {
     (a.translation - b.translation).length() + rotation_weight * angle
 }
 
+/// Pre-grasp posture `q` at palm pose `pose` with every finger that would reach through the
+/// table at `table_z` pre-closed along its closing motion (steps of 0.05 rad of the fastest
+/// joint) until its links clear the table by `clearance` (see [`Planner::preshape`]). Needs no
+/// object, so a grasp predicted without a mesh gets the same opened hand the planner closes
+/// from. `None` table: `q` unchanged.
+pub fn preshape_over_table(
+    hand: &Hand,
+    q: &[f32],
+    pose: &Pose,
+    table_z: Option<f32>,
+    clearance: f32,
+) -> Vec<f32> {
+    let mut q = q.to_vec();
+    let Some(z) = table_z else { return q };
+    let mut poses = vec![Pose::IDENTITY; hand.links.len()];
+    for finger in &hand.fingers {
+        let vmax = finger.closing.iter().map(|&(_, v)| v.abs()).fold(0.0f32, f32::max);
+        if vmax <= 0.0 {
+            continue;
+        }
+        for _ in 0..64 {
+            hand.forward_into(&q, pose, &mut poses);
+            let low = finger
+                .links
+                .iter()
+                .flat_map(|&l| hand.links[l].shapes.iter().map(move |s| (s, l)))
+                .map(|(s, l)| shapegrasp_hand::collision::shape_table_gap(s, &poses[l], z))
+                .fold(f32::INFINITY, f32::min);
+            if low >= clearance {
+                break;
+            }
+            let mut moved = false;
+            for &(d, v) in &finger.closing {
+                let dof = &hand.dofs[d];
+                let next = (q[d] + 0.05 * v / vmax).clamp(dof.lower, dof.upper);
+                moved |= next != q[d];
+                q[d] = next;
+            }
+            if !moved {
+                break;
+            }
+        }
+    }
+    q
+}
+
 /// The quality of a contact set, with a wrench hull that rounding breaks even on joggled input
 /// (rare: nearly degenerate wrench sets) scored as no force closure instead of ending the plan.
 fn quality_or_zero(q: Result<Quality>) -> Result<Quality> {
@@ -478,39 +524,13 @@ impl<'a> Planner<'a> {
     /// [`Planner::preshape`] from pre-grasp posture `posture` (index into [`Hand::postures`],
     /// which must be in range).
     pub fn preshape_posture(&self, pose: &Pose, posture: usize) -> Vec<f32> {
-        let mut q = self.hand.postures[posture].q.clone();
-        let Some(z) = self.table_z else { return q };
-        let scene = Scene::new(&self.object).with_table(z);
-        let mut poses = vec![Pose::IDENTITY; self.hand.links.len()];
-        let clearance = 2.0 * self.params.close.touch_tolerance;
-        for finger in &self.hand.fingers {
-            let vmax = finger.closing.iter().map(|&(_, v)| v.abs()).fold(0.0f32, f32::max);
-            if vmax <= 0.0 {
-                continue;
-            }
-            for _ in 0..64 {
-                self.hand.forward_into(&q, pose, &mut poses);
-                let low = finger
-                    .links
-                    .iter()
-                    .map(|&l| self.hand.link_table_gap(l, &poses[l], &scene))
-                    .fold(f32::INFINITY, f32::min);
-                if low >= clearance {
-                    break;
-                }
-                let mut moved = false;
-                for &(d, v) in &finger.closing {
-                    let dof = &self.hand.dofs[d];
-                    let next = (q[d] + 0.05 * v / vmax).clamp(dof.lower, dof.upper);
-                    moved |= next != q[d];
-                    q[d] = next;
-                }
-                if !moved {
-                    break;
-                }
-            }
-        }
-        q
+        preshape_over_table(
+            self.hand,
+            &self.hand.postures[posture].q,
+            pose,
+            self.table_z,
+            2.0 * self.params.close.touch_tolerance,
+        )
     }
 
     /// Contacts of a closed grasp in the object frame (= world; the object is not moved).
@@ -933,10 +953,13 @@ impl<'a> Planner<'a> {
                         position: p.translation.to_array(),
                         orientation: p.rotation.normalize().to_array(),
                         joints: self.hand.joint_map(&g.closed.q).into_iter().collect(),
+                        pregrasp: Some(self.hand.joint_map(&g.closed.q_start).into_iter().collect()),
+                        approach: Some(self.hand.approach_world(p).normalize().to_array()),
                         epsilon: g.epsilon,
                         quality: g.quality,
                         volume: Some(g.volume),
                         robust: g.robust,
+                        sim_success: None,
                         contacts: g
                             .closed
                             .contacts

@@ -92,6 +92,11 @@ struct CompletionReport {
 
 #[derive(Serialize)]
 struct GraspReport {
+    /// Written grasps executed in the simulator on the true mesh, and how many lifted it.
+    simulated: usize,
+    lifted: usize,
+    /// Whether the best written grasp lifted the object.
+    top1_lifted: bool,
     predicted: usize,
     verified: usize,
     force_closure_rate: f64,
@@ -159,8 +164,24 @@ pub fn run(a: DemoArgs) -> Result<()> {
     let written_free: Vec<bool> =
         run.file.grasps.iter().map(|r| record_collision_free(&hand, &truth, r)).collect::<Result<_>>()?;
     let eval_s = t.elapsed().as_secs_f64();
+    // The written grasps executed in physics on the true mesh (default simulation settings).
+    let t = Instant::now();
+    let sim_params = shapegrasp_sim::SimParams::default();
+    let sim_object = shapegrasp_sim::SimObject::new(&gt, "demo object", &sim_params)?;
+    let executions = crate::cmd::sim::executions(&hand, &run.file, run.file.grasps.len())?;
+    let trials = shapegrasp_sim::simulate_all(
+        &hand,
+        &shapegrasp_sim::Scene::new(&sim_object),
+        &executions,
+        &sim_params,
+    )?;
+    let sim_s = t.elapsed().as_secs_f64();
+    let lifted = trials.iter().filter(|t| t.lifted()).count();
     let k = checks.len().max(1) as f64;
     let grasps = GraspReport {
+        simulated: trials.len(),
+        lifted,
+        top1_lifted: trials.first().is_some_and(|t| t.lifted()),
         predicted: n,
         verified: checks.len(),
         force_closure_rate: checks.iter().filter(|(v, _)| v.epsilon > 0.0).count() as f64 / k,
@@ -239,6 +260,17 @@ pub fn run(a: DemoArgs) -> Result<()> {
         100.0 * report.grasps.refined_collision_free_rate,
         report.grasps.mean_epsilon,
         report.grasps.mean_robust_quality
+    );
+    println!(
+        "  in physics (rapier3d, true mesh, {:.2} kg, friction {}): {} of the {} written grasps lift the {} \
+         (best-ranked grasp: {}) [{:.2} s]",
+        sim_object.mass.mass(),
+        sim_params.friction,
+        lifted,
+        trials.len(),
+        category.name(),
+        if report.grasps.top1_lifted { "lifts it" } else { "drops it" },
+        sim_s
     );
     println!(
         "  wrote depth.png, depth_preview.png, camera.json, cloud.ply, mesh.ply, gt_mesh.ply, grasps.json, \

@@ -23,6 +23,8 @@ use shapegrasp_planner::plan::{PlanParams, Planner, RobustnessParams};
 use shapegrasp_planner::quality::QualityEvaluator;
 
 use crate::cmd::completion::DEFAULT_MODEL as DEFAULT_COMPLETION;
+use crate::cmd::eval_sim::{SimEval, System};
+use crate::cmd::sim::SimFlags;
 use crate::pipeline::{self, CompleteOptions, Completion, Encoded};
 use crate::util;
 
@@ -525,8 +527,16 @@ pub fn verify_on(
 }
 
 /// A predicted grasp as a grasp-file record (predicted joints and quality; `epsilon` 0 and no
-/// contacts until verified).
-fn record_of(hand: &Hand, meta: &GraspMeta, g: &PredictedGrasp) -> Result<GraspRecord> {
+/// contacts until verified). Its execution plan: the pre-grasp posture among `known` nearest
+/// the predicted joints, pre-shaped over the table as the planner would close from it, and the
+/// hand's approach axis at the predicted pose.
+fn record_of(
+    hand: &Hand,
+    meta: &GraspMeta,
+    g: &PredictedGrasp,
+    table_z: Option<f32>,
+    known: &[usize],
+) -> Result<GraspRecord> {
     let mut q = hand.pregrasp.clone();
     for (name, v) in meta.joint_names.iter().zip(&g.joints) {
         if let Some(i) = hand.dof_index(name) {
@@ -534,14 +544,21 @@ fn record_of(hand: &Hand, meta: &GraspMeta, g: &PredictedGrasp) -> Result<GraspR
         }
     }
     hand.clamp(&mut q);
+    let pose = g.pose();
+    let posture = &hand.postures[nearest_posture_among(hand, &q, known)];
+    let clearance = 2.0 * PlanParams::default().close.touch_tolerance;
+    let open = shapegrasp_planner::plan::preshape_over_table(hand, &posture.q, &pose, table_z, clearance);
     Ok(GraspRecord {
         position: g.position.to_array(),
         orientation: g.orientation.normalize().to_array(),
         joints: hand.joint_map(&q).into_iter().collect(),
+        pregrasp: Some(hand.joint_map(&open).into_iter().collect()),
+        approach: Some(hand.approach_world(&pose).normalize().to_array()),
         epsilon: 0.0,
         quality: g.quality as f64,
         volume: None,
         robust: None,
+        sim_success: None,
         contacts: Vec::<ContactRecord>::new(),
     })
 }
@@ -642,8 +659,11 @@ pub fn run_on_cloud(
     }
     predicted.truncate(opts.top);
     let meta = predictor.meta();
-    let mut records =
-        predicted.iter().map(|g| record_of(hand, meta, g)).collect::<Result<Vec<GraspRecord>>>()?;
+    let postures = known_postures(hand, known);
+    let mut records = predicted
+        .iter()
+        .map(|g| record_of(hand, meta, g, table_z, &postures))
+        .collect::<Result<Vec<GraspRecord>>>()?;
     let mut verified = Vec::new();
     if let Some(planner) = &planner {
         let t = Instant::now();
@@ -839,6 +859,20 @@ pub struct EvalGraspArgs {
     /// Write the report (summary and per-view rows) as JSON here.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// The paper's protocol in physics instead: each object grasped --rotations times, turned
+    /// randomly about the up axis, one Kinect view each; the --top best grasps of every
+    /// --systems system executed in the simulator on the true mesh; top-1 and top-K success per
+    /// object and overall (--views is ignored; --pool is the verify-pool system's pool).
+    #[arg(long)]
+    sim: bool,
+    /// With --sim: grasps of each object, each with a random turn about the up axis.
+    #[arg(long, default_value_t = 10)]
+    rotations: usize,
+    /// With --sim: the systems to execute (comma-separated).
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [System::Network, System::Verify, System::VerifyPool, System::Plan])]
+    systems: Vec<System>,
+    #[command(flatten)]
+    sim_flags: SimFlags,
 }
 
 #[derive(Serialize)]
@@ -877,6 +911,26 @@ pub fn record_pose(r: &GraspRecord) -> Pose {
 /// (epsilon > 0 after closing the fingers from the predicted pose on the TRUE mesh), the fraction
 /// whose predicted configuration is collision-free, both, and the mean robust quality.
 pub fn run_eval(a: EvalGraspArgs) -> Result<()> {
+    if a.sim {
+        return crate::cmd::eval_sim::run(SimEval {
+            model: &a.model,
+            completion: &a.completion,
+            hand: &a.hand,
+            data: a.data.as_deref(),
+            split: &a.split,
+            meshes: a.meshes.as_deref(),
+            limit: a.limit,
+            rotations: a.rotations,
+            n: a.n,
+            top: a.top,
+            pool: if a.pool == 0 { 50 } else { a.pool },
+            resolution: a.resolution,
+            seed: a.seed,
+            systems: a.systems.clone(),
+            params: a.sim_flags.params()?,
+            out: a.out.as_deref(),
+        });
+    }
     let (cm, gm, hand) = load_models(&a.completion, &a.model, &a.hand)?;
     let known = gm.meta().postures.as_deref();
     let cases = crate::cmd::completion::eval_cases(

@@ -3,12 +3,15 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::Args;
+use shapegrasp_geometry::Mesh;
 use shapegrasp_geometry::io::load_mesh;
 use shapegrasp_hand::Hand;
+use shapegrasp_planner::format::GraspFile;
 use shapegrasp_planner::plan::{PlanParams, Planner, RobustnessParams};
 use shapegrasp_planner::quality::Friction;
+use shapegrasp_sim::{Execution, Scene, SimObject, SimParams, robustness};
 
 /// Arguments of `plan`.
 #[derive(Args, Debug)]
@@ -50,9 +53,19 @@ pub struct PlanArgs {
     /// Quality factor of grasps that fail the robustness check.
     #[arg(long, default_value_t = 0.3)]
     devaluation: f64,
+    /// Rank by simulated robustness: execute every planned grasp in the simulator on the mesh,
+    /// unshifted and under the six object shifts of --sim-shift, and set its quality to
+    /// epsilon x the share of those trials that lift the object (written as `sim_success`).
+    #[arg(long)]
+    sim_robust: bool,
+    /// Object shift of --sim-robust (metres).
+    #[arg(long, default_value_t = 0.02)]
+    sim_shift: f32,
     /// Output grasp JSON (docs/GRASPS.md).
     #[arg(long)]
     out: PathBuf,
+    #[command(flatten)]
+    sim: crate::cmd::sim::SimFlags,
 }
 
 /// Runs `plan`.
@@ -80,7 +93,28 @@ pub fn run(a: PlanArgs) -> Result<()> {
         Planner::new(&hand, &mesh, table_z, params).with_context(|| a.mesh.display().to_string())?;
     let t = Instant::now();
     let (grasps, stats) = planner.plan(a.seed).with_context(|| a.mesh.display().to_string())?;
-    let file = planner.to_file(&grasps);
+    let mut file = planner.to_file(&grasps);
+    if a.sim_robust {
+        let params = a.sim.params()?;
+        if !(a.sim_shift.is_finite() && (0.0..=0.1).contains(&a.sim_shift)) {
+            bail!("--sim-shift must be in [0, 0.1] m, got {}", a.sim_shift);
+        }
+        let t = Instant::now();
+        rank_by_simulation(
+            &hand,
+            &mesh,
+            &a.mesh.display().to_string(),
+            table_z,
+            &mut file,
+            &params,
+            a.sim_shift,
+        )?;
+        tracing::info!(
+            seconds = t.elapsed().as_secs_f32(),
+            "simulated robustness of {} grasps",
+            file.grasps.len()
+        );
+    }
     file.write(&a.out)?;
     let closure = grasps.iter().filter(|g| g.epsilon > 0.0).count();
     let robust = grasps.iter().filter(|g| g.robust == Some(true)).count();
@@ -94,5 +128,33 @@ pub fn run(a: PlanArgs) -> Result<()> {
         "wrote {}",
         a.out.display()
     );
+    Ok(())
+}
+
+/// Re-ranks `file`'s grasps (planned on `mesh`, world frame, table at `table_z`) by simulated
+/// robustness: each grasp executed unshifted and under the six object shifts of `shift`;
+/// `sim_success` = the share that lifts, `quality` = epsilon x that share (stable order among
+/// equals, so ties keep the planner's ranking).
+pub fn rank_by_simulation(
+    hand: &Hand,
+    mesh: &Mesh,
+    name: &str,
+    table_z: Option<f32>,
+    file: &mut GraspFile,
+    params: &SimParams,
+    shift: f32,
+) -> Result<()> {
+    let object = SimObject::new(mesh, name, params)?;
+    let mut scene = Scene::new(&object);
+    if let Some(z) = table_z {
+        scene.table_z = z;
+    }
+    for (i, g) in file.grasps.iter_mut().enumerate() {
+        let e = Execution::from_record(hand, g, i)?;
+        let r = robustness(hand, &scene, &e, params, shift)?;
+        g.sim_success = Some(r.share);
+        g.quality = g.epsilon * r.share;
+    }
+    file.grasps.sort_by(|a, b| b.quality.total_cmp(&a.quality));
     Ok(())
 }
