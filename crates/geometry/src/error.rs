@@ -50,6 +50,20 @@ pub enum GeometryError {
         /// Index of the vertex.
         index: usize,
     },
+    /// A vertex coordinate lies outside `+-`[`crate::mesh::MAX_COORDINATE`].
+    #[error(
+        "{path}: vertex {index} has coordinate {value:e}, outside the supported range +-{max:e} (metres); rescale the mesh"
+    )]
+    CoordinateOutOfRange {
+        /// The file.
+        path: PathBuf,
+        /// Index of the vertex.
+        index: usize,
+        /// The offending coordinate.
+        value: f32,
+        /// The limit, [`crate::mesh::MAX_COORDINATE`].
+        max: f32,
+    },
     /// A face refers to a vertex that does not exist.
     #[error("{path}: face {face} refers to vertex {index}, but there are only {vertex_count} vertices")]
     IndexOutOfRange {

@@ -43,6 +43,15 @@ impl Aabb {
     }
 }
 
+/// Largest magnitude of a mesh coordinate (metres, or the unit of the file): 1000 km.
+///
+/// Why a limit at all: the occupancy's solid angles multiply three coordinate differences, and
+/// f32 overflows past about 3e38, i.e. for coordinates past about 1e12; there the labels turned
+/// silently wrong, and grids sized from the extent overflowed their cell counts. 1e6 keeps every
+/// product of up to three differences far from overflow (8e18) while allowing any real object
+/// in metres, millimetres or micrometres. [`Mesh::try_new`] (hence every loader) refuses more.
+pub const MAX_COORDINATE: f32 = 1e6;
+
 /// An indexed triangle mesh: vertices in metres (or the normalised frame) and counter-clockwise
 /// faces (outward normals by the right-hand rule for a correctly oriented closed mesh).
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -54,14 +63,27 @@ pub struct Mesh {
 }
 
 impl Mesh {
-    /// A mesh from vertices and faces, checked: at least one face, finite vertices, indices in
-    /// range. `source` names where the data came from, for error messages.
+    /// A mesh from vertices and faces, checked: at least one face, finite vertices within
+    /// `+-`[`MAX_COORDINATE`], indices in range. `source` names where the data came from, for error messages.
     pub fn try_new(vertices: Vec<Vec3>, faces: Vec<[u32; 3]>, source: &str) -> Result<Self> {
         if faces.is_empty() {
             return Err(GeometryError::NoFaces { path: source.into() });
         }
         if let Some(index) = vertices.iter().position(|v| !v.is_finite()) {
             return Err(GeometryError::NonFiniteVertex { path: source.into(), index });
+        }
+        let too_far = |v: &Vec3| v.abs().max_element() > MAX_COORDINATE;
+        if let Some(index) = vertices.iter().position(too_far) {
+            let value = vertices[index]
+                .to_array()
+                .into_iter()
+                .fold(0f32, |a, x| if x.abs() > a.abs() { x } else { a });
+            return Err(GeometryError::CoordinateOutOfRange {
+                path: source.into(),
+                index,
+                value,
+                max: MAX_COORDINATE,
+            });
         }
         let n = vertices.len();
         for (fi, f) in faces.iter().enumerate() {
@@ -232,6 +254,23 @@ mod tests {
             Err(GeometryError::NonFiniteVertex { index: 1, .. })
         ));
         assert!(Mesh::try_new(v, vec![[0, 1, 2]], "t").is_ok());
+    }
+
+    /// Issue 19, items 1 and 3: a cube scaled to 1e30 (or 1e13) is refused with the file and
+    /// the coordinate named, while one at the limit is still accepted.
+    #[test]
+    fn try_new_refuses_huge_coordinates() {
+        let cube = primitives::cuboid(Vec3::splat(2.0));
+        for scale in [1e30f32, 1e13, -2e6] {
+            let v: Vec<Vec3> = cube.vertices.iter().map(|&p| p * scale).collect();
+            let e = Mesh::try_new(v, cube.faces.clone(), "huge.ply").unwrap_err();
+            assert!(matches!(e, GeometryError::CoordinateOutOfRange { index: 0, .. }), "{e}");
+            let msg = e.to_string();
+            assert!(msg.starts_with("huge.ply: vertex 0 has coordinate "), "{msg}");
+            assert!(msg.contains("outside the supported range +-1e6"), "{msg}");
+        }
+        let v: Vec<Vec3> = cube.vertices.iter().map(|&p| p * MAX_COORDINATE).collect();
+        assert!(Mesh::try_new(v, cube.faces.clone(), "t").is_ok());
     }
 
     #[test]

@@ -440,6 +440,21 @@ mod tests {
         v
     }
 
+    /// Issue 19, item 1: points past f32's squared-distance range (a mesh scaled to 1e30) made
+    /// every distance infinite and `one_way` index a missing neighbour; now an error.
+    #[test]
+    fn huge_points_are_an_error_not_a_panic() {
+        let gt = plane(20, 0.0, 1.0);
+        let huge: Vec<Vec3> = gt.iter().map(|&p| p * 1e30).collect();
+        for (pred, gt) in [(&huge, &gt), (&gt, &huge)] {
+            let e = surface_metrics(pred, None, gt, None, 0.01).unwrap_err().to_string();
+            assert!(e.starts_with("nearest-neighbour grid: point ") && e.contains("overflow"), "{e}");
+        }
+        let far: Vec<Vec3> = gt.iter().map(|&p| p * 1e15).collect();
+        let s = surface_metrics(&far, None, &gt, None, 0.01).unwrap();
+        assert!(s.accuracy > 1e13 && s.accuracy.is_finite(), "{s:?}");
+    }
+
     #[test]
     fn surface_against_itself_is_perfect() {
         let p = plane(50, 0.0, 1.0);

@@ -60,12 +60,18 @@ pub struct PointGrid {
     tree: OnceLock<std::result::Result<Tree, String>>,
 }
 
+/// Largest coordinate magnitude [`PointGrid::new`] accepts: squared distances between points
+/// within it (at most `3 * (2e18)^2 = 1.2e37`) stay finite in f32. Beyond it every distance was
+/// infinite, no neighbour was ever found, and callers indexed with the "none" sentinel (issue
+/// 19: `eval shape` on a mesh scaled to 1e30 panicked).
+pub const MAX_POINT_COORDINATE: f32 = 1e18;
+
 impl PointGrid {
     /// Indexes `points`.
     ///
     /// # Errors
     /// [`GeometryError::InvalidInput`] for an empty set, more than `u32::MAX` points, or a
-    /// non-finite coordinate.
+    /// non-finite coordinate or one beyond `+-`[`MAX_POINT_COORDINATE`].
     pub fn new(points: &[Vec3]) -> Result<Self> {
         if points.is_empty() || points.len() > u32::MAX as usize {
             return Err(GeometryError::invalid("nearest-neighbour grid", format!("{} points", points.len())));
@@ -74,6 +80,15 @@ impl PointGrid {
             return Err(GeometryError::invalid(
                 "nearest-neighbour grid",
                 format!("point {i} is not finite ({})", points[i]),
+            ));
+        }
+        if let Some(i) = points.iter().position(|p| p.abs().max_element() > MAX_POINT_COORDINATE) {
+            return Err(GeometryError::invalid(
+                "nearest-neighbour grid",
+                format!(
+                    "point {i} ({}) is beyond +-{MAX_POINT_COORDINATE:e}: its squared distances overflow",
+                    points[i]
+                ),
             ));
         }
         let (lo, hi) = points

@@ -308,7 +308,12 @@ impl Occupancy {
         let inv_cell = 1.0 / cell;
         // Conservative triangle-box test: cells of the triangle's box, kept when the triangle's
         // plane passes within the (slightly enlarged) cell. Superset of the true overlaps.
-        let eps = cell * 1e-3;
+        // The margin also covers the f32 rounding of coordinates at the mesh's magnitude: for a
+        // small mesh far from the origin (1 mm sides at 10 m) cell centres and corners carry
+        // absolute errors far above 1e-3 of a cell, a face on a cell boundary then marked no
+        // cell, the outside flood leaked in and interior points were labelled outside.
+        let magnitude = self.bbox.min.abs().max(self.bbox.max.abs()).max_element();
+        let eps = cell * 1e-3 + 8.0 * f32::EPSILON * (magnitude + cell);
         let half = Vec3::splat(0.5 * cell + eps);
         for t in &self.tris {
             let lo = t[0].min(t[1]).min(t[2]) - Vec3::splat(eps);
@@ -686,5 +691,44 @@ mod tests {
         assert!(Occupancy::new(&Mesh { vertices: v, faces: vec![[0, 1, 5]] }).is_err());
         let opts = OccupancyOptions { beta: 0.0, ..Default::default() };
         assert!(Occupancy::with_options(&primitives::cuboid(Vec3::ONE), opts).is_err());
+    }
+
+    /// Issue 19, item 3: from about 1e13 the solid angles overflowed f32 and interior points
+    /// were labelled outside. Up to [`crate::mesh::MAX_COORDINATE`] the labels of a unit-shaped
+    /// cube are those of the small one; past it the mesh is refused instead of mislabelled.
+    #[test]
+    fn huge_meshes_are_labelled_right_or_refused() {
+        let small = primitives::cuboid(Vec3::splat(2.0));
+        let points = random_points(4000, 1.5, 7);
+        let truth: Vec<bool> = points.iter().map(|p| p.abs().max_element() < 1.0).collect();
+        for scale in [1.0f32, 1e3, 1e5, crate::mesh::MAX_COORDINATE] {
+            let big = small.transformed(&Mat4::from_scale(Vec3::splat(scale)));
+            let occ = Occupancy::new(&big).unwrap();
+            let scaled: Vec<Vec3> = points.iter().map(|&p| p * scale).collect();
+            let wrong = occ.contains(&scaled).iter().zip(&truth).filter(|(a, b)| a != b).count();
+            assert_eq!(wrong, 0, "scale {scale}");
+            assert!((occ.winding_number(Vec3::splat(0.3 * scale)) - 1.0).abs() < 1e-3, "scale {scale}");
+        }
+        // Found by the property test: a 1.4 x 0.15 x 0.12 cm box at 9.75 m had its centre
+        // labelled outside by the grid (its faces fell through the triangle-cell test).
+        let size = Vec3::new(0.014145116, 0.0015235168, 0.0011585131);
+        let centre = Vec3::new(0.0, 9.749363, 0.0);
+        let mut far = primitives::cuboid(size);
+        far.vertices.iter_mut().for_each(|v| *v += centre);
+        let occ = Occupancy::new(&far).unwrap();
+        assert!(occ.is_closed());
+        let inner: Vec<Vec3> = random_points(500, 0.49, 8).into_iter().map(|p| centre + p * size).collect();
+        assert!(occ.contains(&inner).iter().all(|&b| b), "interior of the far box");
+        let outer: Vec<Vec3> = random_points(500, 1.5, 9)
+            .into_iter()
+            .filter(|p| p.abs().max_element() > 0.51)
+            .map(|p| centre + p * size)
+            .collect();
+        assert!(occ.contains(&outer).iter().all(|&b| !b), "outside of the far box");
+        for scale in [1e13f32, 1e30] {
+            let big = small.transformed(&Mat4::from_scale(Vec3::splat(scale)));
+            let e = Occupancy::new(&big).err().expect("refused");
+            assert!(matches!(e, GeometryError::CoordinateOutOfRange { .. }), "{e}");
+        }
     }
 }

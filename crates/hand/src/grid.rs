@@ -83,11 +83,14 @@ impl DistanceGrid {
         let margin = band + 2.0 * h;
         let origin = b.min - Vec3::splat(margin);
         let span = b.extent() + Vec3::splat(2.0 * margin);
-        let n = [0, 1, 2].map(|i| (span[i] / h).ceil() as usize + 1);
-        let total = n[0] * n[1] * n[2];
-        if total > 8_000_000 {
+        // Counted in f64 before any cast: for a huge mesh the per-axis counts saturate `usize`
+        // and their product wrapped to 0 (issue 19: a panic in `par_chunks_mut`).
+        let counts = [0, 1, 2].map(|i| (span[i] as f64 / h as f64).ceil() + 1.0);
+        if !counts.iter().all(|c| c.is_finite()) || counts.iter().product::<f64>() > 8_000_000.0 {
             return None;
         }
+        let n = counts.map(|c| c as usize);
+        let total = n[0] * n[1] * n[2];
         let idx = |i: usize, j: usize, k: usize| (k * n[1] + j) * n[0] + i;
         let cell = |p: Vec3| {
             let g = (p - origin) / h;
@@ -610,6 +613,26 @@ mod tests {
         let o = crate::Object::new(&primitives::icosphere(r, 4)).unwrap();
         assert!(o.grid().is_some(), "a closed sphere has a grid");
         o
+    }
+
+    /// Issue 19, item 1: a cube scaled to 1e30 wrapped the node count to zero and panicked
+    /// ("chunk_size must not be zero"); any mesh too large for the grid now just gets none.
+    #[test]
+    fn huge_meshes_get_no_grid_instead_of_a_panic() {
+        let cube = primitives::cuboid(Vec3::splat(1.0));
+        for scale in [1e30f32, 1e13, 1e4] {
+            let huge = Mesh {
+                vertices: cube.vertices.iter().map(|&p| p * scale).collect(),
+                faces: cube.faces.clone(),
+            };
+            let calls = std::sync::atomic::AtomicUsize::new(0);
+            let grid = DistanceGrid::build(&huge, |_, _| {
+                calls.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                None
+            });
+            assert!(grid.is_none(), "scale {scale}");
+            assert_eq!(calls.into_inner(), 0, "scale {scale}: refused before any query");
+        }
     }
 
     #[test]
