@@ -13,10 +13,30 @@ use shapegrasp_geometry::{Bvh, Mesh};
 
 use crate::error::{ObjectsError, Result};
 
+/// Largest tile edge in pixels (a 4096^2 tile is 48 MiB of RGB; larger is no preview).
+pub const MAX_TILE: u32 = 4096;
+
+/// Largest number of columns of a preview grid.
+pub const MAX_COLS: usize = 64;
+
+/// Checks a preview layout before any work: a tile edge in `1..=`[`MAX_TILE`] and `1..=`
+/// [`MAX_COLS`] columns. Callers check first so that a bad flag fails before objects are made
+/// (issue 19: `--preview-tile 0` panicked after the meshes were written).
+pub fn check_layout(cols: usize, tile: u32) -> Result<()> {
+    if !(1..=MAX_TILE).contains(&tile) {
+        return Err(ObjectsError::Invalid(format!("preview tile of {tile} px: must be 1 to {MAX_TILE} px")));
+    }
+    if !(1..=MAX_COLS).contains(&cols) {
+        return Err(ObjectsError::Invalid(format!("preview of {cols} columns: must be 1 to {MAX_COLS}")));
+    }
+    Ok(())
+}
+
 /// Renders `mesh` into a `size` x `size` tile: orthographic, seen from azimuth 40 degrees and
 /// elevation 30 degrees (z up), fitted to the bounding sphere, shaded in `color` on a light grey
 /// background.
 pub fn render_tile(mesh: &Mesh, color: [u8; 3], size: u32) -> Result<RgbImage> {
+    check_layout(1, size)?;
     let bvh = Bvh::new(mesh)?;
     let b = mesh.aabb().ok_or_else(|| ObjectsError::Invalid("cannot render an empty mesh".into()))?;
     let centre = b.center();
@@ -59,6 +79,7 @@ pub fn render_grid(items: &[(&Mesh, [u8; 3])], cols: usize, tile: u32) -> Result
     if items.is_empty() || cols == 0 {
         return Err(ObjectsError::Invalid("nothing to render".into()));
     }
+    check_layout(cols, tile)?;
     let rows = items.len().div_ceil(cols);
     let g = 2u32;
     let w = cols as u32 * (tile + g) + g;
@@ -117,5 +138,20 @@ mod tests {
         assert_eq!(*img.get_pixel(0, 0), bg);
         let grid = render_grid(&[(&primitives::cuboid(Vec3::ONE), palette(0)); 3], 2, 16).unwrap();
         assert_eq!((grid.width(), grid.height()), (2 * 18 + 2, 2 * 18 + 2));
+    }
+
+    /// Issue 19, item 2: a zero tile panicked in `par_chunks_mut(0)`; now an error, as is a
+    /// tile too large to allocate.
+    #[test]
+    fn bad_tile_sizes_are_errors() {
+        let cube = primitives::cuboid(Vec3::ONE);
+        for tile in [0, MAX_TILE + 1, u32::MAX] {
+            let e = render_tile(&cube, palette(0), tile).unwrap_err().to_string();
+            assert_eq!(e, format!("preview tile of {tile} px: must be 1 to 4096 px"));
+            assert!(render_grid(&[(&cube, palette(0))], 2, tile).is_err());
+        }
+        let e = check_layout(0, 16).unwrap_err().to_string();
+        assert_eq!(e, "preview of 0 columns: must be 1 to 64");
+        assert!(check_layout(MAX_COLS, MAX_TILE).is_ok());
     }
 }

@@ -101,6 +101,11 @@ fn make(a: MakeArgs) -> Result<()> {
         bail!("--n must be at least 1");
     }
     let cats = parse_categories(&a.categories)?;
+    if a.preview.is_some() {
+        // Before any object is written: a bad layout must leave nothing behind.
+        preview::check_layout(a.preview_cols.max(1), a.preview_tile)
+            .context("--preview-tile / --preview-cols")?;
+    }
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let opts = MeshOptions { target_triangles: a.triangles, ..MeshOptions::default() };
     let pb = crate::util::progress(a.n as u64, "objects");
