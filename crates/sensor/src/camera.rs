@@ -11,9 +11,13 @@
 //!  "world_from_camera": [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]}
 //! ```
 //! `world_from_camera` (4x4, row-major, rigid) is optional (identity when absent), `depth_scale`
-//! (metres per 16-bit PNG unit) is optional (0.001 when absent). In place of `fx, fy, cx, cy` a
-//! ROS CameraInfo-style `K` (or ROS 2 `k`: 9 numbers, row-major `[fx 0 cx; 0 fy cy; 0 0 1]`) is
-//! accepted. A missing or bad field is an error that names the field.
+//! (metres per 16-bit PNG unit) is optional (0.001 when absent), `min_depth` / `max_depth`
+//! (metres: readings outside are no reading) are optional ([`DEFAULT_MIN_DEPTH`],
+//! [`DEFAULT_MAX_DEPTH`] when absent). In place of `fx, fy, cx, cy` a ROS CameraInfo-style `K`
+//! (or ROS 2 `k`: 9 numbers, row-major `[fx 0 cx; 0 fy cy; 0 0 1]`) is accepted. A missing or
+//! bad field is an error that names the field; an unknown key is an error that suggests the
+//! nearest known one (a misspelt `depth_scle` used to fall back to the default silently).
+//! An image has at most [`MAX_PIXELS`] pixels.
 
 use std::path::Path;
 
@@ -24,6 +28,42 @@ use crate::error::{Result, SensorError};
 
 /// The default depth scale: millimetres per PNG unit.
 pub const DEFAULT_DEPTH_SCALE: f32 = 0.001;
+
+/// The default nearest valid depth (m): any positive reading. The Kinect v1 model of this
+/// crate ([`crate::kinect`]) already drops readings before 0.5 m; a real Kinect reports none
+/// nearer either, and clean renders of close objects stay usable.
+pub const DEFAULT_MIN_DEPTH: f32 = 0.0;
+
+/// The default farthest valid depth (m): 10 m, past anything a Kinect v1 reports (its
+/// disparity range ends near 8 m; the simulation here stops at 4 m). Farther values are
+/// corrupt or saturated pixels (an all-65535 PNG is 65.5 m), not objects.
+pub const DEFAULT_MAX_DEPTH: f32 = 10.0;
+
+/// Largest image a camera may have (pixels): 8192 x 8192. Depth, normals and the intermediate
+/// buffers of a render take about 40 bytes a pixel, so this bounds a render at ~2.7 GB instead
+/// of aborting on a failed allocation.
+pub const MAX_PIXELS: u64 = 1 << 26;
+
+/// The keys a camera file may hold.
+pub const CAMERA_KEYS: [&str; 12] = [
+    "width",
+    "height",
+    "fx",
+    "fy",
+    "cx",
+    "cy",
+    "K",
+    "k",
+    "depth_scale",
+    "min_depth",
+    "max_depth",
+    "world_from_camera",
+];
+
+/// Keys of the per-view record that `datagen` writes into a dataset's `camera.json` beside the
+/// camera (view number, z scale, normalised frame, table height), so that a dataset's view can
+/// be passed as `--camera`. Accepted and ignored here.
+pub const VIEW_RECORD_KEYS: [&str; 4] = ["view", "scale_z", "world_from_normalized", "table_z"];
 
 /// A pinhole camera with its pose in the world.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -44,6 +84,10 @@ pub struct Camera {
     pub depth_scale: f32,
     /// Pose of the camera frame in the world frame (rigid).
     pub world_from_camera: Mat4,
+    /// Nearest valid depth (m); nearer readings are no reading.
+    pub min_depth: f32,
+    /// Farthest valid depth (m); farther readings are no reading.
+    pub max_depth: f32,
 }
 
 impl Camera {
@@ -59,7 +103,15 @@ impl Camera {
             cy: 239.5,
             depth_scale: DEFAULT_DEPTH_SCALE,
             world_from_camera,
+            min_depth: DEFAULT_MIN_DEPTH,
+            max_depth: DEFAULT_MAX_DEPTH,
         }
+    }
+
+    /// Whether `z` (metres) is a reading within `min_depth..=max_depth` (and positive).
+    #[inline]
+    pub fn depth_in_range(&self, z: f32) -> bool {
+        z > 0.0 && z >= self.min_depth && z <= self.max_depth
     }
 
     /// Number of pixels.
@@ -118,9 +170,11 @@ impl Camera {
     }
 
     /// The JSON representation (fx/fy/cx/cy form, row-major `world_from_camera`).
+    /// The depth range is written only when it differs from the defaults, so that existing
+    /// datasets' camera files stay byte-identical.
     pub fn to_json(&self) -> Value {
         let rows: Vec<[f32; 4]> = (0..4).map(|r| self.world_from_camera.row(r).to_array()).collect();
-        serde_json::json!({
+        let mut v = serde_json::json!({
             "width": self.width,
             "height": self.height,
             "fx": self.fx,
@@ -129,7 +183,12 @@ impl Camera {
             "cy": self.cy,
             "depth_scale": self.depth_scale,
             "world_from_camera": rows,
-        })
+        });
+        if self.min_depth != DEFAULT_MIN_DEPTH || self.max_depth != DEFAULT_MAX_DEPTH {
+            v["min_depth"] = self.min_depth.into();
+            v["max_depth"] = self.max_depth.into();
+        }
+        v
     }
 
     /// Writes the camera file atomically.
@@ -188,8 +247,8 @@ pub fn parse_mat4(value: &Value) -> std::result::Result<Mat4, String> {
             .collect::<Result<_, _>>()?,
         _ => return Err("expected a 4x4 array of rows (or 16 numbers, row-major)".into()),
     };
-    if nums.iter().any(|x| !x.is_finite()) {
-        return Err("holds a non-finite number".into());
+    if nums.iter().any(|x| !(x.is_finite() && (*x as f32).is_finite())) {
+        return Err("holds a number that is not finite (in single precision)".into());
     }
     let f: Vec<f32> = nums.iter().map(|&x| x as f32).collect();
     let rows = [
@@ -229,13 +288,38 @@ fn parse_camera(map: &Map<String, Value>, source: &Path) -> Result<Camera> {
         }
     };
     let number = |field: &'static str, v: &Value| -> Result<f32> {
+        // Finite as f32 too: 1e300 is a finite f64 but an infinite focal length.
         match v.as_f64() {
-            Some(x) if x.is_finite() => Ok(x as f32),
+            Some(x) if x.is_finite() && (x as f32).is_finite() => Ok(x as f32),
             _ => Err(err(field, format!("expected a finite number, got {v}"))),
         }
     };
+    let known = |k: &str| CAMERA_KEYS.contains(&k) || VIEW_RECORD_KEYS.contains(&k);
+    if let Some(key) = map.keys().find(|k| !known(k)) {
+        let nearest = CAMERA_KEYS
+            .iter()
+            .chain(&VIEW_RECORD_KEYS)
+            .map(|k| (strsim::levenshtein(key, k), *k))
+            .min()
+            .filter(|(d, _)| *d <= 3)
+            .map(|(_, k)| format!(" (did you mean `{k}`?)"))
+            .unwrap_or_default();
+        return Err(SensorError::format(
+            source,
+            format!("unknown camera key `{key}`{nearest}; known keys: {}", CAMERA_KEYS.join(", ")),
+        ));
+    }
     let width = size("width")?;
     let height = size("height")?;
+    if width as u64 * height as u64 > MAX_PIXELS {
+        return Err(err(
+            "height",
+            format!(
+                "{width}x{height} is {} pixels, more than the {MAX_PIXELS} supported",
+                width as u64 * height as u64
+            ),
+        ));
+    }
     let k_field = if map.contains_key("K") {
         Some("K")
     } else if map.contains_key("k") {
@@ -303,7 +387,21 @@ fn parse_camera(map: &Map<String, Value>, source: &Path) -> Result<Camera> {
             m
         }
     };
-    Ok(Camera { width, height, fx, fy, cx, cy, depth_scale, world_from_camera })
+    let range = |field: &'static str, default: f32| -> Result<f32> {
+        match map.get(field) {
+            None => Ok(default),
+            Some(v) => match number(field, v)? {
+                d if d >= 0.0 => Ok(d),
+                d => Err(err(field, format!("must be a depth in metres >= 0, got {d}"))),
+            },
+        }
+    };
+    let min_depth = range("min_depth", DEFAULT_MIN_DEPTH)?;
+    let max_depth = range("max_depth", DEFAULT_MAX_DEPTH)?;
+    if max_depth <= min_depth {
+        return Err(err("max_depth", format!("{max_depth} m must exceed min_depth {min_depth} m")));
+    }
+    Ok(Camera { width, height, fx, fy, cx, cy, depth_scale, world_from_camera, min_depth, max_depth })
 }
 
 #[cfg(test)]
@@ -356,6 +454,55 @@ mod tests {
             assert!(msg.starts_with("cam.json: ") && msg.contains(want), "{text}: {msg}");
         }
         assert!(parse("{").unwrap_err().to_string().contains("not valid JSON"));
+    }
+
+    /// Issue 19, item 7: misspelt keys fell back to the defaults silently; now refused with the
+    /// nearest known key. Item 6: a 100000x100000 camera is refused before any allocation.
+    #[test]
+    fn unknown_keys_and_huge_images_are_refused() {
+        let base = r#""width":4,"height":3,"fx":1,"fy":1,"cx":0,"cy":0"#;
+        let cases = [
+            (
+                format!(r#"{{{base},"depth_scle":0.0001}}"#),
+                "unknown camera key `depth_scle` (did you mean `depth_scale`?)",
+            ),
+            (
+                format!(r#"{{{base},"world_form_camera":[[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]}}"#),
+                "unknown camera key `world_form_camera` (did you mean `world_from_camera`?)",
+            ),
+            (
+                format!(r#"{{{base},"zzzzzzzzzzzz":1}}"#),
+                "unknown camera key `zzzzzzzzzzzz`; known keys: width, height",
+            ),
+        ];
+        for (text, want) in &cases {
+            let msg = parse(text).unwrap_err().to_string();
+            assert!(msg.starts_with(&format!("cam.json: {want}")), "{text}: {msg}");
+        }
+        let huge = r#"{"width":100000,"height":100000,"fx":1,"fy":1,"cx":0,"cy":0}"#;
+        assert_eq!(
+            parse(huge).unwrap_err().to_string(),
+            "cam.json: camera field `height`: 100000x100000 is 10000000000 pixels, more than the 67108864 supported"
+        );
+        assert!(parse(r#"{"width":8192,"height":8192,"fx":1,"fy":1,"cx":0,"cy":0}"#).is_ok());
+    }
+
+    /// Issue 19, item 8: the depth range is read, checked and written back only when set.
+    #[test]
+    fn depth_range_round_trip() {
+        let c = parse(r#"{"width":4,"height":3,"fx":1,"fy":1,"cx":0,"cy":0}"#).unwrap();
+        assert_eq!((c.min_depth, c.max_depth), (DEFAULT_MIN_DEPTH, DEFAULT_MAX_DEPTH));
+        assert!(c.to_json().get("max_depth").is_none());
+        assert!(c.depth_in_range(9.99) && !c.depth_in_range(65.535) && !c.depth_in_range(0.0));
+        let r = parse(r#"{"width":4,"height":3,"fx":1,"fy":1,"cx":0,"cy":0,"min_depth":0.5,"max_depth":4}"#)
+            .unwrap();
+        assert_eq!((r.min_depth, r.max_depth), (0.5, 4.0));
+        assert!(!r.depth_in_range(0.45) && r.depth_in_range(0.5) && !r.depth_in_range(4.01));
+        assert_eq!(parse(&r.to_json().to_string()).unwrap(), r);
+        let e = parse(r#"{"width":4,"height":3,"fx":1,"fy":1,"cx":0,"cy":0,"min_depth":2,"max_depth":1}"#)
+            .unwrap_err()
+            .to_string();
+        assert_eq!(e, "cam.json: camera field `max_depth`: 1 m must exceed min_depth 2 m");
     }
 
     #[test]

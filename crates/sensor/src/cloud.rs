@@ -67,20 +67,40 @@ impl PixelCloud {
     }
 }
 
-/// Back-projects every pixel with a reading into the camera frame (OpenCV). Fails when the
-/// image does not fit the camera or has no reading at all.
+/// Back-projects every pixel with a reading within the camera's depth range
+/// (`min_depth..=max_depth`) into the camera frame (OpenCV); readings outside it are no
+/// reading (saturated or corrupt pixels such as 65535 in a millimetre PNG are not object
+/// points). Fails when the image does not fit the camera or has no reading in range.
 pub fn backproject(depth: &DepthImage, camera: &Camera, context: &str) -> Result<PixelCloud> {
     depth.check_fits(camera, context)?;
     let w = camera.width as usize;
     let mut cloud = PixelCloud::default();
+    let mut out_of_range = 0usize;
     for (i, &z) in depth.data.iter().enumerate() {
-        if z > 0.0 {
+        if camera.depth_in_range(z) {
             cloud.points.push(camera.backproject((i % w) as f32, (i / w) as f32, z));
             cloud.pixels.push(i as u32);
+        } else if z > 0.0 {
+            out_of_range += 1;
         }
     }
+    if out_of_range > 0 {
+        tracing::debug!(
+            "{context}: {out_of_range} readings outside the camera's depth range {}..{} m dropped",
+            camera.min_depth,
+            camera.max_depth
+        );
+    }
     if cloud.is_empty() {
-        return Err(SensorError::empty(context, "depth image has no valid pixel (all zero or NaN)"));
+        let message = if out_of_range > 0 {
+            format!(
+                "depth image has no reading within the camera's range {}..{} m ({out_of_range} readings outside it; set min_depth/max_depth in the camera file if they are real)",
+                camera.min_depth, camera.max_depth
+            )
+        } else {
+            "depth image has no valid pixel (all zero or NaN)".to_string()
+        };
+        return Err(SensorError::empty(context, message));
     }
     Ok(cloud)
 }

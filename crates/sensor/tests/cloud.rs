@@ -134,3 +134,38 @@ fn empty_scenes_are_errors() {
     let err = segment_object(&cloud, &cam, cam.position(), &SegmentConfig::default(), 1).unwrap_err();
     assert!(err.to_string().contains("above the table"), "{err}");
 }
+
+/// Issue 19, item 8: an all-65535 millimetre PNG gave 307,200 "object" points at 65.5 m and
+/// pixels at 1e30 m were kept; readings outside the camera's depth range are now no reading,
+/// and an image with none in range is an error that says so.
+#[test]
+fn depth_outside_the_camera_range_is_no_reading() {
+    let cam = Camera::kinect_v1(Mat4::IDENTITY);
+    let dir = tempfile::tempdir().unwrap();
+    let n = cam.pixel_count();
+    let saturated = DepthImage::from_values(cam.width, cam.height, vec![65.535; n], "t").unwrap();
+    let png = dir.path().join("sat.png");
+    saturated.save_png(&png, cam.depth_scale).unwrap();
+    let loaded = DepthImage::load(&png, cam.depth_scale).unwrap();
+    assert_eq!(loaded.valid_count(), n);
+    let e = backproject(&loaded, &cam, "sat.png").unwrap_err().to_string();
+    assert_eq!(
+        e,
+        "sat.png: depth image has no reading within the camera's range 0..10 m (307200 readings outside it; \
+         set min_depth/max_depth in the camera file if they are real)"
+    );
+    // A few real pixels among values at 1e30 m: only the real ones are points.
+    let mut values = vec![1e30f32; n];
+    for (k, v) in values.iter_mut().enumerate().take(50) {
+        *v = 1.0 + k as f32 * 1e-3;
+    }
+    let mixed = DepthImage::from_values(cam.width, cam.height, values, "t").unwrap();
+    let cloud = backproject(&mixed, &cam, "mixed.npy").unwrap();
+    assert_eq!(cloud.len(), 50);
+    assert!(cloud.points.iter().all(|p| (1.0..1.05).contains(&p.z)));
+    // The camera's own range applies: 0.5..4 m keeps none of 0.3 m and all of 1 m.
+    let near = Camera { min_depth: 0.5, max_depth: 4.0, ..cam };
+    let close = DepthImage::from_values(cam.width, cam.height, vec![0.3; n], "t").unwrap();
+    assert!(backproject(&close, &near, "close.png").is_err());
+    assert_eq!(backproject(&close, &cam, "close.png").unwrap().len(), n);
+}

@@ -331,7 +331,7 @@ pub struct CompleteArgs {
     /// and Chamfer (0.604 vs 0.605 x10) at 4x the time (docs/RESULTS.md).
     #[arg(long, default_value_t = 64)]
     resolution: usize,
-    /// Resolution of the dense probability grid written to occupancy.npy.
+    /// Resolution of the dense probability grid written to occupancy.npy (1 to 256).
     #[arg(long, default_value_t = 32)]
     grid_resolution: usize,
     /// Occupancy probability of the surface.
@@ -345,6 +345,9 @@ pub struct CompleteArgs {
     out: PathBuf,
 }
 
+/// Largest `--grid-resolution` of `complete` (cells per axis of the dense grid).
+const MAX_GRID_RESOLUTION: usize = 256;
+
 /// The bounds of `occupancy.npy` (`grid.json`).
 #[derive(Serialize)]
 struct GridInfo {
@@ -357,6 +360,11 @@ struct GridInfo {
 
 /// Runs `complete`.
 pub fn run_complete(a: CompleteArgs) -> Result<()> {
+    // Checked before anything is loaded or allocated: 5000^3 query points aborted the process
+    // on a failed allocation (issue 19); 256^3 is ~200 MB of points and probabilities.
+    if !(1..=MAX_GRID_RESOLUTION).contains(&a.grid_resolution) {
+        bail!("--grid-resolution {}: must be 1 to {MAX_GRID_RESOLUTION}", a.grid_resolution);
+    }
     let t0 = Instant::now();
     let model =
         CompletionModel::load(&a.model).with_context(|| format!("loading model {}", a.model.display()))?;
