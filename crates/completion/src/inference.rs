@@ -16,6 +16,8 @@ use crate::store;
 
 /// File name of the configuration in a model directory.
 pub const CONFIG_FILE: &str = "config.json";
+/// File name of a model's weight checksums (`{"sha256": {"model.bpk": hex}}`).
+pub const META_FILE: &str = "meta.json";
 /// File name of the weights in a model directory.
 pub const WEIGHTS_FILE: &str = "model.bpk";
 
@@ -89,7 +91,11 @@ impl CompletionModel {
         let cfg_path = dir.join(CONFIG_FILE);
         let config: VqdifConfig = store::read_json(&cfg_path, "model configuration")?;
         config.validate().map_err(|e| CompletionError::corrupt(&cfg_path, e))?;
-        let net = store::load_module(Vqdif::new(&config, 0, device), &dir.join(WEIGHTS_FILE))?;
+        let net = store::load_module_verified(
+            Vqdif::new(&config, 0, device),
+            &dir.join(WEIGHTS_FILE),
+            &dir.join(META_FILE),
+        )?;
         Ok(Self::new(config, net, device))
     }
 
@@ -98,11 +104,16 @@ impl CompletionModel {
         Self::load_on(dir, &Device::flex())
     }
 
-    /// Writes `dir/config.json` and `dir/model.bpk` (atomically, creating `dir`).
+    /// Writes `dir/config.json`, `dir/model.bpk` and `dir/meta.json` with the weights' sha256
+    /// (atomically per file, creating `dir`).
     pub fn save(&self, dir: &Path) -> Result<()> {
         std::fs::create_dir_all(dir).map_err(|e| CompletionError::io(dir, e))?;
         store::write_json(&dir.join(CONFIG_FILE), &self.config)?;
-        store::save_module(&self.net, &dir.join(WEIGHTS_FILE))
+        let sha = store::save_module(&self.net, &dir.join(WEIGHTS_FILE))?;
+        store::write_json(
+            &dir.join(META_FILE),
+            &serde_json::json!({ store::SHA256_KEY: { WEIGHTS_FILE: sha } }),
+        )
     }
 
     /// The architecture.

@@ -22,7 +22,7 @@ use shapegrasp_geometry::rng;
 
 use crate::config::VqdifConfig;
 use crate::error::{CompletionError, Result};
-use crate::inference::{CONFIG_FILE, WEIGHTS_FILE, check_points, subsample};
+use crate::inference::{CONFIG_FILE, META_FILE, WEIGHTS_FILE, check_points, subsample};
 use crate::model::{Vqdif, bce_with_logits};
 use crate::sampler::{ImportanceSampler, uniform_epoch};
 use crate::schedule::{EarlyStopping, ReduceOnPlateau};
@@ -438,9 +438,11 @@ pub fn train(
             )));
         }
         let dir = checkpoint_root(out).join(&latest.dir);
-        net = store::load_module(net, &dir.join(WEIGHTS_FILE))?;
+        let spath = dir.join("state.json");
+        net = store::load_module_verified(net, &dir.join(WEIGHTS_FILE), &spath)?;
         let opath = dir.join("optim.bpk");
         let bytes = store::read_required(&opath, "optimizer state")?;
+        store::verify_sha256(&bytes, &opath, &spath)?;
         optim = optim
             .from_bytes(Bytes::from_bytes_vec(bytes))
             .map_err(|e| CompletionError::corrupt(&opath, format!("not an optimizer record: {e}")))?;
@@ -462,7 +464,7 @@ pub fn train(
                     init.join(CONFIG_FILE).display()
                 )));
             }
-            net = store::load_module(net, &init.join(WEIGHTS_FILE))?;
+            net = store::load_module_verified(net, &init.join(WEIGHTS_FILE), &init.join(META_FILE))?;
         }
         let sampler = match tcfg.sampler {
             SamplerKind::Uniform => None,
@@ -527,7 +529,8 @@ pub fn train(
         }
         let (val_loss, val_iou) = validate(&net.valid(), cfg, tcfg, val, device)?;
         if state.early_stop.step(epoch, val_loss) {
-            store::save_module(&net.valid(), &out.join(WEIGHTS_FILE))?;
+            let sha = store::save_module(&net.valid(), &out.join(WEIGHTS_FILE))?;
+            store::record_sha256_only(&out.join(META_FILE), &out.join(WEIGHTS_FILE), &sha)?;
         }
         state.scheduler.step(val_loss);
         state.history.push(EpochMetrics {
@@ -550,11 +553,15 @@ fn save_checkpoint(out: &Path, net: &Vqdif, optim: &ModuleOptimizer, state: &Tra
     let name = format!("epoch-{:04}", state.epoch);
     let dir = root.join(&name);
     std::fs::create_dir_all(&dir).map_err(|e| CompletionError::io(&dir, e))?;
-    store::save_module(net, &dir.join(WEIGHTS_FILE))?;
+    let model_sha = store::save_module(net, &dir.join(WEIGHTS_FILE))?;
     let opath = dir.join("optim.bpk");
     let bytes = optim.into_bytes().map_err(|e| CompletionError::corrupt(&opath, e))?;
     store::write_bytes(&opath, &bytes)?;
-    store::write_json(&dir.join("state.json"), state)?;
+    let sha = std::collections::BTreeMap::from([
+        (WEIGHTS_FILE.to_string(), model_sha),
+        ("optim.bpk".to_string(), store::sha256_hex(&bytes)),
+    ]);
+    store::write_json_with_sha256(&dir.join("state.json"), state, &sha)?;
     // The metrics log is rewritten whole, so after a resume it holds exactly the completed epochs.
     let mut lines = String::new();
     for m in &state.history {

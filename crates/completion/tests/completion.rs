@@ -558,3 +558,57 @@ fn config_files_match_presets() {
     assert!(counts[0] < 100_000 && counts[1] < 2_000_000, "{counts:?}");
     assert!((15_000_000..19_000_000).contains(&counts[2]), "paper should have ~17M: {counts:?}");
 }
+
+/// Writes the NaN `ff ff ff 7f` over the first stored copy of `value` in `path` (a parameter's
+/// bytes, so the corruption lands in tensor data, not in the header).
+fn poison(path: &Path, value: f32) {
+    let mut bytes = std::fs::read(path).unwrap();
+    let needle = value.to_le_bytes();
+    let at = bytes.windows(4).position(|w| w == needle).expect("parameter bytes in the file");
+    bytes[at..at + 4].copy_from_slice(&[0xff, 0xff, 0xff, 0x7f]);
+    std::fs::write(path, bytes).unwrap();
+}
+
+/// Issue 19, item 4: four bytes `ff ff ff 7f` in a copy of `model.bpk` gave a constant occupancy
+/// of 0.498 and exit 0. With the sha256 recorded in `meta.json` the file is refused by its
+/// checksum; without a record (older directories) by the finite-value check of every tensor.
+#[test]
+fn corrupt_weights_are_refused_by_checksum_and_by_value() {
+    let cfg = VqdifConfig::tiny();
+    let model = CompletionModel::new(cfg.clone(), Vqdif::new(&cfg, 7, &dev()), &dev());
+    let dir = tempfile::tempdir().unwrap();
+    let mdir = dir.path().join("m");
+    model.save(&mdir).unwrap();
+    let (weights, config) = (mdir.join("model.bpk"), mdir.join("meta.json"));
+    let recorded = shapegrasp_completion::store::recorded_sha256(&config).unwrap();
+    assert_eq!(
+        recorded.get("model.bpk"),
+        Some(&shapegrasp_completion::store::file_sha256(&weights).unwrap())
+    );
+    let (name, values) =
+        model.net().param_values().into_iter().find(|(_, v)| v.iter().any(|x| *x != 0.0)).unwrap();
+    let value = *values.iter().find(|x| **x != 0.0).unwrap();
+    poison(&weights, value);
+    let e = CompletionModel::load(&mdir).unwrap_err().to_string();
+    assert!(e.starts_with(&format!("{}: sha256 ", weights.display())), "{e}");
+    assert!(
+        e.contains(&format!("recorded in {}: the file is corrupt or was replaced", config.display())),
+        "{e}"
+    );
+    // The same file in a directory without a checksum record (made before them).
+    std::fs::remove_file(&config).unwrap();
+    let e = CompletionModel::load(&mdir).unwrap_err().to_string();
+    assert!(e.starts_with(&format!("{}: parameter `", weights.display())), "{e}");
+    assert!(e.contains("holds 1 non-finite values (NaN or infinity)"), "{name}: {e}");
+}
+
+/// The shipped weights carry their sha256 and load under the check.
+#[test]
+fn shipped_completion_weights_match_their_recorded_sha256() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/completion-cpu");
+    let recorded = shapegrasp_completion::store::recorded_sha256(&dir.join("meta.json")).unwrap();
+    let actual = shapegrasp_completion::store::file_sha256(&dir.join("model.bpk")).unwrap();
+    assert_eq!(recorded.get("model.bpk"), Some(&actual));
+    assert_eq!(actual, "207543f01e0c2e83e7918016bc1654c7190117128868b9bfc75ede6d5be57fba");
+    assert!(CompletionModel::load(&dir).is_ok());
+}

@@ -85,7 +85,11 @@ impl PoseSampler {
     pub fn load(dir: &Path) -> Result<Self> {
         let (config, _) = load_config(dir)?;
         let device = Device::flex();
-        let net = store::load_module(PoseModel::new(&config, 0, &device), &dir.join(STAGE1_FILE))?;
+        let net = store::load_module_verified(
+            PoseModel::new(&config, 0, &device),
+            &dir.join(STAGE1_FILE),
+            &dir.join(META_FILE),
+        )?;
         Ok(Self::new(config, net, &device))
     }
 
@@ -145,7 +149,7 @@ impl GraspPredictor {
         let sampler = PoseSampler::load(dir)?;
         let (_, meta) = load_config(dir)?;
         let joint = JointModel::new(&sampler.config, meta.dof, 0, &sampler.device);
-        let joint = store::load_module(joint, &dir.join(STAGE2_FILE))?;
+        let joint = store::load_module_verified(joint, &dir.join(STAGE2_FILE), &dir.join(META_FILE))?;
         Self::new(sampler, meta, joint)
     }
 
@@ -154,9 +158,11 @@ impl GraspPredictor {
     pub fn save(&self, dir: &Path) -> Result<()> {
         std::fs::create_dir_all(dir).map_err(|e| GraspNetError::io(dir, e))?;
         store::write_json(&dir.join(CONFIG_FILE), self.config())?;
-        store::write_json(&dir.join(META_FILE), &self.meta)?;
-        store::save_module(&self.sampler.net, &dir.join(STAGE1_FILE))?;
-        store::save_module(&self.joint, &dir.join(STAGE2_FILE))?;
+        let sha = std::collections::BTreeMap::from([
+            (STAGE1_FILE.to_string(), store::save_module(&self.sampler.net, &dir.join(STAGE1_FILE))?),
+            (STAGE2_FILE.to_string(), store::save_module(&self.joint, &dir.join(STAGE2_FILE))?),
+        ]);
+        store::write_json_with_sha256(&dir.join(META_FILE), &self.meta, &sha)?;
         Ok(())
     }
 

@@ -490,9 +490,11 @@ impl RunCtx<'_> {
         let mut state = if resume {
             let latest: Latest = store::read_json(&latest_path, "latest checkpoint (nothing to resume?)")?;
             let dir = root.join(&latest.dir);
-            net = store::load_module(net, &dir.join("model.bpk"))?;
+            let spath = dir.join("state.json");
+            net = store::load_module_verified(net, &dir.join("model.bpk"), &spath)?;
             let opath = dir.join("optim.bpk");
             let bytes = store::read_required(&opath, "optimizer state")?;
+            store::verify_sha256(&bytes, &opath, &spath)?;
             optim = optim
                 .from_bytes(Bytes::from_bytes_vec(bytes))
                 .map_err(|e| GraspNetError::corrupt(&opath, format!("not an optimizer record: {e}")))?;
@@ -560,7 +562,15 @@ impl RunCtx<'_> {
             }
             let (val_loss, val_joint) = validate(&net.valid(), tcfg, self.stage, self.dof, val, self.device);
             if state.early_stop.step(epoch, val_loss) {
-                store::save_module(&net.valid(), &self.out.join(self.stage.weights_file()))?;
+                let weights = self.out.join(self.stage.weights_file());
+                let sha = store::save_module(&net.valid(), &weights)?;
+                // The model's meta.json records the sha256 of both stages' weights.
+                store::record_sha256::<GraspMeta>(
+                    &self.out.join(META_FILE),
+                    "model metadata",
+                    &weights,
+                    &sha,
+                )?;
             }
             state.scheduler.step(val_loss);
             state.history.push(EpochMetrics {
@@ -583,11 +593,15 @@ impl RunCtx<'_> {
         let name = format!("epoch-{:04}", state.epoch);
         let dir = root.join(&name);
         std::fs::create_dir_all(&dir).map_err(|e| GraspNetError::io(&dir, e))?;
-        store::save_module(net, &dir.join("model.bpk"))?;
+        let model_sha = store::save_module(net, &dir.join("model.bpk"))?;
         let opath = dir.join("optim.bpk");
         let bytes = optim.into_bytes().map_err(|e| GraspNetError::corrupt(&opath, e))?;
         store::write_bytes(&opath, &bytes)?;
-        store::write_json(&dir.join("state.json"), state)?;
+        let sha = std::collections::BTreeMap::from([
+            ("model.bpk".to_string(), model_sha),
+            ("optim.bpk".to_string(), store::sha256_hex(&bytes)),
+        ]);
+        store::write_json_with_sha256(&dir.join("state.json"), state, &sha)?;
         // Rewritten whole, so after a resume it holds exactly the completed epochs.
         let mut lines = String::new();
         for m in &state.history {

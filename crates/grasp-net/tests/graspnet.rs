@@ -596,3 +596,41 @@ fn local_lattice_samples_the_grid_in_the_palm_frame() {
     p.save(tmp.path()).unwrap();
     assert_eq!(GraspPredictor::load(tmp.path()).unwrap().predict(&grid, 50, 2).unwrap(), grasps);
 }
+
+/// Issue 19, item 4: `ff ff ff 7f` (a NaN) written into `stage1.bpk` made `grasp` return grasps
+/// 0.3 m from the object with exit 0. The model's `meta.json` records the sha256 of both weight
+/// files and loading refuses a mismatch; without a record, the finite check refuses the NaN.
+#[test]
+fn corrupt_stage_weights_are_refused_by_checksum_and_by_value() {
+    let p = random_predictor(2, 4);
+    let tmp = tempfile::tempdir().unwrap();
+    p.save(tmp.path()).unwrap();
+    let (stage1, meta_path) = (tmp.path().join("stage1.bpk"), tmp.path().join(META_FILE));
+    let recorded = shapegrasp_completion::store::recorded_sha256(&meta_path).unwrap();
+    assert_eq!(recorded.keys().collect::<Vec<_>>(), ["stage1.bpk", "stage2.bpk"]);
+    assert!(GraspPredictor::load(tmp.path()).is_ok());
+    let value = *param_values(p.sampler().net()).iter().flatten().find(|x| **x != 0.0).unwrap();
+    let mut bytes = std::fs::read(&stage1).unwrap();
+    let at = bytes.windows(4).position(|w| w == value.to_le_bytes()).unwrap();
+    bytes[at..at + 4].copy_from_slice(&[0xff, 0xff, 0xff, 0x7f]);
+    std::fs::write(&stage1, bytes).unwrap();
+    let e = GraspPredictor::load(tmp.path()).unwrap_err().to_string();
+    assert!(e.starts_with(&format!("{}: sha256 ", stage1.display())), "{e}");
+    assert!(e.contains(&format!("recorded in {}", meta_path.display())), "{e}");
+    shapegrasp_completion::store::write_json(&meta_path, p.meta()).unwrap();
+    let e = PoseSampler::load(tmp.path()).unwrap_err().to_string();
+    assert!(e.starts_with(&format!("{}: parameter `", stage1.display())), "{e}");
+    assert!(e.contains("holds 1 non-finite values"), "{e}");
+}
+
+/// The shipped grasp model's weights match the sha256 in its meta.json.
+#[test]
+fn shipped_grasp_weights_match_their_recorded_sha256() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/grasp-cpu");
+    let recorded = shapegrasp_completion::store::recorded_sha256(&dir.join(META_FILE)).unwrap();
+    for f in ["stage1.bpk", "stage2.bpk"] {
+        let actual = shapegrasp_completion::store::file_sha256(&dir.join(f)).unwrap();
+        assert_eq!(recorded.get(f), Some(&actual), "{f}");
+    }
+    assert!(GraspPredictor::load(&dir).is_ok());
+}
