@@ -70,6 +70,33 @@ impl GraspMeta {
         Ok(())
     }
 
+    /// Checks that this model or dataset was made for the hand `hand` whose actuated joints are
+    /// `joints` (URDF names): the same name, the same number of joints, and every name in
+    /// [`GraspMeta::joint_names`] one of `joints`. `path` (the meta file) names the error.
+    /// Without it a joint the hand lacks silently kept its pre-grasp value (issue 19, item 9).
+    pub fn check_hand(&self, hand: &str, joints: &[&str], path: &Path) -> Result<()> {
+        let bad = |m: String| Err(GraspNetError::corrupt(path, m));
+        if self.hand != hand || self.dof != joints.len() {
+            return bad(format!(
+                "made for hand \"{}\" with {} joints, not \"{hand}\" with {}",
+                self.hand,
+                self.dof,
+                joints.len()
+            ));
+        }
+        if let Some(name) = self.joint_names.iter().find(|n| !joints.contains(&n.as_str())) {
+            return bad(format!(
+                "joint `{name}` is not a joint of hand \"{hand}\" (its joints: {})",
+                joints.join(", ")
+            ));
+        }
+        let mut seen = std::collections::HashSet::new();
+        if let Some(name) = self.joint_names.iter().find(|n| !seen.insert(n.as_str())) {
+            return bad(format!("joint `{name}` is listed twice in joint_names"));
+        }
+        Ok(())
+    }
+
     /// Reads and validates a meta file.
     pub fn load(path: &Path) -> Result<Self> {
         let meta: Self = shapegrasp_completion::store::read_json(path, "GDATA metadata")?;
@@ -263,5 +290,37 @@ impl GraspDataset {
         std::fs::create_dir_all(&ex).map_err(|e| GraspNetError::io(&ex, e))?;
         shapegrasp_completion::store::write_json(&root.join(META_FILE), meta)?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn meta(joints: &[&str]) -> GraspMeta {
+        GraspMeta {
+            hand: "h".into(),
+            dof: joints.len(),
+            joint_names: joints.iter().map(|j| j.to_string()).collect(),
+            resolution: 8,
+            half_extent: 0.1,
+            postures: None,
+        }
+    }
+
+    /// Issue 19, item 9: a model naming a joint the hand lacks was accepted and the joint kept
+    /// its pre-grasp value; now refused with the joint and the meta file named.
+    #[test]
+    fn check_hand_refuses_unknown_joints() {
+        let path = Path::new("model/meta.json");
+        let hand = ["a", "b", "c"];
+        assert!(meta(&["c", "a", "b"]).check_hand("h", &hand, path).is_ok());
+        let e = meta(&["a", "bb", "c"]).check_hand("h", &hand, path).unwrap_err().to_string();
+        assert_eq!(e, "model/meta.json: joint `bb` is not a joint of hand \"h\" (its joints: a, b, c)");
+        let e = meta(&["a", "a", "c"]).check_hand("h", &hand, path).unwrap_err().to_string();
+        assert_eq!(e, "model/meta.json: joint `a` is listed twice in joint_names");
+        let e = meta(&["a", "b"]).check_hand("h", &hand, path).unwrap_err().to_string();
+        assert_eq!(e, "model/meta.json: made for hand \"h\" with 2 joints, not \"h\" with 3");
+        assert!(meta(&["a", "b", "c"]).check_hand("other", &hand, path).is_err());
     }
 }

@@ -529,9 +529,8 @@ pub fn verify_on(
 fn record_of(hand: &Hand, meta: &GraspMeta, g: &PredictedGrasp) -> Result<GraspRecord> {
     let mut q = hand.pregrasp.clone();
     for (name, v) in meta.joint_names.iter().zip(&g.joints) {
-        if let Some(i) = hand.dof_index(name) {
-            q[i] = *v;
-        }
+        let i = hand.dof_index(name).with_context(|| format!("hand {} has no joint `{name}`", hand.name))?;
+        q[i] = *v;
     }
     hand.clamp(&mut q);
     Ok(GraspRecord {
@@ -739,16 +738,8 @@ pub fn load_models(
 /// Loads a grasp model directory and checks it was trained for `hand`.
 pub fn load_grasp_model(dir: &Path, hand: &Hand) -> Result<GraspPredictor> {
     let g = GraspPredictor::load(dir).with_context(|| format!("loading grasp model {}", dir.display()))?;
-    if g.meta().dof != hand.dof() || g.meta().hand != hand.name {
-        bail!(
-            "grasp model {} was trained for hand {} ({} dof), not {} ({} dof)",
-            dir.display(),
-            g.meta().hand,
-            g.meta().dof,
-            hand.name,
-            hand.dof()
-        );
-    }
+    let joints: Vec<&str> = hand.dofs.iter().map(|d| d.name.as_str()).collect();
+    g.meta().check_hand(&hand.name, &joints, &dir.join(shapegrasp_grasp_net::data::META_FILE))?;
     Ok(g)
 }
 
