@@ -10,6 +10,13 @@
 //! when complete, so a killed run never leaves a half object and a re-run skips finished ones.
 //! Sharding: object `i` of the full list belongs to shard `i % num_shards`.
 //!
+//! Jobs that cannot mix: `DATA/manifest.json` ([`Manifest`]) records the generating options;
+//! a run with other options into the same root is refused with the differing option named
+//! (it used to skip every finished object and leave a mixed dataset). A lock file per set of
+//! objects (`DATA/.partial/objects-<hash>.lock`, [`ShardLock`]) refuses a second concurrent
+//! writer of the same shard, and leftover partial folders are removed only when the process
+//! that made them is gone. An empty `.partial/` is removed at the end of a run.
+//!
 //! Frames: *source* = the mesh file in metres (file coordinates x the collection's scale);
 //! *normalised* = `(source - center) * scale` (see [`shapegrasp_geometry::Normalization`]), the
 //! frame of `mesh.ply`, `queries.npz` and `surface.npz`; *world* = table plane z = 0, z up, the
@@ -394,7 +401,9 @@ pub fn is_complete(out: &Path, id: &str) -> bool {
 }
 
 /// Removes leftover partial folders of the given objects (from a killed run). Only these ids'
-/// folders are touched, so shards running at the same time in one root do not disturb each other.
+/// folders are touched, so shards running at the same time in one root do not disturb each
+/// other, and only those whose writing process (`<id>.<pid>`) is gone: a live run's folder is
+/// never removed (two runs on one shard used to delete each other's work in progress).
 pub fn clean_partials(out: &Path, jobs: &[Job]) -> Result<usize> {
     let dir = out.join(PARTIAL_DIR);
     let Ok(read) = std::fs::read_dir(&dir) else { return Ok(0) };
@@ -403,8 +412,10 @@ pub fn clean_partials(out: &Path, jobs: &[Job]) -> Result<usize> {
     for entry in read {
         let entry = io(&dir, entry)?;
         let name = entry.file_name().to_string_lossy().to_string();
-        let id = name.rsplit_once('.').map_or(name.as_str(), |(a, _)| a);
-        if ids.contains(id) {
+        let (id, pid) =
+            name.rsplit_once('.').map_or((name.as_str(), None), |(a, p)| (a, p.parse::<u32>().ok()));
+        let alive = pid.is_some_and(|p| p != std::process::id() && shapegrasp_geometry::io::process_alive(p));
+        if ids.contains(id) && !alive && entry.file_type().is_ok_and(|t| t.is_dir()) {
             io(&entry.path(), std::fs::remove_dir_all(entry.path()))?;
             n += 1;
         }
@@ -412,8 +423,170 @@ pub fn clean_partials(out: &Path, jobs: &[Job]) -> Result<usize> {
     Ok(n)
 }
 
+/// The options a dataset was generated with (`DATA/manifest.json`): every value that changes
+/// the bytes of an object. Nested settings are recorded by their `Debug` text, which names
+/// every field and value.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    /// Layout version ([`FORMAT_VERSION`]).
+    pub format_version: u32,
+    /// Option name -> value, in name order.
+    pub options: BTreeMap<String, serde_json::Value>,
+}
+
+/// Name of the manifest file in a dataset root.
+pub const MANIFEST_FILE: &str = "manifest.json";
+
+impl Manifest {
+    /// The manifest of generating `all_jobs` with `config`.
+    pub fn new(all_jobs: &[Job], config: &Config) -> Self {
+        let mut ids = String::new();
+        for j in all_jobs {
+            ids.push_str(&j.id);
+            ids.push('\n');
+        }
+        let debug = |v: &dyn std::fmt::Debug| serde_json::Value::String(format!("{v:?}"));
+        let options = BTreeMap::from([
+            ("objects".to_string(), all_jobs.len().into()),
+            ("object_ids_fnv1a".to_string(), format!("{:016x}", fnv1a(ids.as_bytes())).into()),
+            ("seed".to_string(), config.seed.into()),
+            ("views".to_string(), config.views.into()),
+            ("scale_aug".to_string(), config.scale_aug.into()),
+            ("camera".to_string(), config.camera.to_json()),
+            ("queries".to_string(), debug(&config.queries)),
+            ("sampling".to_string(), debug(&config.sampling)),
+            ("mesh_options".to_string(), debug(&config.mesh_options)),
+            ("watertight".to_string(), debug(&config.watertight)),
+            ("mesh_size".to_string(), debug(&config.mesh_size)),
+        ]);
+        Self { format_version: FORMAT_VERSION, options }
+    }
+
+    /// Writes the manifest into `out`, or, when one is there, checks that it is the same: a
+    /// difference is an error naming the first differing option with both values. A root that
+    /// already holds objects but no manifest (made before manifests) gets one, with a warning.
+    pub fn check_or_write(&self, out: &Path) -> Result<()> {
+        let path = out.join(MANIFEST_FILE);
+        if !path.exists() {
+            return write_json(&path, self);
+        }
+        let text = io(&path, std::fs::read_to_string(&path))?;
+        let old: Manifest = serde_json::from_str(&text)
+            .map_err(|e| DatagenError::format(&path, format!("bad manifest: {e}")))?;
+        if old.format_version != self.format_version {
+            return Err(DatagenError::format(
+                &path,
+                format!(
+                    "dataset has layout version {}, this program writes {}",
+                    old.format_version, self.format_version
+                ),
+            ));
+        }
+        let keys: std::collections::BTreeSet<&String> =
+            old.options.keys().chain(self.options.keys()).collect();
+        for k in keys {
+            let (a, b) = (old.options.get(k), self.options.get(k));
+            if a != b {
+                let show =
+                    |v: Option<&serde_json::Value>| v.map_or("(absent)".to_string(), |v| v.to_string());
+                return Err(DatagenError::format(
+                    &path,
+                    format!(
+                        "the dataset was made with option `{k}` = {}, this run has {}: resume with the same options or choose another --out",
+                        show(a),
+                        show(b)
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// FNV-1a of `bytes` (a stable digest for names and manifests, not for security).
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
+}
+
+/// An exclusive lock on one set of objects (a shard) of a dataset root: the file
+/// `DATA/.partial/objects-<hash of the ids>.lock` holding the owner's process id, created with
+/// `O_EXCL` and removed when dropped. A lock left by a killed process (its id no longer alive)
+/// is taken over.
+#[derive(Debug)]
+pub struct ShardLock {
+    path: PathBuf,
+}
+
+impl ShardLock {
+    /// Takes the lock of `jobs` in `out`; an error naming the lock file and the owner when a
+    /// live process holds it.
+    pub fn acquire(out: &Path, jobs: &[Job]) -> Result<Self> {
+        let mut ids = String::new();
+        for j in jobs {
+            ids.push_str(&j.id);
+            ids.push('\n');
+        }
+        let dir = out.join(PARTIAL_DIR);
+        io(&dir, std::fs::create_dir_all(&dir))?;
+        let path = dir.join(format!("objects-{:016x}.lock", fnv1a(ids.as_bytes())));
+        for _ in 0..2 {
+            match std::fs::OpenOptions::new().write(true).create_new(true).open(&path) {
+                Ok(mut f) => {
+                    use std::io::Write;
+                    io(&path, writeln!(f, "{}", std::process::id()))?;
+                    return Ok(Self { path });
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    let owner =
+                        std::fs::read_to_string(&path).ok().and_then(|t| t.trim().parse::<u32>().ok());
+                    match owner {
+                        Some(pid)
+                            if pid == std::process::id() || shapegrasp_geometry::io::process_alive(pid) =>
+                        {
+                            return Err(DatagenError::format(
+                                &path,
+                                format!(
+                                    "another run (process {pid}) is writing these objects; wait for it to end (delete the lock only if that process is gone)"
+                                ),
+                            ));
+                        }
+                        // Dead owner (killed run) or a lock cut off before its id was written.
+                        _ => {
+                            tracing::info!("{}: taking over the lock of a run that is gone", path.display());
+                            match std::fs::remove_file(&path) {
+                                Ok(()) => {}
+                                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                                Err(e) => return Err(DatagenError::io(&path, e)),
+                            }
+                        }
+                    }
+                }
+                Err(e) => return Err(DatagenError::io(&path, e)),
+            }
+        }
+        Err(DatagenError::format(&path, "could not take the lock (another run keeps taking it)"))
+    }
+
+    /// The lock file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl Drop for ShardLock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+        // The last run out removes the then empty `.partial/` (fails harmlessly otherwise).
+        if let Some(dir) = self.path.parent() {
+            let _ = std::fs::remove_dir(dir);
+        }
+    }
+}
+
 /// Generates `jobs` (in parallel) into `out`, skipping complete objects; `on_done` is called
-/// after each object (for a progress bar). Writes `split.json` of `all_jobs` too.
+/// after each object (for a progress bar). Writes `split.json` of `all_jobs` too. Refuses a
+/// root made with other options ([`Manifest`]) and a second concurrent run on the same objects
+/// ([`ShardLock`]).
 pub fn run(
     all_jobs: &[Job],
     jobs: &[Job],
@@ -421,7 +594,9 @@ pub fn run(
     config: &Config,
     on_done: &(dyn Fn(&Job, &Outcome) + Sync),
 ) -> Result<Summary> {
-    io(out, std::fs::create_dir_all(out.join(PARTIAL_DIR)))?;
+    io(out, std::fs::create_dir_all(out))?;
+    Manifest::new(all_jobs, config).check_or_write(out)?;
+    let _lock = ShardLock::acquire(out, jobs)?;
     write_json(&out.join("split.json"), &split(all_jobs, config.seed))?;
     let cleaned = clean_partials(out, jobs)?;
     let views = AtomicUsize::new(0);

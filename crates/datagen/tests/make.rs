@@ -191,7 +191,8 @@ fn resume_after_kill_skips_complete_and_cleans_partials() {
     // Object 0 complete; object 1 "killed" half-way: a partial folder with some files.
     make_object(&jobs[0], &out, &cfg).unwrap();
     let stamp = std::fs::metadata(out.join("boxes_b0/meta.json")).unwrap().modified().unwrap();
-    let partial = out.join(PARTIAL_DIR).join("boxes_b1.99999");
+    // A killed run's folder: 4e9 is above any Linux pid, so its writer is certainly gone.
+    let partial = out.join(PARTIAL_DIR).join("boxes_b1.4000000000");
     std::fs::create_dir_all(partial.join("views/0000")).unwrap();
     std::fs::write(partial.join("mesh.ply"), b"half").unwrap();
     assert!(!is_complete(&out, "boxes_b1"));
@@ -216,7 +217,8 @@ fn resume_after_kill_skips_complete_and_cleans_partials() {
     assert!(is_complete(&out, "boxes_b1"));
     // The complete object was not rewritten.
     assert_eq!(std::fs::metadata(out.join("boxes_b0/meta.json")).unwrap().modified().unwrap(), stamp);
-    assert_eq!(std::fs::read_dir(out.join(PARTIAL_DIR)).unwrap().count(), 0);
+    // Nothing is left in progress: the empty `.partial/` is gone too (issue 19, item 12).
+    assert!(!out.join(PARTIAL_DIR).exists());
 
     // A second run does nothing new.
     let s2 = run(&jobs, &jobs, &out, &cfg, &no_progress).unwrap();
@@ -346,4 +348,61 @@ fn shapenet_models_are_turned_z_up() {
     let m = shapegrasp_datagen::from_rows(&meta.source_from_file);
     assert!((m.transform_point3(Vec3::Y) - Vec3::Z * f).length() < 1e-5);
     assert!((Vec3::from_array(meta.scale) - Vec3::splat(f)).abs().max_element() < 1e-5);
+}
+
+/// Issue 19, item 11: a re-run with another seed or view count skipped every object and left a
+/// mixed dataset; now `manifest.json` refuses it naming the option. A second writer of the
+/// same objects is refused by the shard lock while the first holds it, and a live run's
+/// partial folder is never removed by another run's cleaning.
+#[test]
+fn other_options_and_concurrent_writers_are_refused() {
+    use shapegrasp_datagen::{MANIFEST_FILE, ShardLock};
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("data");
+    let cfg = tiny(2);
+    let jobs = vec![box_job(tmp.path(), 0, true)];
+    let s = run(&jobs, &jobs, &out, &cfg, &no_progress).unwrap();
+    assert_eq!(s.done, 1);
+    assert!(out.join(MANIFEST_FILE).is_file());
+    let manifest = out.join(MANIFEST_FILE).display().to_string();
+    let mut other_seed = cfg.clone();
+    other_seed.seed += 1;
+    let e = run(&jobs, &jobs, &out, &other_seed, &no_progress).unwrap_err().to_string();
+    assert_eq!(
+        e,
+        format!(
+            "{manifest}: the dataset was made with option `seed` = 2, this run has 3: resume with the same options or choose another --out"
+        )
+    );
+    let mut other_views = cfg.clone();
+    other_views.views = 5;
+    let e = run(&jobs, &jobs, &out, &other_views, &no_progress).unwrap_err().to_string();
+    assert!(e.contains("option `views` = 2, this run has 5"), "{e}");
+    let more = vec![box_job(tmp.path(), 0, true), box_job(tmp.path(), 1, true)];
+    let e = run(&more, &more, &out, &cfg, &no_progress).unwrap_err().to_string();
+    assert!(e.contains("option `object_ids_fnv1a`"), "{e}");
+    // The same options resume (nothing to do).
+    assert_eq!(run(&jobs, &jobs, &out, &cfg, &no_progress).unwrap().skipped, 1);
+
+    // A live holder of the lock (this process) refuses a second run on the same objects.
+    let out2 = tmp.path().join("data2");
+    let lock = ShardLock::acquire(&out2, &jobs).unwrap();
+    let e = run(&jobs, &jobs, &out2, &cfg, &no_progress).unwrap_err().to_string();
+    assert!(
+        e.starts_with(&format!("{}: another run (process {})", lock.path().display(), std::process::id())),
+        "{e}"
+    );
+    assert!(!out2.join(&jobs[0].id).exists());
+    drop(lock);
+    // A lock left by a killed run is taken over; a live process's partial folder is kept.
+    let dead_lock = ShardLock::acquire(&out2, &jobs).unwrap();
+    let path = dead_lock.path().to_path_buf();
+    std::mem::forget(dead_lock);
+    std::fs::write(&path, "4000000000\n").unwrap();
+    let live = out2.join(PARTIAL_DIR).join(format!("{}.1", jobs[0].id));
+    std::fs::create_dir_all(&live).unwrap();
+    let s = run(&jobs, &jobs, &out2, &cfg, &no_progress).unwrap();
+    assert_eq!((s.done, s.cleaned), (1, 0));
+    assert!(live.is_dir(), "process 1 is alive: its folder stays");
+    assert!(!path.exists(), "the lock is released at the end");
 }

@@ -26,8 +26,79 @@ mod stl;
 
 pub use clean::CleanReport;
 
+/// Prefix of the temporary files of [`atomic_write`]; the writing process's id follows it
+/// (`.shapegrasp-tmp-<pid>-<random>`), so that leftovers of a killed process can be told from
+/// the files of a live one.
+pub const TEMP_PREFIX: &str = ".shapegrasp-tmp-";
+
+/// Whether the process `pid` is alive. Linux: `/proc/<pid>` exists; elsewhere (no `/proc`)
+/// every process counts as alive, so that nothing of a live process is ever removed.
+pub fn process_alive(pid: u32) -> bool {
+    let proc = Path::new("/proc");
+    !proc.is_dir() || proc.join(pid.to_string()).exists()
+}
+
+/// Temporary files older than this without a process id in their name (made before ids were
+/// recorded) count as stale.
+const LEGACY_TEMP_AGE: std::time::Duration = std::time::Duration::from_secs(3600);
+
+/// Removes the stale temporary files of [`atomic_write`] in `dir`: those of processes that are
+/// no longer alive (a `kill -9` between write and rename leaves them), never this process's or
+/// another live one's. Returns how many were removed. Called by [`atomic_write`] once per
+/// folder and process, so every resumed job cleans the folders it writes into.
+pub fn remove_stale_temp_files(dir: &Path) -> Result<usize> {
+    let read = match std::fs::read_dir(dir) {
+        Ok(r) => r,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(0),
+        Err(e) => return Err(GeometryError::io(dir, e)),
+    };
+    let me = std::process::id();
+    let mut removed = 0;
+    for entry in read {
+        let entry = entry.map_err(|e| GeometryError::io(dir, e))?;
+        let name = entry.file_name();
+        let Some(rest) = name.to_str().and_then(|n| n.strip_prefix(TEMP_PREFIX)) else { continue };
+        let stale = match rest.split_once('-').and_then(|(pid, _)| pid.parse::<u32>().ok()) {
+            Some(pid) => pid != me && !process_alive(pid),
+            None => entry
+                .metadata()
+                .and_then(|m| m.modified())
+                .ok()
+                .and_then(|t| t.elapsed().ok())
+                .is_some_and(|age| age > LEGACY_TEMP_AGE),
+        };
+        if stale && entry.file_type().is_ok_and(|t| t.is_file()) {
+            match std::fs::remove_file(entry.path()) {
+                Ok(()) => removed += 1,
+                // Another process cleaning the same folder got there first.
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => return Err(GeometryError::io(entry.path(), e)),
+            }
+        }
+    }
+    if removed > 0 {
+        tracing::info!("{}: removed {removed} stale temporary files of killed runs", dir.display());
+    }
+    Ok(removed)
+}
+
+/// Runs [`remove_stale_temp_files`] on `dir` the first time this process writes there.
+fn clean_once(dir: &Path) {
+    static CLEANED: std::sync::Mutex<Option<std::collections::HashSet<std::path::PathBuf>>> =
+        std::sync::Mutex::new(None);
+    let key = dir.canonicalize().unwrap_or_else(|_| dir.to_path_buf());
+    let first =
+        CLEANED.lock().map(|mut g| g.get_or_insert_with(Default::default).insert(key)).unwrap_or(false);
+    if first && let Err(e) = remove_stale_temp_files(dir) {
+        // Cleaning is a courtesy; the write itself decides success.
+        tracing::warn!("{e}");
+    }
+}
+
 /// Writes a file atomically: `fill` writes into a buffered temporary file beside `path`, which
 /// is flushed, synced and renamed to `path` when `fill` succeeds; on error nothing is left.
+/// The first write into a folder also removes the stale temporary files of killed processes
+/// there ([`remove_stale_temp_files`]).
 pub fn atomic_write<F>(path: &Path, fill: F) -> Result<()>
 where
     F: FnOnce(&mut dyn Write) -> std::io::Result<()>,
@@ -37,7 +108,9 @@ where
         _ => Path::new("."),
     };
     let io_err = |e| GeometryError::io(path, e);
-    let tmp = tempfile::Builder::new().prefix(".shapegrasp-tmp-").tempfile_in(dir).map_err(io_err)?;
+    clean_once(dir);
+    let prefix = format!("{TEMP_PREFIX}{}-", std::process::id());
+    let tmp = tempfile::Builder::new().prefix(&prefix).tempfile_in(dir).map_err(io_err)?;
     {
         let mut w = std::io::BufWriter::new(tmp.as_file());
         fill(&mut w).map_err(io_err)?;
@@ -535,5 +608,37 @@ mod tests {
                 let _ = load(&b);
             }
         }
+    }
+
+    /// Issue 19, item 12: temporary files of a process killed between write and rename stayed
+    /// in the output folder and a resume did not remove them. Now the next write into the
+    /// folder removes those of dead processes, and only those.
+    #[test]
+    fn stale_temp_files_of_dead_processes_are_removed() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        // 4e9 is above any Linux pid limit (2^22): certainly not a live process.
+        let dead = d.join(format!("{TEMP_PREFIX}4000000000-aB3xYz"));
+        let mine = d.join(format!("{TEMP_PREFIX}{}-q1w2e3", std::process::id()));
+        let live = d.join(format!("{TEMP_PREFIX}1-r4t5y6"));
+        let legacy_new = d.join(format!("{TEMP_PREFIX}Ab12Cd"));
+        let other = d.join("keep.json");
+        for f in [&dead, &mine, &live, &legacy_new, &other] {
+            std::fs::write(f, b"x").unwrap();
+        }
+        atomic_write(&d.join("out.json"), |w| w.write_all(b"{}")).unwrap();
+        assert!(!dead.exists(), "the dead process's file is removed by the first write");
+        for f in [&mine, &live, &legacy_new, &other] {
+            assert!(f.exists(), "{}", f.display());
+        }
+        assert_eq!(std::fs::read(d.join("out.json")).unwrap(), b"{}");
+        std::fs::write(&dead, b"x").unwrap();
+        assert_eq!(remove_stale_temp_files(d).unwrap(), 1);
+        assert_eq!(remove_stale_temp_files(&d.join("missing")).unwrap(), 0);
+        let names: Vec<String> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(names.iter().filter(|n| n.starts_with(TEMP_PREFIX)).count(), 3, "{names:?}");
     }
 }
