@@ -1,0 +1,249 @@
+//! Issue 19 (hardening), run as the built binary: each bad input answers with a non-zero exit
+//! and one line `error: <file or flag>: <problem>`, never a panic (exit 101) or an abort (134),
+//! and leaves no output behind.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use shapegrasp_geometry::Mesh;
+use shapegrasp_geometry::math::Vec3;
+use shapegrasp_geometry::primitives;
+
+fn repo(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(rel)
+}
+
+fn run<S: AsRef<std::ffi::OsStr>>(dir: &Path, args: &[S]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_shapegrasp")).current_dir(dir).arg("-q").args(args).output().unwrap()
+}
+
+/// The one error line of a failed run (exit 1, no panic or abort, nothing else on stderr).
+fn error_line(o: &Output) -> String {
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert_eq!(o.status.code(), Some(1), "expected exit 1: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(lines.len(), 1, "one line expected: {err}");
+    assert!(lines[0].starts_with("error: "), "{err}");
+    lines[0].to_string()
+}
+
+/// A unit cube (side 2) scaled by `scale`, written without the loader's checks.
+fn write_cube(path: &Path, scale: f32) {
+    let c = primitives::cuboid(Vec3::splat(2.0));
+    let m = Mesh { vertices: c.vertices.iter().map(|&p| p * scale).collect(), faces: c.faces };
+    shapegrasp_geometry::io::save_mesh(path, &m).unwrap();
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Item 1: `plan` and `eval shape` on a cube scaled to 1e30 panicked.
+#[test]
+fn huge_meshes_are_refused_with_the_file_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write_cube(&d.join("huge.ply"), 1e30);
+    write_cube(&d.join("cube.ply"), 0.05);
+    let huge = d.join("huge.ply");
+    let want = format!(
+        "error: {}: vertex 0 has coordinate -1e30, outside the supported range +-1e6 (metres); rescale the mesh",
+        huge.display()
+    );
+    let hand = repo("hands/dlr_hand2");
+    let plan =
+        ["plan", "--hand", s(&hand), "--mesh", s(&huge), "--out", "p.json", "--n", "2", "--chains", "4"];
+    let o = run(d, &[&plan[..], &["--steps", "4"]].concat());
+    assert_eq!(error_line(&o), want);
+    assert!(!d.join("p.json").exists());
+    let o = run(
+        d,
+        &[
+            "eval",
+            "shape",
+            "--pred",
+            s(&huge),
+            "--gt",
+            "cube.ply",
+            "--n-points",
+            "1000",
+            "--n-volume",
+            "10000",
+        ],
+    );
+    assert_eq!(error_line(&o), want);
+}
+
+/// Item 3: from about 1e13 `mesh occupancy` labelled interior points outside and exited 0.
+#[test]
+fn occupancy_of_a_huge_mesh_is_refused_not_mislabelled() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write_cube(&d.join("big.ply"), 1e13);
+    let pts = [Vec3::ZERO, Vec3::splat(0.5e13), Vec3::splat(3e13)];
+    shapegrasp_geometry::io::npy::write_points(&d.join("q.npy"), &pts).unwrap();
+    let o = run(d, &["mesh", "occupancy", "--mesh", "big.ply", "--points", "q.npy", "--out", "occ.npy"]);
+    let line = error_line(&o);
+    assert!(
+        line.starts_with("error: big.ply: vertex 0 has coordinate -1e13, outside the supported range"),
+        "{line}"
+    );
+    assert!(!d.join("occ.npy").exists());
+}
+
+/// Item 2: `--preview-tile 0` panicked after the meshes were written.
+#[test]
+fn zero_preview_tile_is_refused_before_any_object_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let o = run(
+        d,
+        &[
+            "objects",
+            "--n",
+            "1",
+            "--categories",
+            "box",
+            "--out",
+            "X",
+            "--preview",
+            "X.png",
+            "--preview-tile",
+            "0",
+        ],
+    );
+    assert_eq!(
+        error_line(&o),
+        "error: --preview-tile / --preview-cols: preview tile of 0 px: must be 1 to 4096 px"
+    );
+    assert!(!d.join("X").exists() && !d.join("X.png").exists());
+}
+
+fn write_camera(path: &Path, extra: &str, size: (u32, u32)) {
+    let text = format!(
+        r#"{{"width": {}, "height": {}, "fx": 525, "fy": 525, "cx": 319.5, "cy": 239.5{extra}}}"#,
+        size.0, size.1
+    );
+    std::fs::write(path, text).unwrap();
+}
+
+/// Item 6: a 100000x100000 camera and `--grid-resolution 5000` aborted on allocation.
+#[test]
+fn huge_images_and_grids_are_refused_before_allocating() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write_camera(&d.join("huge.json"), "", (100_000, 100_000));
+    write_cube(&d.join("cube.ply"), 0.05);
+    let o = run(d, &["render", "--mesh", "cube.ply", "--camera", "huge.json", "--out", "d.png"]);
+    assert_eq!(
+        error_line(&o),
+        "error: huge.json: camera field `height`: 100000x100000 is 10000000000 pixels, more than the 67108864 supported"
+    );
+    assert!(!d.join("d.png").exists());
+    let o = run(
+        d,
+        &["complete", "--depth", "d.png", "--camera", "c.json", "--grid-resolution", "5000", "--out", "out"],
+    );
+    assert_eq!(error_line(&o), "error: --grid-resolution 5000: must be 1 to 256");
+    assert!(!d.join("out").exists());
+}
+
+/// Items 7 and 8: misspelt camera keys fell back to defaults; an all-65535 depth image gave
+/// 307,200 object points at 65.5 m.
+#[test]
+fn camera_keys_and_depth_range_are_checked() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write_camera(&d.join("scle.json"), r#", "depth_scle": 0.0001"#, (640, 480));
+    write_camera(
+        &d.join("form.json"),
+        r#", "world_form_camera": [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]"#,
+        (640, 480),
+    );
+    write_camera(&d.join("cam.json"), "", (640, 480));
+    let depth = shapegrasp_sensor::DepthImage::from_values(640, 480, vec![65.535; 640 * 480], "t").unwrap();
+    depth.save_png(&d.join("sat.png"), 0.001).unwrap();
+    let o = run(d, &["cloud", "--depth", "sat.png", "--camera", "scle.json", "--out", "c.ply"]);
+    let line = error_line(&o);
+    assert!(
+        line.starts_with("error: scle.json: unknown camera key `depth_scle` (did you mean `depth_scale`?)"),
+        "{line}"
+    );
+    let o = run(d, &["cloud", "--depth", "sat.png", "--camera", "form.json", "--out", "c.ply"]);
+    let line = error_line(&o);
+    assert!(
+        line.contains("unknown camera key `world_form_camera` (did you mean `world_from_camera`?)"),
+        "{line}"
+    );
+    let o = run(d, &["cloud", "--depth", "sat.png", "--camera", "cam.json", "--out", "c.ply"]);
+    assert_eq!(
+        error_line(&o),
+        "error: sat.png: depth image has no reading within the camera's range 0..10 m (307200 readings outside it; \
+         set min_depth/max_depth in the camera file if they are real)"
+    );
+    assert!(!d.join("c.ply").exists());
+}
+
+/// Copies a shipped model folder into `to`.
+fn copy_model(name: &str, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(repo("models").join(name)).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
+    }
+}
+
+/// Writes `ff ff ff 7f` (a NaN) at the middle of `path`, 4-byte aligned from the end.
+fn poison_middle(path: &Path) {
+    let mut b = std::fs::read(path).unwrap();
+    let at = (b.len() / 2) & !3;
+    b[at..at + 4].copy_from_slice(&[0xff, 0xff, 0xff, 0x7f]);
+    std::fs::write(path, b).unwrap();
+}
+
+/// `grasp` with the model `gm` of the working folder, the shipped completion model and hand, and a view that
+/// is never read (the models are loaded and checked first).
+fn grasp_args(out: &str) -> Vec<String> {
+    let (c, h) = (repo("models/completion-cpu"), repo("hands/dlr_hand2"));
+    let args = ["grasp", "--model", "gm", "--completion", s(&c), "--hand", s(&h), "--depth", "d.png"];
+    [&args[..], &["--camera", "c.json", "--out", out]].concat().into_iter().map(String::from).collect()
+}
+
+/// Item 4: corrupt weights gave a constant occupancy (`complete`) or grasps 0.3 m away
+/// (`grasp`) with exit 0.
+#[test]
+fn corrupt_shipped_weights_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    copy_model("completion-cpu", &d.join("cm"));
+    poison_middle(&d.join("cm/model.bpk"));
+    let o = run(d, &["complete", "--model", "cm", "--depth", "d.png", "--camera", "c.json", "--out", "out"]);
+    let line = error_line(&o);
+    assert!(line.starts_with("error: loading model cm: cm/model.bpk: sha256 "), "{line}");
+    assert!(line.ends_with("recorded in cm/meta.json: the file is corrupt or was replaced"), "{line}");
+    assert!(!d.join("out").exists());
+    copy_model("grasp-cpu", &d.join("gm"));
+    poison_middle(&d.join("gm/stage1.bpk"));
+    let o = run(d, &grasp_args("g.json"));
+    let line = error_line(&o);
+    assert!(line.contains("gm/stage1.bpk: sha256 ") && line.contains("recorded in gm/meta.json"), "{line}");
+    assert!(!d.join("g.json").exists());
+}
+
+/// Item 9: a grasp model naming a joint the hand lacks was accepted.
+#[test]
+fn grasp_model_with_an_unknown_joint_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    copy_model("grasp-cpu", &d.join("gm"));
+    let meta = std::fs::read_to_string(d.join("gm/meta.json")).unwrap();
+    std::fs::write(d.join("gm/meta.json"), meta.replace("\"thumb_j2\"", "\"thumb_j9\"")).unwrap();
+    let o = run(d, &grasp_args("g.json"));
+    let line = error_line(&o);
+    assert!(
+        line.ends_with("gm/meta.json: joint `thumb_j9` is not a joint of hand \"dlr_hand2\" (its joints: index_j0, index_j1, index_j2, middle_j0, middle_j1, middle_j2, ring_j0, ring_j1, ring_j2, thumb_j0, thumb_j1, thumb_j2)"),
+        "{line}"
+    );
+    assert!(!d.join("g.json").exists());
+}
