@@ -85,6 +85,12 @@ proptest! {
         }
     }
 
+}
+
+proptest! {
+    // Fewer cases: each writes and decodes a PNG file (about 6 ms a case).
+    #![proptest_config(config(200))]
+
     /// A written 16-bit depth PNG with random edits and cuts: an image whose size matches its
     /// data, or an error naming the file.
     #[test]
