@@ -73,6 +73,8 @@ enum Command {
     /// Benchmark of the inference pipeline on the demo scene: median time of every stage.
     #[command(subcommand)]
     Bench(cmd::demo::BenchCmd),
+    /// Weight files of model directories with their sha256, checked against each meta.json.
+    Models(cmd::models::ModelsArgs),
 }
 
 fn main() -> ExitCode {
@@ -96,6 +98,7 @@ fn main() -> ExitCode {
         Command::Grasp(a) => cmd::grasp::run_grasp(a),
         Command::Demo(a) => cmd::demo::run(a),
         Command::Bench(cmd::demo::BenchCmd::Pipeline(a)) => cmd::demo::run_bench(a),
+        Command::Models(a) => cmd::models::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -247,3 +247,39 @@ fn grasp_model_with_an_unknown_joint_is_refused() {
     );
     assert!(!d.join("g.json").exists());
 }
+
+/// Weights you can trust: `models` lists every weight file with its sha256 and whether it
+/// matches its record; a changed file makes it exit 1 naming the file.
+#[test]
+fn models_lists_and_checks_the_weight_checksums() {
+    let o = Command::new(env!("CARGO_BIN_EXE_shapegrasp"))
+        .args(["-q", "models", s(&repo("models"))])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = String::from_utf8_lossy(&o.stdout).to_string();
+    let lines: Vec<&str> = out.lines().collect();
+    assert_eq!(lines.len(), 3, "{out}");
+    assert!(lines[0].ends_with("completion-cpu/model.bpk  207543f01e0c2e83e7918016bc1654c7190117128868b9bfc75ede6d5be57fba  verified"), "{out}");
+    assert!(
+        lines[1].ends_with(
+            "grasp-cpu/stage1.bpk  b94196317d539d88701d381dc366ff3e8df9553818464cb7435427690b034d1b  verified"
+        ),
+        "{out}"
+    );
+    assert!(
+        lines[2].ends_with(
+            "grasp-cpu/stage2.bpk  aa29b61869474e164955665be37ed3f42793c2ff9fe8d9be7f7b8e3e0d44d907  verified"
+        ),
+        "{out}"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    copy_model("grasp-cpu", &dir.path().join("gm"));
+    poison_middle(&dir.path().join("gm/stage2.bpk"));
+    let o = run(dir.path(), &["models", "gm"]);
+    assert_eq!(
+        error_line(&o),
+        "error: gm/stage2.bpk: sha256 differs from the one recorded in meta.json (1 files differ)"
+    );
+    assert!(String::from_utf8_lossy(&o.stdout).contains("gm/stage2.bpk  "));
+}

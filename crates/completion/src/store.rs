@@ -180,6 +180,43 @@ where
     write_json_with_sha256(record, &value, &map)
 }
 
+/// The checksum state of one weight file of a model directory ([`check_weights`]).
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct WeightCheck {
+    /// The weight file's name.
+    pub file: String,
+    /// Its sha256 now (lower-case hex).
+    pub sha256: String,
+    /// The sha256 recorded in the record file, if any.
+    pub recorded: Option<String>,
+}
+
+impl WeightCheck {
+    /// Whether a checksum is recorded and the file matches it.
+    pub fn verified(&self) -> bool {
+        self.recorded.as_deref() == Some(self.sha256.as_str())
+    }
+}
+
+/// The sha256 of every weight file (`*.bpk`) of the model directory `dir`, in name order, with
+/// the checksum recorded for it in `dir/meta.json` (the record of both model kinds).
+pub fn check_weights(dir: &Path) -> Result<Vec<WeightCheck>> {
+    let recorded = recorded_sha256(&dir.join("meta.json"))?;
+    let mut files: Vec<_> = std::fs::read_dir(dir)
+        .map_err(|e| CompletionError::io(dir, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_file() && p.extension().is_some_and(|x| x == "bpk"))
+        .collect();
+    files.sort();
+    files
+        .iter()
+        .map(|p| {
+            let file = file_name(p);
+            Ok(WeightCheck { sha256: file_sha256(p)?, recorded: recorded.get(&file).cloned(), file })
+        })
+        .collect()
+}
+
 /// Checks that every float parameter of `module` is finite; the error names `path` and the
 /// first parameter holding a NaN or infinity.
 pub fn check_finite<M: Module>(module: &M, path: &Path) -> Result<()> {

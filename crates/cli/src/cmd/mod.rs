@@ -9,6 +9,7 @@ pub mod grasp;
 pub mod grasp_heads;
 pub mod mesh;
 pub mod mesh_labels;
+pub mod models;
 pub mod objects;
 pub mod plan;
 pub mod sensor;
