@@ -283,3 +283,44 @@ fn models_lists_and_checks_the_weight_checksums() {
     );
     assert!(String::from_utf8_lossy(&o.stdout).contains("gm/stage2.bpk  "));
 }
+
+/// Item 13: `grasp --out ok.json --mesh-out /nonexistent/m.ply` exited 1 but left ok.json.
+/// A missing folder is refused before any work; a mesh that cannot be written (here: the path
+/// is a folder) takes the grasp file with it.
+#[test]
+fn grasp_leaves_no_output_when_the_mesh_cannot_be_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let o = run(
+        d,
+        &[
+            "grasp",
+            "--depth",
+            "d.png",
+            "--camera",
+            "c.json",
+            "--out",
+            "ok.json",
+            "--mesh-out",
+            "/nonexistent/m.ply",
+        ],
+    );
+    assert_eq!(error_line(&o), "error: /nonexistent/m.ply: folder /nonexistent does not exist");
+    assert!(!d.join("ok.json").exists());
+    // A real view (the demo's), run from the repository so the shipped models are found.
+    let demo = d.join("demo");
+    let o = run(&repo(""), &["demo", "--out", s(&demo)]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::create_dir(d.join("m.ply")).unwrap();
+    let (depth, camera, out) = (demo.join("depth.png"), demo.join("camera.json"), d.join("ok.json"));
+    let args =
+        ["grasp", "--depth", s(&depth), "--camera", s(&camera), "--n", "50", "--top", "5", "--out", s(&out)];
+    let o = run(&repo(""), &[&args[..], &["--mesh-out", s(&d.join("m.ply"))]].concat());
+    let line = error_line(&o);
+    assert!(line.starts_with(&format!("error: {}: ", d.join("m.ply").display())), "{line}");
+    assert!(!out.exists(), "no grasp file without its mesh");
+    // The same run with a writable mesh path writes both.
+    let o = run(&repo(""), &[&args[..], &["--mesh-out", s(&d.join("mesh.ply"))]].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.is_file() && d.join("mesh.ply").is_file());
+}

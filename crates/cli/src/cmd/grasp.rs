@@ -745,6 +745,15 @@ pub fn load_grasp_model(dir: &Path, hand: &Hand) -> Result<GraspPredictor> {
 
 /// Runs `grasp`.
 pub fn run_grasp(a: GraspArgs) -> Result<()> {
+    // Output folders checked before any work, so that a bad --mesh-out fails before --out is
+    // written (issue 19, item 13).
+    for p in std::iter::once(&a.out).chain(a.mesh_out.as_ref()) {
+        if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty())
+            && !dir.is_dir()
+        {
+            bail!("{}: folder {} does not exist", p.display(), dir.display());
+        }
+    }
     let t = Instant::now();
     let (cm, gm, hand) = load_models(&a.completion, &a.model, &a.hand)?;
     let load_s = t.elapsed().as_secs_f64();
@@ -765,8 +774,10 @@ pub fn run_grasp(a: GraspArgs) -> Result<()> {
     if let Some(m) = &a.mesh_out {
         if run.completion.mesh.faces.is_empty() {
             tracing::warn!("the completion is empty: {} not written", m.display());
-        } else {
-            shapegrasp_geometry::io::save_mesh(m, &run.completion.mesh)?;
+        } else if let Err(e) = shapegrasp_geometry::io::save_mesh(m, &run.completion.mesh) {
+            // One run, one outcome: no grasp file without the mesh that was asked for.
+            let _ = std::fs::remove_file(&a.out);
+            return Err(e.into());
         }
     }
     let line: Vec<String> = run.timings.iter().map(|(k, v)| format!("{k} {v:.3}")).collect();
