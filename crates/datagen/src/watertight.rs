@@ -85,6 +85,49 @@ impl Default for WatertightOptions {
     }
 }
 
+impl WatertightOptions {
+    /// Checks every setting; the message names the first bad one, its value and the allowed
+    /// range (it used to print the whole options struct).
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        let o = self;
+        let bad = |name: &str, value: String, need: &str| Err(format!("option {name} = {value}: {need}"));
+        if !(16..=1024).contains(&o.resolution) {
+            return bad("resolution", o.resolution.to_string(), "must be 16 to 1024");
+        }
+        if o.views == 0 {
+            return bad("views", "0".into(), "must be at least 1");
+        }
+        if !o.margin_voxels.is_finite() {
+            return bad("margin_voxels", o.margin_voxels.to_string(), "must be finite");
+        }
+        if !(o.truncation_voxels.is_finite() && o.truncation_voxels > 0.0) {
+            return bad("truncation_voxels", o.truncation_voxels.to_string(), "must be finite and positive");
+        }
+        if !(o.depth_offset_voxels.is_finite() && o.depth_offset_voxels >= 0.0) {
+            return bad("depth_offset_voxels", o.depth_offset_voxels.to_string(), "must be finite and >= 0");
+        }
+        if !o.decimate_fraction.is_finite() {
+            return bad("decimate_fraction", o.decimate_fraction.to_string(), "must be finite");
+        }
+        if !(o.decimate_error.is_finite() && o.decimate_error >= 0.0) {
+            return bad("decimate_error", o.decimate_error.to_string(), "must be finite and >= 0");
+        }
+        if !(o.min_component_area.is_finite() && (0.0..1.0).contains(&o.min_component_area)) {
+            return bad("min_component_area", o.min_component_area.to_string(), "must be in [0, 1)");
+        }
+        // The object must fit between the margins: 2 margins below half the grid.
+        let margin = o.margin_voxels.max(o.depth_offset_voxels + 2.0);
+        if 2.0 * margin >= (o.resolution - 1) as f32 / 2.0 {
+            return bad(
+                "margin_voxels",
+                margin.to_string(),
+                &format!("too wide for resolution {} (need 4 x margin < resolution - 1)", o.resolution),
+            );
+        }
+        Ok(())
+    }
+}
+
 /// The result of [`make_watertight`].
 #[derive(Clone, Debug)]
 pub struct Watertight {
@@ -214,22 +257,7 @@ fn check(mesh: &Mesh, o: &WatertightOptions) -> Result<()> {
     if !(ext.is_finite() && ext > 0.0) {
         return Err(invalid("mesh has a zero-size bounding box"));
     }
-    let ok = (16..=1024).contains(&o.resolution)
-        && o.views >= 1
-        && o.margin_voxels.is_finite()
-        && o.truncation_voxels.is_finite()
-        && o.truncation_voxels > 0.0
-        && o.depth_offset_voxels.is_finite()
-        && o.depth_offset_voxels >= 0.0
-        && o.decimate_fraction.is_finite()
-        && o.decimate_error.is_finite()
-        && o.decimate_error >= 0.0
-        && o.min_component_area.is_finite()
-        && (0.0..1.0).contains(&o.min_component_area);
-    let margin = o.margin_voxels.max(o.depth_offset_voxels + 2.0);
-    if !ok || 2.0 * margin >= (o.resolution - 1) as f32 / 2.0 {
-        return Err(invalid(&format!("bad options {o:?}")));
-    }
+    o.validate().map_err(|m| invalid(&m))?;
     Ok(())
 }
 
@@ -628,5 +656,27 @@ mod tests {
         let cube = primitives::cuboid(Vec3::ONE);
         assert!(make_watertight(&cube, &WatertightOptions { resolution: 8, ..o }).is_err());
         assert!(make_watertight(&cube, &WatertightOptions { views: 0, ..o }).is_err());
+    }
+
+    /// Issue 19, item 14: `--resolution 1` was answered with a dump of the options struct; the
+    /// message now names the option, its value and the allowed range.
+    #[test]
+    fn bad_options_are_named() {
+        let o = WatertightOptions::default();
+        let cube = primitives::cuboid(Vec3::ONE);
+        let msg = |w: WatertightOptions| make_watertight(&cube, &w).unwrap_err().to_string();
+        assert_eq!(
+            msg(WatertightOptions { resolution: 1, ..o }),
+            "watertight conversion: option resolution = 1: must be 16 to 1024"
+        );
+        assert_eq!(
+            msg(WatertightOptions { truncation_voxels: f32::NAN, ..o }),
+            "watertight conversion: option truncation_voxels = NaN: must be finite and positive"
+        );
+        assert_eq!(
+            msg(WatertightOptions { resolution: 16, margin_voxels: 4.0, ..o }),
+            "watertight conversion: option margin_voxels = 4: too wide for resolution 16 (need 4 x margin < resolution - 1)"
+        );
+        assert!(o.validate().is_ok());
     }
 }
