@@ -76,6 +76,8 @@ enum Command {
     /// Benchmark of the inference pipeline on the demo scene: median time of every stage.
     #[command(subcommand)]
     Bench(cmd::demo::BenchCmd),
+    /// Weight files of model directories with their sha256, checked against each meta.json.
+    Models(cmd::models::ModelsArgs),
 }
 
 fn main() -> ExitCode {
@@ -100,6 +102,7 @@ fn main() -> ExitCode {
         Command::Demo(a) => cmd::demo::run(a),
         Command::Sim(a) => cmd::sim::run(a),
         Command::Bench(cmd::demo::BenchCmd::Pipeline(a)) => cmd::demo::run_bench(a),
+        Command::Models(a) => cmd::models::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

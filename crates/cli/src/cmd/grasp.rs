@@ -539,9 +539,8 @@ fn record_of(
 ) -> Result<GraspRecord> {
     let mut q = hand.pregrasp.clone();
     for (name, v) in meta.joint_names.iter().zip(&g.joints) {
-        if let Some(i) = hand.dof_index(name) {
-            q[i] = *v;
-        }
+        let i = hand.dof_index(name).with_context(|| format!("hand {} has no joint `{name}`", hand.name))?;
+        q[i] = *v;
     }
     hand.clamp(&mut q);
     let pose = g.pose();
@@ -759,21 +758,22 @@ pub fn load_models(
 /// Loads a grasp model directory and checks it was trained for `hand`.
 pub fn load_grasp_model(dir: &Path, hand: &Hand) -> Result<GraspPredictor> {
     let g = GraspPredictor::load(dir).with_context(|| format!("loading grasp model {}", dir.display()))?;
-    if g.meta().dof != hand.dof() || g.meta().hand != hand.name {
-        bail!(
-            "grasp model {} was trained for hand {} ({} dof), not {} ({} dof)",
-            dir.display(),
-            g.meta().hand,
-            g.meta().dof,
-            hand.name,
-            hand.dof()
-        );
-    }
+    let joints: Vec<&str> = hand.dofs.iter().map(|d| d.name.as_str()).collect();
+    g.meta().check_hand(&hand.name, &joints, &dir.join(shapegrasp_grasp_net::data::META_FILE))?;
     Ok(g)
 }
 
 /// Runs `grasp`.
 pub fn run_grasp(a: GraspArgs) -> Result<()> {
+    // Output folders checked before any work, so that a bad --mesh-out fails before --out is
+    // written (issue 19, item 13).
+    for p in std::iter::once(&a.out).chain(a.mesh_out.as_ref()) {
+        if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty())
+            && !dir.is_dir()
+        {
+            bail!("{}: folder {} does not exist", p.display(), dir.display());
+        }
+    }
     let t = Instant::now();
     let (cm, gm, hand) = load_models(&a.completion, &a.model, &a.hand)?;
     let load_s = t.elapsed().as_secs_f64();
@@ -794,8 +794,10 @@ pub fn run_grasp(a: GraspArgs) -> Result<()> {
     if let Some(m) = &a.mesh_out {
         if run.completion.mesh.faces.is_empty() {
             tracing::warn!("the completion is empty: {} not written", m.display());
-        } else {
-            shapegrasp_geometry::io::save_mesh(m, &run.completion.mesh)?;
+        } else if let Err(e) = shapegrasp_geometry::io::save_mesh(m, &run.completion.mesh) {
+            // One run, one outcome: no grasp file without the mesh that was asked for.
+            let _ = std::fs::remove_file(&a.out);
+            return Err(e.into());
         }
     }
     let line: Vec<String> = run.timings.iter().map(|(k, v)| format!("{k} {v:.3}")).collect();
