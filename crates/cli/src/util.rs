@@ -61,7 +61,7 @@ pub fn check_outputs<'a>(paths: impl IntoIterator<Item = &'a Path>) -> Result<()
     for p in paths {
         let dir = p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
         if !dir.is_dir() {
-            bail!("{}: the folder {} does not exist", p.display(), dir.display());
+            bail!("{}: folder {} does not exist", p.display(), dir.display());
         }
         if p.is_dir() {
             bail!("{}: is a folder, not a file", p.display());

@@ -16,6 +16,8 @@ use crate::store;
 
 /// File name of the configuration in a model directory.
 pub const CONFIG_FILE: &str = "config.json";
+/// File name of a model's weight checksums (`{"sha256": {"model.bpk": hex}}`).
+pub const META_FILE: &str = "meta.json";
 /// File name of the weights in a model directory.
 pub const WEIGHTS_FILE: &str = "model.bpk";
 
@@ -89,7 +91,9 @@ impl CompletionModel {
         let config = store::read_required(&dir.join(CONFIG_FILE), "model configuration")?;
         // A bad configuration is reported before missing weights.
         Self::parse_config(dir, &config)?;
-        let weights = store::read_required(&dir.join(WEIGHTS_FILE), "model weights")?;
+        let weights_path = dir.join(WEIGHTS_FILE);
+        let weights = store::read_required(&weights_path, "model weights")?;
+        store::verify_sha256(&weights, &weights_path, &dir.join(META_FILE))?;
         Self::from_bytes(dir, &config, weights, device)
     }
 
@@ -113,11 +117,16 @@ impl CompletionModel {
         Self::load_on(dir, &Device::flex())
     }
 
-    /// Writes `dir/config.json` and `dir/model.bpk` (atomically, creating `dir`).
+    /// Writes `dir/config.json`, `dir/model.bpk` and `dir/meta.json` with the weights' sha256
+    /// (atomically per file, creating `dir`).
     pub fn save(&self, dir: &Path) -> Result<()> {
         std::fs::create_dir_all(dir).map_err(|e| CompletionError::io(dir, e))?;
         store::write_json(&dir.join(CONFIG_FILE), &self.config)?;
-        store::save_module(&self.net, &dir.join(WEIGHTS_FILE))
+        let sha = store::save_module(&self.net, &dir.join(WEIGHTS_FILE))?;
+        store::write_json(
+            &dir.join(META_FILE),
+            &serde_json::json!({ store::SHA256_KEY: { WEIGHTS_FILE: sha } }),
+        )
     }
 
     /// The architecture.

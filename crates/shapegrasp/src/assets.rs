@@ -154,12 +154,18 @@ pub fn locate_hand(given: Option<&Path>) -> Result<Found> {
 
 /// Loads a completion model (see the module documentation for where it is looked for).
 pub fn load_completion(given: Option<&Path>) -> Result<CompletionModel> {
+    load_completion_as(given, "completion model")
+}
+
+/// As [`load_completion`], errors saying "loading `label` ..." (`complete` calls its only model
+/// just "model").
+pub fn load_completion_as(given: Option<&Path>, label: &str) -> Result<CompletionModel> {
     let found = locate_completion(given)?;
     let model = match &found {
         Found::Path(p) => CompletionModel::load(p),
         Found::Bundled(_) => bundled::completion(),
     };
-    model.with_context(|| format!("loading completion model {found}"))
+    model.with_context(|| format!("loading {label} {found}"))
 }
 
 /// Loads a hand (see the module documentation for where it is looked for).
@@ -180,15 +186,16 @@ pub fn load_grasp(given: Option<&Path>, hand: &Hand) -> Result<GraspPredictor> {
         Found::Bundled(_) => bundled::grasp(),
     }
     .with_context(|| format!("loading grasp model {found}"))?;
-    if model.meta().dof != hand.dof() || model.meta().hand != hand.name {
-        return Err(Error::invalid(format!(
-            "grasp model {found} was trained for hand {} ({} dof), not {} ({} dof)",
-            model.meta().hand,
-            model.meta().dof,
-            hand.name,
-            hand.dof()
-        )));
-    }
+    // The model's joints must be the hand's, by name: a joint the hand lacks would keep its
+    // pre-grasp value silently.
+    let joints: Vec<&str> = hand.dofs.iter().map(|d| d.name.as_str()).collect();
+    let meta = match &found {
+        Found::Path(p) => p.join(shapegrasp_grasp_net::data::META_FILE),
+        Found::Bundled(n) => {
+            Path::new("<built-in>/models").join(n).join(shapegrasp_grasp_net::data::META_FILE)
+        }
+    };
+    model.meta().check_hand(&hand.name, &joints, &meta)?;
     Ok(model)
 }
 

@@ -112,6 +112,12 @@ pub struct CompletionReport {
 /// The top grasps checked on the true mesh.
 #[derive(Serialize, Clone, Debug)]
 pub struct GraspReport {
+    /// Written grasps executed in the simulator on the true mesh.
+    pub simulated: usize,
+    /// How many of them lifted it.
+    pub lifted: usize,
+    /// Whether the best written grasp lifted the object.
+    pub top1_lifted: bool,
     /// Poses sampled.
     pub predicted: usize,
     /// Grasps checked.
@@ -165,6 +171,10 @@ pub struct Demo {
     pub picture_size: (u32, u32),
     /// Time of the picture, s.
     pub picture_s: f64,
+    /// Mass of the simulated object (kg) and the friction coefficient of the simulation.
+    pub sim_object: (f32, f32),
+    /// Time of the simulation, s.
+    pub sim_s: f64,
 }
 
 impl Demo {
@@ -253,6 +263,18 @@ impl Demo {
         );
         let _ = writeln!(
             w,
+            "  in physics (rapier3d, true mesh, {:.2} kg, friction {}): {} of the {} written grasps lift the {} \
+             (best-ranked grasp: {}) [{:.2} s]",
+            self.sim_object.0,
+            self.sim_object.1,
+            r.lifted,
+            r.simulated,
+            s.category.name(),
+            if r.top1_lifted { "lifts it" } else { "drops it" },
+            self.sim_s
+        );
+        let _ = writeln!(
+            w,
             "  wrote depth.png, depth_preview.png, camera.json, cloud.ply, mesh.ply, gt_mesh.ply, grasps.json, \
          scene.png, report.json"
         );
@@ -293,8 +315,26 @@ pub fn run(o: &DemoOptions) -> Result<Demo> {
     let written_free: Vec<bool> =
         run.grasps.grasps.iter().map(|r| record_collision_free(hand, &truth, r)).collect::<Result<_, _>>()?;
     let eval_s = t.elapsed().as_secs_f64();
+    // The written grasps executed in physics on the true mesh (default simulation settings).
+    let t = Instant::now();
+    let sim_params = shapegrasp_sim::SimParams::default();
+    let sim_object = shapegrasp_sim::SimObject::new(&scene.truth, "demo object", &sim_params)?;
+    let executions: Vec<shapegrasp_sim::Execution> = (run.grasps.grasps.iter().enumerate())
+        .map(|(i, r)| shapegrasp_sim::Execution::from_record(hand, r, i))
+        .collect::<Result<_, _>>()?;
+    let trials = shapegrasp_sim::simulate_all(
+        hand,
+        &shapegrasp_sim::Scene::new(&sim_object),
+        &executions,
+        &sim_params,
+    )?;
+    let sim_s = t.elapsed().as_secs_f64();
+    let lifted = trials.iter().filter(|t| t.lifted()).count();
     let k = checks.len().max(1) as f64;
     let grasps = GraspReport {
+        simulated: trials.len(),
+        lifted,
+        top1_lifted: trials.first().is_some_and(|t| t.lifted()),
         predicted: n,
         verified: checks.len(),
         force_closure_rate: checks.iter().filter(|(v, _)| v.epsilon > 0.0).count() as f64 / k,
@@ -333,6 +373,8 @@ pub fn run(o: &DemoOptions) -> Result<Demo> {
         picture,
         picture_size: (w * panels, h),
         picture_s,
+        sim_object: (sim_object.mass.mass(), sim_params.friction),
+        sim_s,
     })
 }
 

@@ -65,6 +65,9 @@ pub enum Error {
     /// Procedural objects.
     #[error(transparent)]
     Objects(#[from] ObjectsError),
+    /// The physics simulation.
+    #[error(transparent)]
+    Sim(#[from] shapegrasp_sim::SimError),
 }
 
 impl Error {

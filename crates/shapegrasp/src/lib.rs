@@ -58,3 +58,4 @@ pub use shapegrasp_hand as hand;
 pub use shapegrasp_objects as objects;
 pub use shapegrasp_planner as planner;
 pub use shapegrasp_sensor as sensor;
+pub use shapegrasp_sim as sim;

@@ -206,9 +206,8 @@ impl GraspPipeline {
         options: PipelineOptions,
     ) -> Result<Self> {
         options.validate()?;
-        if predictor.meta().dof != hand.dof() || predictor.meta().hand != hand.name {
-            bail!("the grasp model was trained for hand {}, not {}", predictor.meta().hand, hand.name);
-        }
+        let joints: Vec<&str> = hand.dofs.iter().map(|d| d.name.as_str()).collect();
+        predictor.meta().check_hand(&hand.name, &joints, std::path::Path::new("grasp model meta.json"))?;
         Ok(Self { completion, predictor, hand, options, load_s: None })
     }
 
@@ -342,7 +341,9 @@ impl GraspPipeline {
         }
         predicted.truncate(opts.top);
         let meta = self.predictor.meta();
-        let mut records: Vec<GraspRecord> = predicted.iter().map(|g| record_of(hand, meta, g)).collect();
+        let postures = shapegrasp_planner::verify::known_postures(hand, known);
+        let mut records: Vec<GraspRecord> =
+            predicted.iter().map(|g| record_of(hand, meta, g, table_z, &postures)).collect();
         let mut verified = Vec::new();
         if let Some(planner) = &planner {
             let t = Instant::now();
@@ -385,7 +386,16 @@ pub fn poses(predicted: &[PredictedGrasp]) -> Vec<Pose> {
 
 /// A predicted grasp as a grasp-file record (predicted joints and quality; `epsilon` 0 and no
 /// contacts until verified). Joints the model does not predict keep the hand's pre-grasp value.
-pub fn record_of(hand: &Hand, meta: &GraspMeta, g: &PredictedGrasp) -> GraspRecord {
+/// Its execution plan: the pre-grasp posture among `known` nearest the predicted joints,
+/// pre-shaped over the table (`table_z`) as the planner would close from it, and the hand's
+/// approach axis at the predicted pose.
+pub fn record_of(
+    hand: &Hand,
+    meta: &GraspMeta,
+    g: &PredictedGrasp,
+    table_z: Option<f32>,
+    known: &[usize],
+) -> GraspRecord {
     let mut q = hand.pregrasp.clone();
     for (name, v) in meta.joint_names.iter().zip(&g.joints) {
         if let Some(i) = hand.dof_index(name) {
@@ -393,14 +403,21 @@ pub fn record_of(hand: &Hand, meta: &GraspMeta, g: &PredictedGrasp) -> GraspReco
         }
     }
     hand.clamp(&mut q);
+    let pose = g.pose();
+    let posture = &hand.postures[shapegrasp_planner::verify::nearest_posture_among(hand, &q, known)];
+    let clearance = 2.0 * shapegrasp_planner::plan::PlanParams::default().close.touch_tolerance;
+    let open = shapegrasp_planner::plan::preshape_over_table(hand, &posture.q, &pose, table_z, clearance);
     GraspRecord {
         position: g.position.to_array(),
         orientation: g.orientation.normalize().to_array(),
         joints: hand.joint_map(&q).into_iter().collect(),
+        pregrasp: Some(hand.joint_map(&open).into_iter().collect()),
+        approach: Some(hand.approach_world(&pose).normalize().to_array()),
         epsilon: 0.0,
         quality: g.quality as f64,
         volume: None,
         robust: None,
+        sim_success: None,
         contacts: Vec::new(),
     }
 }

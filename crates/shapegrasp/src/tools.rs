@@ -342,6 +342,11 @@ pub fn make_objects(o: &ObjectsOptions, progress: crate::eval::Progress) -> Resu
         bail!("n = 0: at least one object");
     }
     let cats = parse_categories(&o.categories)?;
+    if o.preview.is_some() {
+        // Before any object is written: a bad layout must leave nothing behind.
+        preview::check_layout(o.preview_cols.max(1), o.preview_tile)
+            .with_context(|| "--preview-tile / --preview-cols".to_string())?;
+    }
     std::fs::create_dir_all(&o.out).map_err(|e| shapegrasp_geometry::GeometryError::io(&o.out, e))?;
     let opts = MeshOptions { target_triangles: o.triangles, ..MeshOptions::default() };
     let done = AtomicUsize::new(0);

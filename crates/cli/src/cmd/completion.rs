@@ -145,8 +145,8 @@ pub struct CompleteArgs {
     /// and Chamfer (0.604 vs 0.605 x10) at 4x the time (docs/RESULTS.md).
     #[arg(long, default_value_t = 64, value_parser = resolution)]
     resolution: usize,
-    /// Resolution of the dense probability grid written to occupancy.npy.
-    #[arg(long, default_value_t = 32, value_parser = positive)]
+    /// Resolution of the dense probability grid written to occupancy.npy (1 to 256).
+    #[arg(long, default_value_t = 32)]
     grid_resolution: usize,
     /// Occupancy probability of the surface.
     #[arg(long, default_value_t = 0.5, value_parser = probability)]
@@ -161,8 +161,13 @@ pub struct CompleteArgs {
 
 /// Runs `complete`.
 pub fn run_complete(a: CompleteArgs) -> Result<()> {
+    // Checked before anything is loaded or allocated: 5000^3 query points aborted the process
+    // on a failed allocation (issue 19); 256^3 is ~200 MB of points and probabilities.
+    if !(1..=256).contains(&a.grid_resolution) {
+        anyhow::bail!("--grid-resolution {}: must be 1 to 256", a.grid_resolution);
+    }
     let t0 = Instant::now();
-    let model = assets::load_completion(a.model.as_deref())?;
+    let model = assets::load_completion_as(a.model.as_deref(), "model")?;
     let load_s = t0.elapsed().as_secs_f64();
     let t = Instant::now();
     let view = View::load(&a.depth, &a.camera)?;
@@ -213,6 +218,11 @@ pub struct CaseArgs {
 }
 
 impl CaseArgs {
+    /// The dataset, split, mesh folder and limit, for evaluations that make their own views.
+    pub fn parts(&self) -> (Option<&std::path::Path>, &str, Option<&std::path::Path>, Option<usize>) {
+        (self.data.as_deref(), &self.split, self.meshes.as_deref(), self.limit)
+    }
+
     /// The facade's case options.
     pub fn options(&self, views: usize, seed: u64) -> CaseOptions {
         let source = match (&self.data, &self.meshes) {
@@ -265,7 +275,7 @@ pub struct EvalCompletionArgs {
 pub fn run_eval(a: EvalCompletionArgs) -> Result<()> {
     util::check_outputs(a.out.as_deref())?;
     let found = assets::locate_completion(a.model.as_deref())?;
-    let model = assets::load_completion(a.model.as_deref())?;
+    let model = assets::load_completion_as(a.model.as_deref(), "model")?;
     let o = CompletionEvalOptions {
         cases: a.cases.options(a.views, a.seed),
         complete: CompleteOptions { resolution: a.resolution, ..Default::default() },

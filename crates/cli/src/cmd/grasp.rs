@@ -13,6 +13,8 @@ use shapegrasp::{GraspPipeline, ModelPaths, PipelineOptions, View};
 
 use crate::args::{HandArgs, KeepGoing, job_policy, positive, resolution};
 use crate::cmd::completion::{CaseArgs, skipped_policy};
+use crate::cmd::eval_sim::{SimEval, System};
+use crate::cmd::sim::SimFlags;
 use crate::util;
 
 /// Arguments of `data grasp-train`.
@@ -227,10 +229,43 @@ pub struct EvalGraspArgs {
     /// Write the report (summary and per-view rows) as JSON here.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// The paper's protocol in physics instead: each object grasped --rotations times, turned
+    /// randomly about the up axis, one Kinect view each; the --top best grasps of every
+    /// --systems system executed in the simulator on the true mesh; top-1 and top-K success per
+    /// object and overall (--views is ignored; --pool is the verify-pool system's pool).
+    #[arg(long)]
+    sim: bool,
+    /// With --sim: grasps of each object, each with a random turn about the up axis.
+    #[arg(long, default_value_t = 10)]
+    rotations: usize,
+    /// With --sim: the systems to execute (comma-separated).
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [System::Network, System::Verify, System::VerifyPool, System::Plan])]
+    systems: Vec<System>,
+    #[command(flatten)]
+    sim_flags: SimFlags,
 }
 
 /// Runs `eval grasp`.
 pub fn run_eval(a: EvalGraspArgs) -> Result<()> {
+    if a.sim {
+        let (data, split, meshes, limit) = a.cases.parts();
+        return crate::cmd::eval_sim::run(SimEval {
+            models: &a.models,
+            data,
+            split,
+            meshes,
+            limit,
+            rotations: a.rotations,
+            n: a.n,
+            top: a.top,
+            pool: if a.pool == 0 { 50 } else { a.pool },
+            resolution: a.resolution,
+            seed: a.seed,
+            systems: a.systems.clone(),
+            params: a.sim_flags.params()?,
+            out: a.out.as_deref(),
+        });
+    }
     util::check_outputs(a.out.as_deref())?;
     let pipeline = GraspPipeline::new(PipelineOptions { models: a.models.clone(), ..Default::default() })?;
     let o = GraspEvalOptions {
