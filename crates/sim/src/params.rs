@@ -12,8 +12,10 @@ pub struct SimParams {
     /// Time step (default 1/240 s). Fingers are centimetres thick and move at most a few
     /// decimetres per second, so a step moves a link by about a millimetre.
     pub dt: f32,
-    /// Velocity iterations of rapier's solver per step (default 8): the hand is a chain of four
-    /// bodies per finger, whose joints stay stiff only with more than rapier's default 4.
+    /// Solver iterations (substeps) of rapier per step (default 32). Each finger is a chain of
+    /// impulse joints whose grip converges only with many: on 12 procedural objects the share
+    /// of the planner's grasps that lift was 62 / 72 / 75 / 76 % at 8 / 16 / 32 iterations / 16
+    /// at half the step (docs/SIM.md).
     pub solver_iterations: usize,
     /// Gravity (m/s^2, along world -z; default 9.81).
     pub gravity: f32,
@@ -29,8 +31,10 @@ pub struct SimParams {
     pub min_mass: f32,
     /// Heaviest object (kg, default 0.5).
     pub max_mass: f32,
-    /// Density of the hand's links (kg/m^3, default 1000; gravity does not act on the hand, the
-    /// mass only sets how the links respond to contact and motor forces).
+    /// Density of the hand's links (kg/m^3, default 5000: about 0.3 kg per proximal link of the
+    /// DLR hand; gravity does not act on the hand). Light links against the object make
+    /// rapier's joint chains converge slowly: at 16 iterations 1000 kg/m^3 lifted 54 % of the
+    /// planner's grasps, 5000 lifted 72 % and 20000 73 %.
     pub hand_density: f32,
     /// Stiffness of the joint position motors (N m/rad, default 20): with the squeeze below a
     /// closed finger presses with about its effort limit.
@@ -86,14 +90,14 @@ impl Default for SimParams {
     fn default() -> Self {
         Self {
             dt: 1.0 / 240.0,
-            solver_iterations: 8,
+            solver_iterations: 32,
             gravity: 9.81,
             friction: 0.6,
             table_friction: 0.5,
             density: 500.0,
             min_mass: 0.05,
             max_mass: 0.5,
-            hand_density: 1000.0,
+            hand_density: 5000.0,
             stiffness: 20.0,
             damping: 0.5,
             default_effort: 5.0,

@@ -94,7 +94,9 @@ fn friction_decides_whether_a_heavy_can_slips_out() {
     let mesh = can();
     let grasp = power_grasp(&hand, &mesh);
     let run = |mu: f32| {
-        let p = SimParams { friction: mu, density: 5000.0, ..SimParams::default() };
+        // A light squeeze (0.1 rad, 2 N m per joint): the grip presses with a few newtons, so
+        // whether the can stays depends on the friction.
+        let p = SimParams { friction: mu, density: 5000.0, squeeze: 0.1, ..SimParams::default() };
         let object = SimObject::new(&mesh, "can", &p).unwrap();
         assert!((object.mass.mass() - 0.5).abs() < 1e-6);
         simulate(&hand, &Scene::new(&object), &grasp, &p).unwrap()
