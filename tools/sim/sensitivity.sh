@@ -26,7 +26,7 @@ run() { # label, flags...
 }
 echo "| setting | top-1 success ($n objects) | all planner grasps ($((n * 10)) at most) |"
 echo "|---|---|---|"
-run "defaults (friction 0.6, squeeze 0.3 rad, 500 kg/m^3, dt 1/240 s)"
+run "defaults (friction 0.6, squeeze 0.3 rad, 500 kg/m^3, dt 1/240 s, 32 iterations)"
 run "friction 0.3" --sim-friction 0.3
 run "friction 1.0" --sim-friction 1.0
 run "squeeze 0.1 rad" --sim-squeeze 0.1
@@ -37,5 +37,7 @@ run "dt 1/480 s" --sim-dt 0.0020833
 run "dt 1/120 s" --sim-dt 0.0083333
 run "contacts 100 Hz" --sim-contact-frequency 100
 run "stiffness 10 N m/rad" --sim-stiffness 10
+run "16 solver iterations" --sim-iterations 16
+run "finger links 1000 kg/m^3" --sim-hand-density 1000
 run "stiffness 40 N m/rad" --sim-stiffness 40
 run "with disturbance" --disturb
