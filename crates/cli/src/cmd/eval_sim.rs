@@ -215,53 +215,74 @@ pub fn run(e: SimEval) -> Result<()> {
                     continue;
                 }
             };
-            let object = SimObject::new(&world, name, &e.params)?;
-            let sim_scene = Scene::new(&object);
-            for &system in &systems {
-                let t = Instant::now();
-                let file: GraspFile = match system {
-                    System::Plan | System::PlanSim => {
-                        let params = PlanParams {
-                            num_grasps: e.top,
-                            chains: (e.top * 12).div_ceil(5).max(8),
-                            ..PlanParams::default()
-                        };
-                        let mut file = plan_object(&world, Some(0.0), hand, &params, scene_seed)
-                            .with_context(|| format!("planning on {name}"))?
-                            .file;
-                        if system == System::PlanSim {
-                            rank_by_simulation(hand, &world, name, Some(0.0), &mut file, &e.params, 0.02)?;
+            // One failing scene (a degenerate mesh for the simulator, an empty completion under
+            // --verify) is reported and skipped; the others still count.
+            let scene_rows = (|| -> Result<Vec<Row>> {
+                let mut out = Vec::new();
+                let object = SimObject::new(&world, name, &e.params)?;
+                let sim_scene = Scene::new(&object);
+                for &system in &systems {
+                    let t = Instant::now();
+                    let file: GraspFile = match system {
+                        System::Plan | System::PlanSim => {
+                            let params = PlanParams {
+                                num_grasps: e.top,
+                                chains: (e.top * 12).div_ceil(5).max(8),
+                                ..PlanParams::default()
+                            };
+                            let mut file = plan_object(&world, Some(0.0), hand, &params, scene_seed)
+                                .with_context(|| format!("planning on {name}"))?
+                                .file;
+                            if system == System::PlanSim {
+                                rank_by_simulation(
+                                    hand,
+                                    &world,
+                                    name,
+                                    Some(0.0),
+                                    &mut file,
+                                    &e.params,
+                                    0.02,
+                                )?;
+                            }
+                            file
                         }
-                        file
-                    }
-                    _ => {
-                        let opts = PipelineOptions {
-                            n: e.n,
-                            top: e.top,
-                            verify: system != System::Network,
-                            pool: if system == System::VerifyPool { e.pool } else { 0 },
-                            resolution: e.resolution,
-                            seed: scene_seed,
-                            ..PipelineOptions::default()
-                        };
-                        pipeline.grasp_cloud_with(cloud.clone(), table_z, &opts)?.grasps
-                    }
-                };
-                let seconds = t.elapsed().as_secs_f64();
-                let grasps = executions(hand, &file, e.top)?;
-                let trials = simulate_all(hand, &sim_scene, &grasps, &e.params)?;
-                let lifted = trials.iter().filter(|t| t.lifted()).count();
-                rows.push(Row {
-                    object: name.clone(),
-                    rotation: k,
-                    angle,
-                    system,
-                    grasps: trials.len(),
-                    top1: trials.first().is_some_and(|t| t.lifted()),
-                    topk: if trials.is_empty() { 0.0 } else { lifted as f64 / trials.len() as f64 },
-                    outcomes: trials.iter().map(|t| t.outcome).collect(),
-                    seconds,
-                });
+                        _ => {
+                            let opts = PipelineOptions {
+                                n: e.n,
+                                top: e.top,
+                                verify: system != System::Network,
+                                pool: if system == System::VerifyPool { e.pool } else { 0 },
+                                resolution: e.resolution,
+                                seed: scene_seed,
+                                ..PipelineOptions::default()
+                            };
+                            pipeline.grasp_cloud_with(cloud.clone(), table_z, &opts)?.grasps
+                        }
+                    };
+                    let seconds = t.elapsed().as_secs_f64();
+                    let grasps = executions(hand, &file, e.top)?;
+                    let trials = simulate_all(hand, &sim_scene, &grasps, &e.params)?;
+                    let lifted = trials.iter().filter(|t| t.lifted()).count();
+                    out.push(Row {
+                        object: name.clone(),
+                        rotation: k,
+                        angle,
+                        system,
+                        grasps: trials.len(),
+                        top1: trials.first().is_some_and(|t| t.lifted()),
+                        topk: if trials.is_empty() { 0.0 } else { lifted as f64 / trials.len() as f64 },
+                        outcomes: trials.iter().map(|t| t.outcome).collect(),
+                        seconds,
+                    });
+                }
+                Ok(out)
+            })();
+            match scene_rows {
+                Ok(r) => rows.extend(r),
+                Err(err) => {
+                    tracing::warn!("{name} turn {k}: skipped: {err:#}");
+                    skipped.push(format!("{name} turn {k}"));
+                }
             }
         }
     }
