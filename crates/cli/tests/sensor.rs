@@ -56,6 +56,33 @@ fn views_render_and_cloud_round_trip() {
     assert!(pts.len() > 500, "{} points", pts.len());
     let c = shapegrasp_geometry::math::Vec3::new(0.0, 0.0, 0.05);
     assert!(pts.iter().all(|p| (p.distance(c) - 0.05).abs() < 0.003), "points off the sphere");
+    // Issue 19, item 14: the --roi format that the help shows is accepted (the image is 640x480:
+    // the whole image as the region gives the same sphere); a malformed one is one error line.
+    let cloud = |roi: &str, out: &str| {
+        run(&[
+            "cloud",
+            "--depth",
+            &d("r.png"),
+            "--camera",
+            &d("v/0000.json"),
+            "--segment-table",
+            "--roi",
+            roi,
+            "--out",
+            &d(out),
+        ])
+    };
+    let (ok, err) = cloud("0,0,640,480", "c2.npy");
+    assert!(ok, "{err}");
+    assert_eq!(
+        shapegrasp_geometry::io::npy::read_points(&dir.path().join("c2.npy")).unwrap().len(),
+        pts.len()
+    );
+    for bad in ["1,2,3", "10,10,5,20"] {
+        let (ok, err) = cloud(bad, "c3.npy");
+        assert!(!ok && err.contains("--roi") && err.lines().count() == 1, "{bad}: {err}");
+        assert!(!dir.path().join("c3.npy").exists());
+    }
 }
 
 #[test]

@@ -143,7 +143,7 @@ pub struct CloudArgs {
     #[arg(long, default_value_t = 0.008)]
     plane_tolerance: f32,
     /// Region of interest for the object cluster, pixels "u0,v0,u1,v1" (default: central half).
-    #[arg(long, value_delimiter = ',', num_args = 4)]
+    #[arg(long, value_delimiter = ',', value_name = "U0,V0,U1,V1")]
     roi: Option<Vec<u32>>,
     /// Only accept a table plane within this angle (degrees) of horizontal (world z up).
     #[arg(long)]
@@ -195,11 +195,18 @@ pub fn run_views(a: ViewsArgs) -> Result<()> {
 
 /// Runs `cloud`.
 pub fn run_cloud(a: CloudArgs) -> Result<()> {
+    let roi = match a.roi.as_deref() {
+        None => None,
+        Some(&[u0, v0, u1, v1]) if u0 < u1 && v0 < v1 => Some([u0, v0, u1, v1]),
+        Some(r) => {
+            anyhow::bail!("--roi {r:?}: expected four pixel bounds \"u0,v0,u1,v1\" with u0 < u1 and v0 < v1")
+        }
+    };
     let camera = Camera::load(&a.camera)?;
     let depth = DepthImage::load(&a.depth, camera.depth_scale)?;
     let config = SegmentConfig {
         plane_tolerance: a.plane_tolerance,
-        roi: a.roi.as_ref().map(|r| [r[0], r[1], r[2], r[3]]),
+        roi,
         max_tilt_deg: a.max_table_tilt,
         ..SegmentConfig::default()
     };
