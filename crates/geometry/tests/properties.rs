@@ -15,7 +15,16 @@ use shapegrasp_geometry::nn::PointGrid;
 use shapegrasp_geometry::{Mesh, Occupancy, primitives};
 
 fn config(cases: u32) -> Config {
-    Config { cases, failure_persistence: None, rng_seed: RngSeed::Fixed(19), ..Config::default() }
+    // SHAPEGRASP_FUZZ_SCALE=K multiplies every case count (the long run outside CI in
+    // docs/RESULTS.md); CI runs the counts as written.
+    let scale =
+        std::env::var("SHAPEGRASP_FUZZ_SCALE").ok().and_then(|v| v.parse::<u32>().ok()).unwrap_or(1).max(1);
+    Config {
+        cases: cases.saturating_mul(scale),
+        failure_persistence: None,
+        rng_seed: RngSeed::Fixed(19),
+        ..Config::default()
+    }
 }
 
 fn fixture(name: &str) -> Vec<u8> {

@@ -14,7 +14,16 @@ use shapegrasp_sensor::cloud::backproject;
 use shapegrasp_sensor::{Camera, DepthImage};
 
 fn config(cases: u32) -> Config {
-    Config { cases, failure_persistence: None, rng_seed: RngSeed::Fixed(19), ..Config::default() }
+    // SHAPEGRASP_FUZZ_SCALE=K multiplies every case count (the long run outside CI in
+    // docs/RESULTS.md); CI runs the counts as written.
+    let scale =
+        std::env::var("SHAPEGRASP_FUZZ_SCALE").ok().and_then(|v| v.parse::<u32>().ok()).unwrap_or(1).max(1);
+    Config {
+        cases: cases.saturating_mul(scale),
+        failure_persistence: None,
+        rng_seed: RngSeed::Fixed(19),
+        ..Config::default()
+    }
 }
 
 /// A JSON value of the kinds a camera file could hold, degenerate ones included.
