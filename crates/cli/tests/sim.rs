@@ -117,3 +117,51 @@ fn plan_writes_execution_plans_that_sim_executes() {
     ]));
     assert!(!ok && err.contains("friction"), "{err}");
 }
+
+/// `eval grasp --sim` on one bundled YCB mesh, one turn, two systems: a table per object and
+/// overall, and a JSON report whose rates are consistent with its rows.
+#[test]
+fn eval_grasp_sim_reports_top1_and_topk_per_system() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("e.json");
+    let (ok, text) = run(shapegrasp().args([
+        "-q",
+        "eval",
+        "grasp",
+        "--sim",
+        "--meshes",
+        "assets/ycb",
+        "--limit",
+        "1",
+        "--rotations",
+        "1",
+        "--top",
+        "3",
+        "--systems",
+        "plan,network",
+        "--seed",
+        "0",
+        "--out",
+        out.to_str().unwrap(),
+    ]));
+    assert!(ok, "{text}");
+    assert!(text.contains("all (1 scenes)"), "{text}");
+    let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let rows = r["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 2, "one row per system");
+    for row in rows {
+        let outcomes = row["outcomes"].as_array().unwrap();
+        assert!(outcomes.len() <= 3);
+        let lifted = outcomes.iter().filter(|o| o.as_str() == Some("success")).count();
+        let topk = row["topk"].as_f64().unwrap();
+        assert!((topk - lifted as f64 / outcomes.len().max(1) as f64).abs() < 1e-9, "{row}");
+        assert_eq!(
+            row["top1"].as_bool().unwrap(),
+            outcomes.first().and_then(|o| o.as_str()) == Some("success")
+        );
+    }
+    for system in ["network", "plan (true mesh)"] {
+        let s = &r["summary"][system];
+        assert_eq!(s["scenes"].as_u64(), Some(1), "{system}: {s}");
+    }
+}

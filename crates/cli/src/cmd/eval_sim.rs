@@ -5,7 +5,7 @@
 //! top-10: the share of the ten best that lift.
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
@@ -124,24 +124,7 @@ fn objects(e: &SimEval) -> Result<Vec<ObjectSource>> {
             out.push((ds.objects[o].id.clone(), Box::new(move || Ok(ds.world_mesh(o, 0)?))));
         }
     } else if let Some(dir) = e.meshes {
-        let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-            .with_context(|| format!("{}: cannot list", dir.display()))?
-            .flatten()
-            .map(|e| e.path())
-            .filter(|p| {
-                matches!(
-                    p.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref(),
-                    Some("ply" | "obj" | "stl" | "off")
-                )
-            })
-            .collect();
-        files.sort();
-        if let Some(l) = e.limit {
-            files.truncate(l);
-        }
-        if files.is_empty() {
-            bail!("{}: no mesh files (ply, obj, stl, off)", dir.display());
-        }
+        let files = shapegrasp::eval::mesh_files(dir, e.limit)?;
         for f in files {
             let name = f.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
             out.push((name, Box::new(move || Ok(load_mesh(&f)?))));

@@ -131,25 +131,7 @@ pub fn eval_cases(o: &CaseOptions) -> Result<Vec<Case>> {
             }
         }
         CaseSource::Meshes(dir) => {
-            let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-                .map_err(|e| shapegrasp_geometry::GeometryError::io(dir, e))
-                .with_context(|| format!("{}: cannot list", dir.display()))?
-                .flatten()
-                .map(|e| e.path())
-                .filter(|p| {
-                    matches!(
-                        p.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref(),
-                        Some("ply" | "obj" | "stl" | "off")
-                    )
-                })
-                .collect();
-            files.sort();
-            if let Some(l) = o.limit {
-                files.truncate(l);
-            }
-            if files.is_empty() {
-                bail!("{}: no mesh files (ply, obj, stl, off)", dir.display());
-            }
+            let files = mesh_files(dir, o.limit)?;
             let (views, seed) = (o.views, o.seed);
             for (oi, f) in files.into_iter().enumerate() {
                 cases.push(Box::new(move || mesh_views(f.as_path(), oi, views, seed)));
@@ -157,6 +139,31 @@ pub fn eval_cases(o: &CaseOptions) -> Result<Vec<Case>> {
         }
     }
     Ok(cases)
+}
+
+/// The mesh files (PLY, OBJ, STL, OFF) of folder `dir`, sorted by name, at most `limit`; an
+/// error when there is none.
+pub fn mesh_files(dir: &Path, limit: Option<usize>) -> Result<Vec<PathBuf>> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| shapegrasp_geometry::GeometryError::io(dir, e))
+        .with_context(|| format!("{}: cannot list", dir.display()))?
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| {
+            matches!(
+                p.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref(),
+                Some("ply" | "obj" | "stl" | "off")
+            )
+        })
+        .collect();
+    files.sort();
+    if let Some(l) = limit {
+        files.truncate(l);
+    }
+    if files.is_empty() {
+        bail!("{}: no mesh files (ply, obj, stl, off)", dir.display());
+    }
+    Ok(files)
 }
 
 /// The `views` simulated Kinect views of the mesh file `f` (object `oi`) on a table.
