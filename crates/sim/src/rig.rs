@@ -124,18 +124,21 @@ impl Rig {
                     )));
                 }
                 JointKind::Revolute => {
-                    let body = world.insert_body(
-                        RigidBodyBuilder::dynamic()
-                            .pose(poses[l])
-                            .gravity_scale(0.0)
-                            .can_sleep(false)
-                            .angular_damping(0.5)
-                            .additional_mass_properties(MassProperties::new(
-                                Vec3::ZERO,
-                                if link.shapes.is_empty() { 0.01 } else { 0.0 },
-                                Vec3::splat(if link.shapes.is_empty() { 1e-6 } else { 0.0 }),
-                            )),
-                    );
+                    let mut builder = RigidBodyBuilder::dynamic()
+                        .pose(poses[l])
+                        .gravity_scale(0.0)
+                        .can_sleep(false)
+                        .angular_damping(0.5);
+                    if link.shapes.is_empty() {
+                        // A virtual link has no collider to take its mass from: 10 g, so that
+                        // the joint chain through it stays solvable.
+                        builder = builder.additional_mass_properties(MassProperties::new(
+                            Vec3::ZERO,
+                            0.01,
+                            Vec3::splat(1e-6),
+                        ));
+                    }
+                    let body = world.insert_body(builder);
                     let r = align_x(joint.axis);
                     let frames = (
                         parent_offset * joint.origin * Pose::from_parts(Vec3::ZERO, r),

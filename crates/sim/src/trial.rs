@@ -159,7 +159,7 @@ fn stage(scene: &Scene, p: &SimParams) -> Stage {
     ip.contact_softness.natural_frequency = p.contact_frequency;
     ip.static_contact_softness.natural_frequency = 2.0 * p.contact_frequency;
     // A 2 m x 2 m slab whose top is the table plane.
-    let (table, table_collider) = world.insert(
+    let (_, table_collider) = world.insert(
         RigidBodyBuilder::fixed().translation(Vec3::new(
             scene.object_pose.translation.x,
             scene.object_pose.translation.y,
@@ -169,7 +169,6 @@ fn stage(scene: &Scene, p: &SimParams) -> Stage {
             .friction(p.table_friction)
             .collision_groups(groups(TABLE, HAND | OBJECT)),
     );
-    let _ = table;
     let object = world.insert_body(
         RigidBodyBuilder::dynamic()
             .pose(scene.object_pose)
@@ -309,6 +308,15 @@ pub fn simulate(hand: &Hand, scene: &Scene, grasp: &Execution, p: &SimParams) ->
         steps += 1;
         sane(world)
     };
+    // A step that blew up ends the trial as `sim_error`.
+    macro_rules! step_or_fail {
+        ($palm:expr, $targets:expr) => {
+            if !step(world, $palm, $targets) {
+                trial.outcome = Outcome::SimError;
+                return finish(trial, steps);
+            }
+        };
+    }
     let lerp = |a: &[f32], b: &[f32], s: f32| -> Vec<f32> {
         a.iter().zip(b).map(|(x, y)| x + (y - x) * s).collect()
     };
@@ -317,28 +325,19 @@ pub fn simulate(hand: &Hand, scene: &Scene, grasp: &Execution, p: &SimParams) ->
     for i in 1..=n {
         let s = smooth(i as f32 / n as f32);
         let palm = Pose::from_parts(start.translation.lerp(grasp.pose.translation, s), grasp.pose.rotation);
-        if !step(world, &palm, &pregrasp) {
-            trial.outcome = Outcome::SimError;
-            return finish(trial, steps);
-        }
+        step_or_fail!(&palm, &pregrasp);
     }
     // Close towards the grasp's joints, then squeeze beyond them.
     let squeeze = squeezed(hand, &grasp.joints, p.squeeze);
     let n = p.steps(p.close_time);
     for i in 1..=n {
         let targets = lerp(&pregrasp, &grasp.joints, smooth(i as f32 / n as f32));
-        if !step(world, &grasp.pose, &targets) {
-            trial.outcome = Outcome::SimError;
-            return finish(trial, steps);
-        }
+        step_or_fail!(&grasp.pose, &targets);
     }
     let n = p.steps(p.squeeze_time);
     for i in 1..=n {
         let targets = lerp(&grasp.joints, &squeeze, smooth(i as f32 / n as f32));
-        if !step(world, &grasp.pose, &targets) {
-            trial.outcome = Outcome::SimError;
-            return finish(trial, steps);
-        }
+        step_or_fail!(&grasp.pose, &targets);
     }
     trial.closed = rig.configuration(world);
     let in_palm = |w: &PhysicsWorld| -> Vec3 {
@@ -351,17 +350,11 @@ pub fn simulate(hand: &Hand, scene: &Scene, grasp: &Execution, p: &SimParams) ->
     for i in 1..=n {
         let up = Vec3::Z * p.lift_height * smooth(i as f32 / n as f32);
         let palm = Pose::from_parts(grasp.pose.translation + up, grasp.pose.rotation);
-        if !step(world, &palm, &squeeze) {
-            trial.outcome = Outcome::SimError;
-            return finish(trial, steps);
-        }
+        step_or_fail!(&palm, &squeeze);
     }
     let top = Pose::from_parts(grasp.pose.translation + Vec3::Z * p.lift_height, grasp.pose.rotation);
     for _ in 0..p.steps(p.hold_time) {
-        if !step(world, &top, &squeeze) {
-            trial.outcome = Outcome::SimError;
-            return finish(trial, steps);
-        }
+        step_or_fail!(&top, &squeeze);
     }
     let held = in_palm(world);
     trial.slip = (held - held0).length();
@@ -378,10 +371,7 @@ pub fn simulate(hand: &Hand, scene: &Scene, grasp: &Execution, p: &SimParams) ->
                     b.reset_forces(true);
                     b.add_force(dir * weight, true);
                 }
-                if !step(world, &top, &squeeze) {
-                    trial.outcome = Outcome::SimError;
-                    return finish(trial, steps);
-                }
+                step_or_fail!(&top, &squeeze);
                 worst = worst.max((in_palm(world) - held).length());
             }
         }
