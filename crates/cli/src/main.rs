@@ -77,6 +77,9 @@ enum Command {
     /// Benchmark of the inference pipeline on the demo scene: median time of every stage.
     #[command(subcommand)]
     Bench(cmd::demo::BenchCmd),
+    /// A 3-D scene of grasps as binary glTF (.glb): the hand at the best grasps coloured by
+    /// quality, with the object cloud, the completed mesh and the true mesh when given.
+    Export(cmd::export::ExportArgs),
     /// Weight files of model directories with their sha256, checked against each meta.json.
     Models(cmd::models::ModelsArgs),
 }
@@ -104,6 +107,7 @@ fn main() -> ExitCode {
         Command::Sim(a) => cmd::sim::run(a),
         Command::Bench(cmd::demo::BenchCmd::Pipeline(a)) => cmd::demo::run_bench(a),
         Command::Models(a) => cmd::models::run(a),
+        Command::Export(a) => cmd::export::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

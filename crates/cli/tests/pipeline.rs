@@ -3,6 +3,7 @@
 //! `demo` with the shipped weights. Small settings throughout; the numbers checked are the file
 //! contents (shapes, frames, counts), not learning quality (the crates' tests cover that).
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -295,4 +296,58 @@ fn demo_runs_with_the_shipped_weights() {
         let pen = planner.penetration_at(&q, &Pose::from_parts(Vec3::from_array(r.position), rot)).unwrap();
         assert!(pen.object <= 2e-3 && pen.table <= 2e-3, "written grasp penetrates the completion: {pen:?}");
     }
+
+    // The 3-D scene: cloud, completion, truth and one hand per written grasp.
+    let glb = |path: &Path| {
+        let doc = gltf::Gltf::from_slice(&std::fs::read(path).unwrap()).unwrap();
+        let root = doc.default_scene().unwrap().nodes().next().unwrap();
+        let parts: BTreeMap<String, gltf::Node> =
+            root.children().map(|c| (c.name().unwrap().to_string(), c)).collect();
+        let count = |name: &str| {
+            let p = parts[name].mesh().unwrap().primitives().next().unwrap();
+            p.get(&gltf::Semantic::Positions).unwrap().count()
+        };
+        let counts =
+            (count("cloud"), count("completion"), count("truth"), parts["grasps"].children().count());
+        let names: Vec<String> = parts["grasps"].children().map(|g| g.name().unwrap().to_string()).collect();
+        (counts, names)
+    };
+    let cloud = shapegrasp_geometry::io::point_cloud::load_point_cloud(&out.join("cloud.ply")).unwrap();
+    let gt = shapegrasp_geometry::io::load_mesh(&out.join("gt_mesh.ply")).unwrap();
+    let ((c, m, t, n), names) = glb(&out.join("scene.glb"));
+    assert_eq!((c, m, t, n), (cloud.len(), completed.vertices.len(), gt.vertices.len(), 10));
+    assert!(names[0].starts_with(&format!("grasp 1 q={:.3}", g.grasps[0].quality)), "{names:?}");
+    // `export` makes the same scene from the written files, with fewer hands.
+    let f = |n: &str| out.join(n).to_str().unwrap().to_string();
+    let stdout = ok(shapegrasp().args([
+        "-q",
+        "export",
+        "--grasps",
+        &f("grasps.json"),
+        "--mesh",
+        &f("mesh.ply"),
+        "--truth",
+        &f("gt_mesh.ply"),
+        "--cloud",
+        &f("cloud.ply"),
+        "--top",
+        "3",
+        "--out",
+        &f("three.glb"),
+    ]));
+    assert!(stdout.contains("3 of 10 grasps"), "{stdout}");
+    assert_eq!(glb(&out.join("three.glb")).0, (cloud.len(), completed.vertices.len(), gt.vertices.len(), 3));
+    // A cloud that is not a cloud: an error naming it, no scene written.
+    std::fs::write(out.join("cloud.txt"), "0 0 0\n").unwrap();
+    let e = fails(shapegrasp().args([
+        "export",
+        "--grasps",
+        &f("grasps.json"),
+        "--cloud",
+        &f("cloud.txt"),
+        "--out",
+        &f("bad.glb"),
+    ]));
+    assert!(e.contains("cloud.txt") && e.contains("unsupported"), "{e}");
+    assert!(!out.join("bad.glb").exists());
 }

@@ -6,7 +6,9 @@
 
 use std::path::{Path, PathBuf};
 
-use shapegrasp_geometry::io::{self, CleanReport, load_mesh, load_mesh_with_report};
+use shapegrasp_geometry::io::{
+    self, CleanReport, MeshFormat, load_mesh, load_mesh_with_report, mesh_from_bytes,
+};
 use shapegrasp_geometry::math::Vec3;
 use shapegrasp_geometry::{GeometryError, Mesh, primitives, topology};
 
@@ -131,6 +133,15 @@ fn broken_fixtures_give_typed_errors() {
     let e = err("broken_truncated.ply");
     assert!(matches!(e, GeometryError::Parse { .. }), "{e:?}");
     assert!(matches!(err("broken_nan.obj"), GeometryError::NonFiniteVertex { index: 1, .. }));
+    // A non-finite or huge vertex that no face uses is rejected too, as in every other format
+    // (tobj drops unreferenced positions, so the OBJ reader checks the text itself).
+    let unused = |v: &str| {
+        let text = format!("v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv {v}\nf 1 2 3\n");
+        mesh_from_bytes(text.as_bytes(), MeshFormat::Obj, Path::new("u.obj")).unwrap_err()
+    };
+    assert!(matches!(unused("0 nan 0"), GeometryError::NonFiniteVertex { index: 3, .. }));
+    assert!(matches!(unused("0 0 -inf"), GeometryError::NonFiniteVertex { index: 3, .. }));
+    assert!(matches!(unused("2e6 0 0"), GeometryError::CoordinateOutOfRange { index: 3, .. }));
     assert!(matches!(err("broken_index.off"), GeometryError::IndexOutOfRange { index: 7, .. }));
     assert!(matches!(err("broken_nofaces.obj"), GeometryError::NoFaces { .. }));
     assert!(matches!(err("broken_garbage.stl"), GeometryError::Parse { .. }));

@@ -219,10 +219,16 @@ proptest! {
         let occ = Occupancy::new(&cube).unwrap();
         let pts: Vec<Vec3> = points.iter().map(|p| centre + Vec3::from_array(*p) * size).collect();
         let labels = occ.contains(&pts);
+        // Points within f32 rounding of a face may go either way: within a thousandth of the
+        // box's side, or within a few f32 spacings at the box's distance from the origin (the
+        // long run found a point 0.1 mm inside a 0.1 m box 1,509 m away, where one f32 step is
+        // 0.12 mm, labelled outside; the winding-number sums there carry several such steps).
+        let far = 32.0 * f32::EPSILON * (centre.abs().max_element() + s);
         for ((p, raw), inside) in pts.iter().zip(&points).zip(labels) {
-            let rel = Vec3::from_array(*raw).abs().max_element();
-            // Points within f32 rounding of a face may go either way.
-            if (rel - 0.5).abs() > 1e-3 {
+            let raw = Vec3::from_array(*raw);
+            let rel = raw.abs().max_element();
+            let near_face = (0..3).any(|k| (raw[k].abs() - 0.5).abs() * size[k] <= 1e-3 * size[k] + far);
+            if !near_face {
                 prop_assert_eq!(inside, rel < 0.5, "{} in box {} at {}", p, size, centre);
             }
         }

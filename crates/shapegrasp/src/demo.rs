@@ -178,8 +178,29 @@ pub struct Demo {
 }
 
 impl Demo {
+    /// The 3-D scene as binary glTF: the object cloud, the completed mesh, the true mesh and
+    /// the hand at every written grasp, coloured by quality (see [`crate::export`]).
+    pub fn scene_glb(&self) -> Result<Vec<u8>> {
+        let scene = shapegrasp_export::ResultScene {
+            cloud: Some(self.run.cloud()),
+            completion: Some(self.run.mesh()),
+            truth: Some(&self.scene.truth),
+            grasps: Some((&self.hand, &self.run.grasps)),
+            top: self.run.grasps.grasps.len(),
+        };
+        Ok(scene.build()?.to_glb()?)
+    }
+
+    /// Writes [`Demo::scene_glb`] to `path`, atomically.
+    pub fn write_glb(&self, path: &std::path::Path) -> Result<()> {
+        let bytes = self.scene_glb()?;
+        shapegrasp_geometry::io::atomic_write(path, |w| w.write_all(&bytes))?;
+        Ok(())
+    }
+
     /// Writes the demo's files into the folder `out` (created): depth.png, depth_preview.png,
-    /// camera.json, gt_mesh.ply, cloud.ply, mesh.ply, grasps.json, scene.png, report.json.
+    /// camera.json, gt_mesh.ply, cloud.ply, mesh.ply, grasps.json, scene.png, scene.glb,
+    /// report.json.
     pub fn write(&self, out: &std::path::Path) -> Result<()> {
         use shapegrasp_geometry::io::{point_cloud::save_point_cloud_ply, save_mesh};
         let (s, c) = (&self.scene, &self.run.completion);
@@ -198,6 +219,7 @@ impl Demo {
             self.picture_size.0,
             self.picture_size.1,
         )?;
+        self.write_glb(&out.join("scene.glb"))?;
         crate::tools::write_json(&out.join("report.json"), &self.report)
     }
 
@@ -276,7 +298,7 @@ impl Demo {
         let _ = writeln!(
             w,
             "  wrote depth.png, depth_preview.png, camera.json, cloud.ply, mesh.ply, gt_mesh.ply, grasps.json, \
-         scene.png, report.json"
+         scene.png, scene.glb (3-D: cloud, meshes, hands), report.json"
         );
         w
     }

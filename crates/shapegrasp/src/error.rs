@@ -68,6 +68,9 @@ pub enum Error {
     /// The physics simulation.
     #[error(transparent)]
     Sim(#[from] shapegrasp_sim::SimError),
+    /// glTF scene export.
+    #[error(transparent)]
+    Export(#[from] shapegrasp_export::ExportError),
 }
 
 impl Error {

@@ -52,6 +52,7 @@ pub use pipeline::{GraspPipeline, GraspRun, ModelPaths, PipelineOptions, Timings
 
 pub use shapegrasp_completion as completion;
 pub use shapegrasp_datagen as datagen;
+pub use shapegrasp_export as export;
 pub use shapegrasp_geometry as geometry;
 pub use shapegrasp_grasp_net as grasp_net;
 pub use shapegrasp_hand as hand;

@@ -17,14 +17,25 @@ pub struct DemoArgs {
     /// Output folder.
     #[arg(long, default_value = "out/demo")]
     out: PathBuf,
+    /// Also write the 3-D scene (binary glTF: cloud, completed and true meshes, the hand at every
+    /// written grasp coloured by quality) here; it is always written as OUT/scene.glb.
+    #[arg(long, value_name = "GLB")]
+    glb: Option<PathBuf>,
     #[command(flatten)]
     o: DemoOptions,
 }
 
 /// Runs `demo`.
 pub fn run(a: DemoArgs) -> Result<()> {
+    if let Some(g) = &a.glb {
+        crate::util::check_outputs([g.as_path()])?;
+    }
     let d = run_demo(&a.o)?;
     d.write(&a.out)?;
+    if let Some(g) = &a.glb {
+        d.write_glb(g)?;
+        println!("  wrote {}", g.display());
+    }
     print!("{}", d.summary(&a.out, &a.o));
     Ok(())
 }

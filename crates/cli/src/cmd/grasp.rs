@@ -160,12 +160,22 @@ pub struct GraspArgs {
     /// Also write the completed mesh (world frame) here; an empty completion is an error then.
     #[arg(long)]
     mesh_out: Option<PathBuf>,
+    /// Also write a 3-D scene as binary glTF here (.glb): the object cloud, the completed mesh
+    /// and the hand at the --glb-top best grasps, coloured by quality (red to green); opens in
+    /// any glTF viewer, Blender or three.js. An empty completion is an error then.
+    #[arg(long, value_name = "GLB")]
+    glb: Option<PathBuf>,
+    /// With --glb: how many of the best grasps to draw.
+    #[arg(long, default_value_t = 10, value_parser = positive)]
+    glb_top: usize,
 }
 
 /// Runs `grasp`.
 pub fn run_grasp(a: GraspArgs) -> Result<()> {
     // Every output is checked before any work, and written only when all of them can be.
-    util::check_outputs(std::iter::once(a.out.as_path()).chain(a.mesh_out.as_deref()))?;
+    util::check_outputs(
+        std::iter::once(a.out.as_path()).chain(a.mesh_out.as_deref()).chain(a.glb.as_deref()),
+    )?;
     let pipeline = GraspPipeline::new(PipelineOptions {
         models: a.models.clone(),
         n: a.n,
@@ -183,6 +193,22 @@ pub fn run_grasp(a: GraspArgs) -> Result<()> {
             anyhow::bail!("the completion is empty (no probability above 0.5): no mesh for {}", m.display());
         }
         shapegrasp::geometry::io::save_mesh(m, run.mesh())?;
+    }
+    if let Some(path) = &a.glb {
+        if run.completion.is_empty() {
+            anyhow::bail!(
+                "the completion is empty (no probability above 0.5): no mesh for {}",
+                path.display()
+            );
+        }
+        let scene = shapegrasp::export::ResultScene {
+            cloud: Some(run.cloud()),
+            completion: Some(run.mesh()),
+            truth: None,
+            grasps: Some((pipeline.hand(), &run.grasps)),
+            top: a.glb_top,
+        };
+        scene.write(path).with_context(|| format!("writing {}", path.display()))?;
     }
     util::write_json(&run.grasps, Some(&a.out))?;
     let line: Vec<String> = run.timings.to_map().iter().map(|(k, v)| format!("{k} {v:.3}")).collect();

@@ -5,6 +5,7 @@ pub mod data;
 pub mod demo;
 pub mod eval;
 pub mod eval_sim;
+pub mod export;
 pub mod grasp;
 pub mod grasp_heads;
 pub mod mesh;

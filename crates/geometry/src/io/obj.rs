@@ -12,16 +12,37 @@ use std::path::Path;
 use super::RawMesh;
 use crate::error::{GeometryError, Result};
 use crate::math::Vec3;
-use crate::mesh::Mesh;
+use crate::mesh::{MAX_COORDINATE, Mesh};
 
 /// Checks every face/line index of the text against the numbers of `v`, `vt` and `vn` entries
 /// (positive indices against the totals, negative ones relative to the entries read so far,
-/// as tobj resolves them).
+/// as tobj resolves them), and that every `v` entry is finite: tobj keeps only the positions
+/// faces refer to, so a NaN vertex that no face uses would otherwise pass unseen, where the PLY,
+/// STL and OFF readers reject it (one rule for every format: a file with a non-finite vertex is
+/// corrupt).
 fn validate(text: &str, path: &Path) -> Result<()> {
     let mut total = [0usize; 3];
     for line in text.lines() {
-        match line.split_whitespace().next() {
-            Some("v") => total[0] += 1,
+        let mut words = line.split_whitespace();
+        match words.next() {
+            Some("v") => {
+                // Unparsable numbers are tobj's to report; only parsed non-finite or out-of-range
+                // ones are ours (as `Mesh::try_new` judges the referenced ones).
+                for x in words.take(3).filter_map(|w| w.parse::<f32>().ok()) {
+                    if !x.is_finite() {
+                        return Err(GeometryError::NonFiniteVertex { path: path.into(), index: total[0] });
+                    }
+                    if x.abs() > MAX_COORDINATE {
+                        return Err(GeometryError::CoordinateOutOfRange {
+                            path: path.into(),
+                            index: total[0],
+                            value: x,
+                            max: MAX_COORDINATE,
+                        });
+                    }
+                }
+                total[0] += 1
+            }
             Some("vt") => total[1] += 1,
             Some("vn") => total[2] += 1,
             _ => {}

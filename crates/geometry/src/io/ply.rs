@@ -101,6 +101,12 @@ fn is_int(t: &ScalarType) -> bool {
 }
 
 pub(crate) fn parse(bytes: &[u8], path: &Path) -> Result<RawMesh> {
+    parse_with(bytes, path, true)
+}
+
+/// [`parse`], where a file without a `face` element (a point cloud) is accepted when
+/// `require_faces` is false.
+pub(crate) fn parse_with(bytes: &[u8], path: &Path, require_faces: bool) -> Result<RawMesh> {
     // ply-rs-bw chains its causes over several lines; keep the message on one.
     let err = |e: ply_rs_bw::parser::ParseError| {
         let text = e.to_string();
@@ -119,15 +125,20 @@ pub(crate) fn parse(bytes: &[u8], path: &Path) -> Result<RawMesh> {
             _ => return Err(GeometryError::parse(path, format!("PLY vertex element has no scalar '{c}'"))),
         }
     }
-    let fdef = header.elements.get("face").ok_or_else(|| GeometryError::NoFaces { path: path.into() })?;
-    let list = ["vertex_indices", "vertex_index"].iter().find_map(|n| fdef.properties.get(*n));
-    match list.map(|p| &p.data_type) {
-        Some(PropertyType::List(_, t)) if is_int(t) => {}
-        _ => {
-            return Err(GeometryError::parse(
-                path,
-                "PLY face element has no integer list 'vertex_indices' (or 'vertex_index')",
-            ));
+    match header.elements.get("face") {
+        None if require_faces => return Err(GeometryError::NoFaces { path: path.into() }),
+        None => {}
+        Some(fdef) => {
+            let list = ["vertex_indices", "vertex_index"].iter().find_map(|n| fdef.properties.get(*n));
+            match list.map(|p| &p.data_type) {
+                Some(PropertyType::List(_, t)) if is_int(t) => {}
+                _ => {
+                    return Err(GeometryError::parse(
+                        path,
+                        "PLY face element has no integer list 'vertex_indices' (or 'vertex_index')",
+                    ));
+                }
+            }
         }
     }
     let mut vertices = Vec::new();

@@ -3,7 +3,7 @@
 use std::io::Write;
 use std::path::Path;
 
-use crate::error::Result;
+use crate::error::{GeometryError, Result};
 use crate::io::atomic_write;
 use crate::math::Vec3;
 
@@ -26,9 +26,53 @@ pub fn save_point_cloud_ply(path: &Path, points: &[Vec3]) -> Result<()> {
     })
 }
 
+/// Loads a point cloud (metres): a `.ply` file's vertices (faces, if any, are ignored; the
+/// layout [`save_point_cloud_ply`] writes and any PLY with scalar x, y, z) or an `.npy` array of
+/// shape (N, 3). Errors name the file: unreadable or malformed, unsupported extension, no
+/// points, a non-finite coordinate.
+pub fn load_point_cloud(path: &Path) -> Result<Vec<Vec3>> {
+    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    let points = match ext.as_deref() {
+        Some("ply") => crate::io::ply::parse_with(&crate::io::read_bytes(path)?, path, false)?.vertices,
+        Some("npy") => crate::io::npy::read_points(path)?,
+        _ => {
+            return Err(GeometryError::UnsupportedFormat { path: path.into(), expected: ".ply, .npy" });
+        }
+    };
+    if points.is_empty() {
+        return Err(GeometryError::parse(path, "the point cloud has no points"));
+    }
+    if let Some(index) = points.iter().position(|p| !p.is_finite()) {
+        return Err(GeometryError::NonFiniteVertex { path: path.into(), index });
+    }
+    Ok(points)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn load_round_trips_and_rejects_bad_clouds() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("c.ply");
+        let points = [Vec3::new(1.0, -2.0, 0.5), Vec3::new(0.25, 0.0, 3.0)];
+        save_point_cloud_ply(&path, &points).unwrap();
+        assert_eq!(load_point_cloud(&path).unwrap(), points);
+        // A mesh file is a cloud too (its vertices).
+        let mesh = dir.path().join("m.ply");
+        crate::io::save_mesh(&mesh, &crate::primitives::cuboid(Vec3::ONE)).unwrap();
+        assert_eq!(load_point_cloud(&mesh).unwrap().len(), 8);
+        let empty = dir.path().join("e.ply");
+        save_point_cloud_ply(&empty, &[]).unwrap();
+        assert!(load_point_cloud(&empty).unwrap_err().to_string().contains("no points"));
+        let nan = dir.path().join("n.ply");
+        save_point_cloud_ply(&nan, &[Vec3::ZERO, Vec3::new(0.0, f32::NAN, 0.0)]).unwrap();
+        assert!(load_point_cloud(&nan).unwrap_err().to_string().contains("vertex 1"));
+        let txt = dir.path().join("c.txt");
+        std::fs::write(&txt, "1 2 3").unwrap();
+        assert!(load_point_cloud(&txt).unwrap_err().to_string().contains("unsupported"));
+    }
 
     #[test]
     fn ply_layout() {
