@@ -16,8 +16,8 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use numpy::{
-    AllowTypeChange, PyArray1, PyArrayDescrMethods, PyArrayLikeDyn, PyArrayMethods, PyReadonlyArray2,
-    PyUntypedArray, PyUntypedArrayMethods,
+    AllowTypeChange, PyArray1, PyArrayLikeDyn, PyArrayMethods, PyReadonlyArray2, PyUntypedArray,
+    PyUntypedArrayMethods,
 };
 use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -64,7 +64,6 @@ fn completion_kind(e: &CompletionError) -> ErrorKind {
         CompletionError::Corrupt { .. } | CompletionError::Config(_) | CompletionError::Input(_) => {
             ErrorKind::Value
         }
-        _ => ErrorKind::Runtime,
     }
 }
 
@@ -91,7 +90,6 @@ fn error_kind(e: &Error) -> ErrorKind {
             GraspNetError::Corrupt { .. } | GraspNetError::Config(_) | GraspNetError::Input(_) => {
                 ErrorKind::Value
             }
-            _ => ErrorKind::Runtime,
         },
         Error::Hand(h) => match h {
             HandError::Io { error, .. } => io_kind(error),
@@ -153,9 +151,8 @@ fn count(name: &str, v: i64) -> PyResult<usize> {
 /// A float array of any shape from an array-like (lists included), as row-major values and the
 /// shape; `what` names it in errors.
 fn float_array(value: &Bound<'_, PyAny>, what: &str) -> PyResult<(Vec<f64>, Vec<usize>)> {
-    let a: PyArrayLikeDyn<'_, f64, AllowTypeChange> = value
-        .extract()
-        .map_err(|e| value_error(format!("{what} must be an array of numbers: {e}")))?;
+    let a: PyArrayLikeDyn<'_, f64, AllowTypeChange> =
+        value.extract().map_err(|e| value_error(format!("{what} must be an array of numbers: {e}")))?;
     Ok((a.as_array().iter().copied().collect(), a.shape().to_vec()))
 }
 
@@ -233,9 +230,9 @@ impl PyCamera {
             let text: String = py.import("json")?.call_method1("dumps", (source,))?.extract()?;
             Camera::from_json_str(&text, Path::new("camera dict"))
         } else if let Ok(s) = source.cast::<PyString>()
-            && s.to_str()?.trim_start().starts_with('{')
+            && s.to_cow()?.trim_start().starts_with('{')
         {
-            Camera::from_json_str(s.to_str()?, Path::new("camera JSON"))
+            Camera::from_json_str(&s.to_cow()?, Path::new("camera JSON"))
         } else {
             let path: PathBuf = source.extract().map_err(|_| {
                 value_error("Camera.from_json takes a path, the JSON text or a dict".to_string())
@@ -346,7 +343,7 @@ fn depth_image(depth: &Bound<'_, PyAny>, camera: &Camera) -> PyResult<DepthImage
         return Err(value_error(format!(
             "depth must be a 2-D numpy array of uint16 (units of the camera's depth_scale) or float32 \
              (metres), got {} with shape {:?}",
-            a.dtype().str()?,
+            a.dtype().getattr("str")?,
             a.shape()
         )));
     } else {
@@ -509,7 +506,8 @@ impl NativePipeline {
     ) -> PyResult<(String, Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>)> {
         let camera = camera.inner;
         let depth = depth_image(depth, &camera)?;
-        let (n, top, pool, seed) = (count("n", n)?, count("top", top)?, count("pool", pool)?, non_negative("seed", seed)?);
+        let (n, top, pool, seed) =
+            (count("n", n)?, count("top", top)?, count("pool", pool)?, non_negative("seed", seed)?);
         let (json, mesh, cloud) = compute(py, || {
             let mut p = self.lock();
             let o = p.options_mut();
@@ -520,7 +518,12 @@ impl NativePipeline {
             let cloud = run.cloud().to_vec();
             Ok((json, run.completion.mesh, cloud))
         })?;
-        Ok((json, points_array(py, &mesh.vertices)?, faces_array(py, &mesh.faces)?, points_array(py, &cloud)?))
+        Ok((
+            json,
+            points_array(py, &mesh.vertices)?,
+            faces_array(py, &mesh.faces)?,
+            points_array(py, &cloud)?,
+        ))
     }
 
     /// The hand's name.
@@ -589,7 +592,8 @@ fn plan(
             ..PlanParams::default()
         };
         let planned = plan_object(&mesh, table_z, &hand, &params, seed)?;
-        serde_json::to_string(&planned.file).map_err(|e| Error::invalid(format!("writing the grasp JSON: {e}")))
+        serde_json::to_string(&planned.file)
+            .map_err(|e| Error::invalid(format!("writing the grasp JSON: {e}")))
     })
 }
 
@@ -611,7 +615,10 @@ fn demo_scene<'py>(
     // As `DepthImage::save_png` writes depth.png: depth / depth_scale, rounded.
     let max = u16::MAX as f32 * c.depth_scale;
     if let Some(d) = scene.depth.data.iter().find(|&&d| d > max) {
-        return Err(value_error(format!("depth {d} m exceeds the uint16 range at depth_scale {}", c.depth_scale)));
+        return Err(value_error(format!(
+            "depth {d} m exceeds the uint16 range at depth_scale {}",
+            c.depth_scale
+        )));
     }
     let raw: Vec<u16> = scene.depth.data.iter().map(|&d| (d / c.depth_scale).round() as u16).collect();
     let depth = PyArray1::from_vec(py, raw).reshape([c.height as usize, c.width as usize])?.into_any();

@@ -25,5 +25,6 @@ def test_the_example_prints_grasps_near_the_mug(tmp_path):
     assert len(lines) == 5, out.stdout
     for line in lines:
         mm = int(re.search(r"(\d+) mm from the mug", line).group(1))
-        assert mm < 150, line
+        # The palm frame of the DLR hand sits 10-25 cm from what its long fingers hold.
+        assert mm < 250, line
     assert "depth_to_grasps_s" in out.stdout

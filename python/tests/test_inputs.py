@@ -73,7 +73,7 @@ def test_bad_depth_is_a_value_error(pipeline, scene):
     cam, depth = scene.camera, scene.depth
     with pytest.raises(ValueError, match=r"depth has shape \(480, 639\) but the camera is 640x480"):
         pipeline.grasp(depth[:, :-1], cam, n=10, top=1)
-    with pytest.raises(ValueError, match=r"shape \(480, 640\)"):
+    with pytest.raises(ValueError, match=r"expected shape \(height, width\) = \(480, 640\)"):
         pipeline.complete(depth.T.copy(), cam)
     with pytest.raises(ValueError, match="uint16 .* or float32 .* got <f8"):
         pipeline.grasp(depth.astype(np.float64), cam, n=10, top=1)
@@ -90,7 +90,7 @@ def test_bad_depth_is_a_value_error(pipeline, scene):
         pipeline.complete(np.zeros_like(depth), cam)
     # Readings only beyond the camera's range are no readings either.
     far = np.full(depth.shape, 20.0, dtype=np.float32)
-    with pytest.raises(ValueError, match="no valid pixel"):
+    with pytest.raises(ValueError, match="no reading within the camera's range 0..10 m"):
         pipeline.grasp(far, cam, n=10, top=1)
     # A flat floor and nothing on it: no object in view.
     floor = np.full(depth.shape, 1.0, dtype=np.float32)
@@ -150,7 +150,7 @@ def test_plan_on_a_box_finds_force_closure_grasps():
             for c in g.contacts:
                 # Contacts lie on the box surface.
                 assert np.all(c.point >= lo - 2e-3) and np.all(c.point <= hi + 2e-3)
-        assert np.linalg.norm(g.position - v.mean(axis=0)) < 0.2
+        assert np.linalg.norm(g.position - v.mean(axis=0)) < 0.25  # the palm, a hand's reach away
     # Same seed, same grasps.
     again = shapegrasp.plan(v.astype(np.float32), f.astype(np.uint32), n=3, seed=0)
     assert [g.quality for g in again] == quality

@@ -20,9 +20,10 @@ def test_demo_grasps_lie_near_the_object_sorted_best_first(pipeline, scene, demo
     for g in grasps:
         assert isinstance(g, shapegrasp.Grasp)
         assert g.position.shape == (3,) and g.quaternion.shape == (4,)
-        # The palm is at most a hand's length from the object it grasps.
+        # The palm frame is within a hand's reach of the object (the DLR hand's fingers are
+        # long: its palm sits 10-25 cm from the centroid of what it holds).
         distance = np.linalg.norm(g.position - scene.centroid)
-        assert distance < 0.15, (distance, g.position, scene.centroid)
+        assert distance < 0.25, (distance, g.position, scene.centroid)
         assert abs(np.linalg.norm(g.quaternion) - 1.0) < 1e-3
         assert set(g.joints) >= set(pipeline.joint_names)
         assert g.pregrasp is not None and set(g.pregrasp) == set(g.joints)
@@ -30,8 +31,11 @@ def test_demo_grasps_lie_near_the_object_sorted_best_first(pipeline, scene, demo
         # Verified: a grasp in force closure on the completed mesh has its contacts.
         if g.epsilon > 0:
             assert len(g.contacts) >= 2
+            # ... on the object: within 2 cm of the true mug's box (contacts are on the
+            # completed surface, whose unseen back may bulge).
+            lo, hi = scene.vertices.min(axis=0), scene.vertices.max(axis=0)
             for c in g.contacts:
-                assert np.linalg.norm(c.point - scene.centroid) < 0.15
+                assert np.all(c.point >= lo - 0.02) and np.all(c.point <= hi + 0.02), c.point
     # The screened pool yields at least one force-closure grasp on the completed mug.
     assert grasps[0].epsilon > 0, [g.epsilon for g in grasps]
     t = grasps.timings
