@@ -10,6 +10,7 @@
 //! unwinding into the interpreter. Errors keep the facade's one-line messages; their Python
 //! type follows what went wrong (see [`error_kind`]).
 
+use std::collections::BTreeMap;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -362,6 +363,17 @@ fn depth_image(depth: &Bound<'_, PyAny>, camera: &Camera) -> PyResult<DepthImage
     DepthImage::from_values(camera.width, camera.height, data, "depth").map_err(|e| py_err(e.into()))
 }
 
+/// A numpy array handed to Python.
+type Array<'py> = Bound<'py, PyAny>;
+
+/// What `NativePipeline::complete` returns: vertices, faces, cloud, occupancy, bounds min,
+/// bounds max, timings.
+type CompleteResult<'py> =
+    (Array<'py>, Array<'py>, Array<'py>, Array<'py>, [f32; 3], [f32; 3], BTreeMap<String, f64>);
+
+/// What `NativePipeline::grasp` returns: grasp JSON, mesh vertices, mesh faces, cloud.
+type GraspResult<'py> = (String, Array<'py>, Array<'py>, Array<'py>);
+
 /// Rows of 3 as a float32 (N, 3) array.
 fn points_array<'py>(py: Python<'py>, points: &[Vec3]) -> PyResult<Bound<'py, PyAny>> {
     let flat: Vec<f32> = points.iter().flat_map(|p| p.to_array()).collect();
@@ -395,7 +407,7 @@ struct CompleteOut {
     cloud: Vec<Vec3>,
     occupancy: Vec<f32>,
     bounds: ([f32; 3], [f32; 3]),
-    timings: std::collections::BTreeMap<String, f64>,
+    timings: BTreeMap<String, f64>,
 }
 
 impl NativePipeline {
@@ -435,7 +447,6 @@ impl NativePipeline {
     /// faces (M, 3) uint32, cloud (K, 3) float32, occupancy (R, R, R) float32, bounds min,
     /// bounds max, timings dict).
     #[pyo3(signature = (depth, camera, grid_resolution=32, seed=0))]
-    #[allow(clippy::type_complexity)]
     fn complete<'py>(
         &self,
         py: Python<'py>,
@@ -443,15 +454,7 @@ impl NativePipeline {
         camera: PyRef<'py, PyCamera>,
         grid_resolution: i64,
         seed: i64,
-    ) -> PyResult<(
-        Bound<'py, PyAny>,
-        Bound<'py, PyAny>,
-        Bound<'py, PyAny>,
-        Bound<'py, PyAny>,
-        [f32; 3],
-        [f32; 3],
-        std::collections::BTreeMap<String, f64>,
-    )> {
+    ) -> PyResult<CompleteResult<'py>> {
         let camera = camera.inner;
         let depth = depth_image(depth, &camera)?;
         let r = count("grid_resolution", grid_resolution)?;
@@ -503,7 +506,7 @@ impl NativePipeline {
         verify: bool,
         pool: i64,
         seed: i64,
-    ) -> PyResult<(String, Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+    ) -> PyResult<GraspResult<'py>> {
         let camera = camera.inner;
         let depth = depth_image(depth, &camera)?;
         let (n, top, pool, seed) =
@@ -602,12 +605,11 @@ fn plan(
 /// vertices (N, 3) float32 and faces (M, 3) uint32 (world frame).
 #[pyfunction]
 #[pyo3(signature = (category="mug", seed=0))]
-#[allow(clippy::type_complexity)]
 fn demo_scene<'py>(
     py: Python<'py>,
     category: &str,
     seed: i64,
-) -> PyResult<(Bound<'py, PyAny>, PyCamera, Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+) -> PyResult<(Array<'py>, PyCamera, Array<'py>, Array<'py>)> {
     let seed = non_negative("seed", seed)?;
     let category = category.to_string();
     let scene = compute(py, move || shapegrasp::demo::scene(&category, seed))?;
