@@ -79,6 +79,9 @@ enum Command {
     Bench(cmd::demo::BenchCmd),
     /// Weight files of model directories with their sha256, checked against each meta.json.
     Models(cmd::models::ModelsArgs),
+    /// The grasp service: models loaded once, POST /v1/grasp and /v1/complete over HTTP, with
+    /// limits, a bounded queue, bearer-token auth and Prometheus metrics (docs/SERVE.md).
+    Serve(cmd::serve::ServeArgs),
 }
 
 fn main() -> ExitCode {
@@ -104,6 +107,7 @@ fn main() -> ExitCode {
         Command::Sim(a) => cmd::sim::run(a),
         Command::Bench(cmd::demo::BenchCmd::Pipeline(a)) => cmd::demo::run_bench(a),
         Command::Models(a) => cmd::models::run(a),
+        Command::Serve(a) => cmd::serve::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

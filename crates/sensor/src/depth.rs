@@ -12,7 +12,7 @@ use image::{ImageBuffer, Luma, Rgb};
 use shapegrasp_geometry::io::atomic_write;
 use shapegrasp_geometry::math::Vec3;
 
-use crate::camera::Camera;
+use crate::camera::{Camera, MAX_PIXELS};
 use crate::error::{Result, SensorError};
 
 /// A z-depth image (row-major, `data[v * width + u]`), metres, `0.0` = no reading.
@@ -78,7 +78,7 @@ impl DepthImage {
     pub fn load(path: &Path, depth_scale: f32) -> Result<Self> {
         match extension(path).as_str() {
             "png" => Self::load_png(path, depth_scale),
-            "npy" => Self::load_npy(path),
+            "npy" => Self::load_npy(path, depth_scale),
             _ => Err(SensorError::format(path, "unsupported depth image format (expected .png or .npy)")),
         }
     }
@@ -95,17 +95,73 @@ impl DepthImage {
     /// Loads a 16-bit greyscale PNG; value x `depth_scale` is the depth in metres.
     pub fn load_png(path: &Path, depth_scale: f32) -> Result<Self> {
         let bytes = std::fs::read(path).map_err(|e| SensorError::io(path, e))?;
-        let img = image::load_from_memory_with_format(&bytes, image::ImageFormat::Png)
-            .map_err(|e| SensorError::format(path, format!("not a readable PNG: {e}")))?;
+        Self::from_png_bytes(&bytes, depth_scale, &path.display().to_string(), MAX_PIXELS)
+    }
+
+    /// A 16-bit greyscale PNG held in memory (value x `depth_scale` = metres); `context` names
+    /// it in errors. An image of more than `max_pixels` pixels is refused from its header,
+    /// before anything is decompressed (a small PNG can declare a huge image).
+    pub fn from_png_bytes(bytes: &[u8], depth_scale: f32, context: &str, max_pixels: u64) -> Result<Self> {
+        let bad = |m: String| SensorError::format(context, m);
+        let reader = || image::ImageReader::with_format(Cursor::new(bytes), image::ImageFormat::Png);
+        let (w, h) = reader().into_dimensions().map_err(|e| bad(format!("not a readable PNG: {e}")))?;
+        check_pixels(w as u64, h as u64, max_pixels, context)?;
+        let img = reader().decode().map_err(|e| bad(format!("not a readable PNG: {e}")))?;
         let image::DynamicImage::ImageLuma16(img) = img else {
-            return Err(SensorError::format(
-                path,
-                format!("depth PNG must be 16-bit greyscale, found {:?}", img.color()),
-            ));
+            return Err(bad(format!("depth PNG must be 16-bit greyscale, found {:?}", img.color())));
         };
-        let (w, h) = img.dimensions();
         let data = img.into_raw().into_iter().map(|x| x as f32 * depth_scale).collect();
-        Self::from_values(w, h, data, &path.display().to_string())
+        Self::from_values(w, h, data, context)
+    }
+
+    /// The values of a depth `.npy` held in memory, before [`DepthImage::from_values`] drops
+    /// unusable ones: `(width, height, values)`. float32/float64 are metres; uint16 is times
+    /// `depth_scale` (as a 16-bit PNG). More than `max_pixels` pixels is refused. Callers that
+    /// must tell NaN from "no reading" look at the values; others use
+    /// [`DepthImage::from_npy_bytes`].
+    pub fn npy_values(
+        bytes: &[u8],
+        depth_scale: f32,
+        context: &str,
+        max_pixels: u64,
+    ) -> Result<(u32, u32, Vec<f32>)> {
+        use shapegrasp_geometry::io::npy::{NpyData, parse_npy};
+        let arr = parse_npy(bytes, context)?;
+        let bad = |m: String| SensorError::format(context, m);
+        if arr.shape.len() != 2 || arr.shape.iter().any(|&s| s == 0 || s > 100_000) {
+            return Err(bad(format!("depth .npy must have shape (height, width), found {:?}", arr.shape)));
+        }
+        let (h, w) = (arr.shape[0] as u32, arr.shape[1] as u32);
+        check_pixels(w as u64, h as u64, max_pixels, context)?;
+        let data: Vec<f32> = match arr.data {
+            NpyData::F32(v) => v,
+            NpyData::F64(v) => v.into_iter().map(|x| x as f32).collect(),
+            NpyData::U16(v) => v.into_iter().map(|x| x as f32 * depth_scale).collect(),
+            _ => {
+                return Err(bad(format!(
+                    "depth .npy must be float32 (metres) or uint16 (depth_scale units), found {}",
+                    arr.dtype().name()
+                )));
+            }
+        };
+        Ok((w, h, data))
+    }
+
+    /// A depth `.npy` held in memory (see [`DepthImage::npy_values`]); NaN, infinite and
+    /// non-positive values are no reading.
+    pub fn from_npy_bytes(bytes: &[u8], depth_scale: f32, context: &str, max_pixels: u64) -> Result<Self> {
+        let (w, h, data) = Self::npy_values(bytes, depth_scale, context, max_pixels)?;
+        Self::from_values(w, h, data, context)
+    }
+
+    /// A depth file held in memory, its format told by its first bytes ([`DepthFormat::sniff`]):
+    /// a 16-bit PNG or a `.npy`.
+    pub fn from_bytes(bytes: &[u8], depth_scale: f32, context: &str, max_pixels: u64) -> Result<Self> {
+        match DepthFormat::sniff(bytes) {
+            Some(DepthFormat::Png) => Self::from_png_bytes(bytes, depth_scale, context, max_pixels),
+            Some(DepthFormat::Npy) => Self::from_npy_bytes(bytes, depth_scale, context, max_pixels),
+            None => Err(SensorError::format(context, DepthFormat::UNKNOWN)),
+        }
     }
 
     /// Saves as a 16-bit greyscale PNG (depth / `depth_scale`, rounded). Fails when a depth does
@@ -124,21 +180,11 @@ impl DepthImage {
         write_png(path, |c| img.write_to(c, image::ImageFormat::Png))
     }
 
-    /// Loads a float32 (or float64) `.npy` of shape `(height, width)` in metres.
-    pub fn load_npy(path: &Path) -> Result<Self> {
-        use shapegrasp_geometry::io::npy::{NpyData, read_npy};
-        let arr = read_npy(path)?;
-        let bad = |m: String| SensorError::format(path, m);
-        if arr.shape.len() != 2 || arr.shape.iter().any(|&s| s == 0 || s > 100_000) {
-            return Err(bad(format!("depth .npy must have shape (height, width), found {:?}", arr.shape)));
-        }
-        let (h, w) = (arr.shape[0] as u32, arr.shape[1] as u32);
-        let data: Vec<f32> = match arr.data {
-            NpyData::F32(v) => v,
-            NpyData::F64(v) => v.into_iter().map(|x| x as f32).collect(),
-            _ => return Err(bad(format!("depth .npy must be float32, found {}", arr.dtype().name()))),
-        };
-        Self::from_values(w, h, data, &path.display().to_string())
+    /// Loads a float32 (or float64) `.npy` of shape `(height, width)` in metres (or uint16
+    /// times `depth_scale`).
+    pub fn load_npy(path: &Path, depth_scale: f32) -> Result<Self> {
+        let bytes = shapegrasp_geometry::io::read_bytes(path)?;
+        Self::from_npy_bytes(&bytes, depth_scale, &path.display().to_string(), MAX_PIXELS)
     }
 
     /// Saves as a float32 `.npy` of shape `(height, width)`, metres, 0 = no reading.
@@ -150,6 +196,42 @@ impl DepthImage {
         )?;
         Ok(())
     }
+}
+
+/// The depth file formats, as told by their first bytes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DepthFormat {
+    /// PNG (`\x89PNG\r\n\x1a\n`).
+    Png,
+    /// NumPy `.npy` (`\x93NUMPY`).
+    Npy,
+}
+
+impl DepthFormat {
+    /// The message for bytes of neither format.
+    pub const UNKNOWN: &'static str = "neither a PNG nor a .npy file (unknown magic bytes)";
+
+    /// The format of a file from its first bytes; `None` for anything else.
+    pub fn sniff(bytes: &[u8]) -> Option<Self> {
+        if bytes.starts_with(b"\x89PNG\r\n\x1a\n") {
+            Some(Self::Png)
+        } else if bytes.starts_with(b"\x93NUMPY") {
+            Some(Self::Npy)
+        } else {
+            None
+        }
+    }
+}
+
+/// Refuses a `w` x `h` image of more than `max_pixels` pixels.
+fn check_pixels(w: u64, h: u64, max_pixels: u64, context: &str) -> Result<()> {
+    if w * h > max_pixels {
+        return Err(SensorError::invalid(
+            context,
+            format!("the depth image is {w}x{h} = {} pixels, more than the limit of {max_pixels}", w * h),
+        ));
+    }
+    Ok(())
 }
 
 fn extension(path: &Path) -> String {

@@ -13,8 +13,10 @@
 //! that is not a name is not replaced by another model: asking for `runs/x` and silently getting
 //! the shipped model would make every figure a lie.
 
+use std::collections::BTreeMap;
 use std::path::{Component, Path, PathBuf};
 
+use shapegrasp_completion::store::sha256_hex;
 use shapegrasp_completion::{CompletionModel, Device};
 use shapegrasp_grasp_net::GraspPredictor;
 use shapegrasp_hand::Hand;
@@ -199,6 +201,55 @@ pub fn load_grasp(given: Option<&Path>, hand: &Hand) -> Result<GraspPredictor> {
     Ok(model)
 }
 
+/// A model's files with their sha256, as found where the model is loaded from (what a service
+/// reports so that a client can tell which weights answered).
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct ModelFiles {
+    /// `completion` or `grasp`.
+    pub kind: &'static str,
+    /// The model's name: its folder's name, or the built-in name.
+    pub name: String,
+    /// Where it was found (a path, or `NAME (built in)`).
+    pub source: String,
+    /// File name -> sha256 (lower-case hex) of the bytes there now, weights and configuration.
+    pub sha256: BTreeMap<String, String>,
+}
+
+/// The files of the completion and grasp models that `models` names (or the defaults), with the
+/// sha256 of their contents, computed (not copied from meta.json, which records the weights
+/// only and could be stale).
+pub fn model_files(completion: Option<&Path>, grasp: Option<&Path>) -> Result<Vec<ModelFiles>> {
+    let mut out = Vec::new();
+    for (kind, given, files) in [
+        (Kind::Completion, completion, &["config.json", "model.bpk"][..]),
+        (Kind::Grasp, grasp, &["config.json", "meta.json", "stage1.bpk", "stage2.bpk"][..]),
+    ] {
+        let found = locate(kind, given, home().as_deref())?;
+        let mut sha256 = BTreeMap::new();
+        let name = match &found {
+            Found::Path(p) => {
+                for f in files {
+                    let bytes = std::fs::read(p.join(f))
+                        .map_err(|e| shapegrasp_geometry::GeometryError::io(p.join(f), e))?;
+                    sha256.insert(f.to_string(), sha256_hex(&bytes));
+                }
+                p.file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_else(|| p.display().to_string())
+            }
+            Found::Bundled(n) => {
+                for (f, bytes) in bundled::files(n) {
+                    sha256.insert(f.to_string(), sha256_hex(bytes));
+                }
+                n.to_string()
+            }
+        };
+        let kind = if kind == Kind::Completion { "completion" } else { "grasp" };
+        out.push(ModelFiles { kind, name, source: found.to_string(), sha256 });
+    }
+    Ok(out)
+}
+
 /// The shipped files, compiled in. They are embedded rather than looked up next to the
 /// executable because `cargo install` copies the executable alone: the installed binary must
 /// run `demo`, `complete`, `grasp` and `plan` from any directory with nothing else on disk.
@@ -239,6 +290,23 @@ mod bundled {
         GraspPredictor::from_bytes(&dir, files)
     }
 
+    /// The built-in files of the model `name`, by file name.
+    pub fn files(name: &str) -> Vec<(&'static str, &'static [u8])> {
+        match name {
+            DEFAULT_COMPLETION => vec![
+                ("config.json", shipped!("models/completion-cpu/config.json")),
+                ("model.bpk", shipped!("models/completion-cpu/model.bpk")),
+            ],
+            DEFAULT_GRASP => vec![
+                ("config.json", shipped!("models/grasp-cpu/config.json")),
+                ("meta.json", shipped!("models/grasp-cpu/meta.json")),
+                ("stage1.bpk", shipped!("models/grasp-cpu/stage1.bpk")),
+                ("stage2.bpk", shipped!("models/grasp-cpu/stage2.bpk")),
+            ],
+            _ => Vec::new(),
+        }
+    }
+
     pub fn hand() -> Result<Hand, shapegrasp_hand::HandError> {
         // The DLR hand's collision shapes are primitives: the URDF references no mesh file.
         let dir = Path::new(ROOT).join("hands").join(DEFAULT_HAND);
@@ -253,6 +321,9 @@ mod bundled {
 mod bundled {
     use super::*;
 
+    pub fn files(_name: &str) -> Vec<(&'static str, &'static [u8])> {
+        Vec::new()
+    }
     fn none<T>() -> Result<T> {
         Err(Error::invalid("this build has no built-in models"))
     }
@@ -311,6 +382,26 @@ mod tests {
         } else {
             assert!(found.is_err());
         }
+    }
+
+    /// The checksums reported for the built-in weights are the ones meta.json records for the
+    /// repository's files.
+    #[cfg(feature = "bundled")]
+    #[test]
+    fn built_in_checksums_match_the_recorded_ones() {
+        let files = model_files(None, None).unwrap();
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models");
+        for m in &files {
+            let meta: serde_json::Value =
+                serde_json::from_slice(&std::fs::read(root.join(&m.name).join("meta.json")).unwrap())
+                    .unwrap();
+            let recorded = meta["sha256"].as_object().unwrap();
+            assert!(!recorded.is_empty());
+            for (f, sha) in recorded {
+                assert_eq!(m.sha256.get(f).map(String::as_str), sha.as_str(), "{} {f}", m.name);
+            }
+        }
+        assert_eq!(files.iter().map(|m| m.kind).collect::<Vec<_>>(), ["completion", "grasp"]);
     }
 
     /// The built-in files are the repository's: the same hand as loading hands/dlr_hand2.

@@ -13,5 +13,6 @@ pub mod models;
 pub mod objects;
 pub mod plan;
 pub mod sensor;
+pub mod serve;
 pub mod sim;
 pub mod train;

@@ -239,6 +239,15 @@ pub fn save_mesh(path: &Path, mesh: &Mesh) -> Result<()> {
     }
 }
 
+/// A mesh as binary little-endian PLY bytes, the format [`save_mesh`] writes to a `.ply` (for
+/// senders that do not write a file, such as a service answering with the mesh).
+pub fn ply_bytes(mesh: &Mesh) -> Vec<u8> {
+    let mut out = Vec::new();
+    // Writing into a Vec cannot fail.
+    let _ = ply::write_binary(&mut out, mesh);
+    out
+}
+
 /// Vertices and triangles as parsed, before validation and cleaning.
 pub(crate) struct RawMesh {
     pub vertices: Vec<Vec3>,

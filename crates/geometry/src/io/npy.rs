@@ -30,6 +30,8 @@ pub enum DType {
     F64,
     /// `uint8` (`|u1`); numpy's `bool` (`|b1`) also reads as this (0 or 1).
     U8,
+    /// `uint16` (`<u2`): 16-bit depth images (millimetres and similar scaled units).
+    U16,
     /// `int32` (`<i4`).
     I32,
     /// `uint32` (`<u4`).
@@ -45,6 +47,7 @@ impl DType {
     pub fn size(self) -> usize {
         match self {
             DType::U8 => 1,
+            DType::U16 => 2,
             DType::F32 | DType::I32 | DType::U32 => 4,
             DType::F64 | DType::I64 | DType::U64 => 8,
         }
@@ -56,6 +59,7 @@ impl DType {
             DType::F32 => "float32",
             DType::F64 => "float64",
             DType::U8 => "uint8",
+            DType::U16 => "uint16",
             DType::I32 => "int32",
             DType::U32 => "uint32",
             DType::I64 => "int64",
@@ -71,6 +75,7 @@ pub enum NpyData {
     F32(Vec<f32>),
     F64(Vec<f64>),
     U8(Vec<u8>),
+    U16(Vec<u16>),
     I32(Vec<i32>),
     U32(Vec<u32>),
     I64(Vec<i64>),
@@ -93,6 +98,7 @@ impl NpyArray {
             NpyData::F32(_) => DType::F32,
             NpyData::F64(_) => DType::F64,
             NpyData::U8(_) => DType::U8,
+            NpyData::U16(_) => DType::U16,
             NpyData::I32(_) => DType::I32,
             NpyData::U32(_) => DType::U32,
             NpyData::I64(_) => DType::I64,
@@ -106,6 +112,7 @@ impl NpyArray {
             NpyData::F32(v) => v.len(),
             NpyData::F64(v) => v.len(),
             NpyData::U8(v) => v.len(),
+            NpyData::U16(v) => v.len(),
             NpyData::I32(v) => v.len(),
             NpyData::U32(v) => v.len(),
             NpyData::I64(v) => v.len(),
@@ -174,7 +181,7 @@ macro_rules! element {
         impl Element for $t {}
     )*};
 }
-element!(f32, f64, u8, i32, u32, i64, u64);
+element!(f32, f64, u8, u16, i32, u32, i64, u64);
 
 fn check_shape(context: &str, shape: &[usize], len: usize) -> Result<Vec<u64>> {
     let n = shape.iter().try_fold(1usize, |a, &s| a.checked_mul(s));
@@ -480,6 +487,7 @@ pub fn parse_npy(bytes: &[u8], context: &str) -> Result<NpyArray> {
         "f4" => DType::F32,
         "f8" => DType::F64,
         "u1" | "b1" => DType::U8,
+        "u2" => DType::U16,
         "i4" => DType::I32,
         "u4" => DType::U32,
         "i8" => DType::I64,
@@ -488,7 +496,7 @@ pub fn parse_npy(bytes: &[u8], context: &str) -> Result<NpyArray> {
             return Err(GeometryError::invalid(
                 context,
                 format!(
-                    "unsupported dtype '{descr}' (supported: float32/64, uint8, bool, int32/64, uint32/64)"
+                    "unsupported dtype '{descr}' (supported: float32/64, uint8, bool, uint16, int32/64, uint32/64)"
                 ),
             ));
         }
@@ -531,6 +539,7 @@ pub fn parse_npy(bytes: &[u8], context: &str) -> Result<NpyArray> {
         DType::F32 => NpyData::F32(decode!(f32, 4)),
         DType::F64 => NpyData::F64(decode!(f64, 8)),
         DType::U8 => NpyData::U8(decode!(u8, 1)),
+        DType::U16 => NpyData::U16(decode!(u16, 2)),
         DType::I32 => NpyData::I32(decode!(i32, 4)),
         DType::U32 => NpyData::U32(decode!(u32, 4)),
         DType::I64 => NpyData::I64(decode!(i64, 8)),
@@ -590,6 +599,8 @@ mod tests {
         assert_eq!(read_npy(&p).unwrap().data, NpyData::I32(vec![-7, i32::MAX]));
         write_npy(&p, &[2], &[7u32, u32::MAX]).unwrap();
         assert_eq!(read_npy(&p).unwrap().data, NpyData::U32(vec![7, u32::MAX]));
+        write_npy(&p, &[2], &[900u16, u16::MAX]).unwrap();
+        assert_eq!(read_npy(&p).unwrap().data, NpyData::U16(vec![900, u16::MAX]));
         write_npy(&p, &[1, 1, 2], &[0.1f64, 1e300]).unwrap();
         let a = read_npy(&p).unwrap();
         assert_eq!((a.shape.clone(), a.dtype()), (vec![1, 1, 2], DType::F64));
