@@ -167,13 +167,12 @@ fn main() {
         "| scene | concurrency | duration s | requests ok | throughput req/s | p50 s | p95 s | p99 s | failed | 503 | RSS before MB | RSS after MB |"
     );
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
-    let url = server.url("/v1/grasp");
     for (name, (ctype, body)) in &scenes {
         // Warm-up (first-touch allocations, caches).
-        let c = reqwest::blocking::Client::new();
+        let h = [("content-type", ctype.as_str())];
         for _ in 0..2 {
-            let r = c.post(&url).header("content-type", ctype).body(body.clone()).send().unwrap();
-            assert_eq!(r.status(), 200, "{}", r.text().unwrap_or_default());
+            let r = send(server.addr, "POST", "/v1/grasp", &h, body);
+            assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
         }
         for &conc in &a.concurrency {
             let before = rss_mb();
@@ -183,26 +182,10 @@ fn main() {
                 let hs: Vec<_> = (0..conc)
                     .map(|_| {
                         s.spawn(|| {
-                            let c = reqwest::blocking::Client::builder()
-                                .timeout(Duration::from_secs(300))
-                                .build()
-                                .unwrap();
                             let mut out = Vec::new();
                             while Instant::now() < end {
                                 let t = Instant::now();
-                                let status = match c
-                                    .post(&url)
-                                    .header("content-type", ctype)
-                                    .body(body.clone())
-                                    .send()
-                                {
-                                    Ok(r) => {
-                                        let s = r.status().as_u16();
-                                        let _ = r.bytes();
-                                        s
-                                    }
-                                    Err(_) => 0,
-                                };
+                                let status = send(server.addr, "POST", "/v1/grasp", &h, body).status;
                                 out.push((status, t.elapsed().as_secs_f64()));
                                 if status == 503 {
                                     std::thread::sleep(Duration::from_millis(200));

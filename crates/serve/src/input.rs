@@ -114,13 +114,13 @@ async fn read_json(req: Request<Body>, max_body: usize) -> Result<Input, ApiErro
         .map_err(|e| ApiError::new(Code::BadRequest, format!("the body is not valid JSON: {e}")))?;
     let Value::Object(mut map) = value else { fail!(Code::BadRequest, "the JSON body must be an object") };
     let unknown: Vec<&String> = map.keys().filter(|k| !JSON_KEYS.contains(&k.as_str())).collect();
-    if let Some(k) = unknown.first() {
+    if !unknown.is_empty() {
         fail!(
             Code::BadRequest,
             "unknown key{} {} in the JSON body{} (keys: depth_base64, camera, options)",
             if unknown.len() > 1 { "s" } else { "" },
             quoted(&unknown),
-            suggest(k, &JSON_KEYS)
+            suggest_any(&unknown, &JSON_KEYS)
         );
     }
     let depth = match map.remove("depth_base64") {
@@ -167,6 +167,11 @@ fn quoted(keys: &[&String]) -> String {
     keys.iter().map(|k| format!("{k:?}")).collect::<Vec<_>>().join(", ")
 }
 
+/// [`suggest`] for the first of `names` that is close to a known one.
+fn suggest_any(names: &[&String], known: &[&str]) -> String {
+    names.iter().map(|n| suggest(n, known)).find(|s| !s.is_empty()).unwrap_or_default()
+}
+
 /// ` (did you mean "x"?)` for a name close to one of `known`, else nothing.
 fn suggest(name: &str, known: &[&str]) -> String {
     known
@@ -193,13 +198,13 @@ pub fn apply_options(
     limits: &Limits,
 ) -> Result<PipelineOptions, ApiError> {
     let unknown: Vec<&String> = options.keys().filter(|k| !allowed.contains(&k.as_str())).collect();
-    if let Some(k) = unknown.first() {
+    if !unknown.is_empty() {
         fail!(
             Code::BadOptions,
             "unknown option{} {}{} (options here: {})",
             if unknown.len() > 1 { "s" } else { "" },
             quoted(&unknown),
-            suggest(k, allowed),
+            suggest_any(&unknown, allowed),
             allowed.join(", ")
         );
     }

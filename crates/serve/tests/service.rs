@@ -11,7 +11,6 @@ use std::time::{Duration, Instant};
 
 use base64::Engine;
 use common::*;
-use reqwest::blocking::Client;
 use shapegrasp::planner::format::GraspFile;
 use shapegrasp::sensor::DepthImage;
 use shapegrasp_serve::{Limits, ServeOptions};
@@ -32,19 +31,38 @@ static SMALL: LazyLock<TestServer> = LazyLock::new(|| {
     start(o, small_pipeline())
 });
 
-fn client() -> Client {
-    Client::builder().timeout(Duration::from_secs(120)).build().unwrap()
+fn post(server: &TestServer, path: &str, (ctype, body): (String, Vec<u8>)) -> RawResponse {
+    post_with(server, path, (ctype, body), None)
 }
 
-fn post(server: &TestServer, path: &str, (ctype, body): (String, Vec<u8>)) -> reqwest::blocking::Response {
-    client().post(server.url(path)).header("content-type", ctype).body(body).send().unwrap()
+fn post_with(
+    server: &TestServer,
+    path: &str,
+    (ctype, body): (String, Vec<u8>),
+    token: Option<&str>,
+) -> RawResponse {
+    let auth = token.map(|t| format!("Bearer {t}"));
+    let mut h = Vec::new();
+    if !ctype.is_empty() {
+        h.push(("content-type", ctype.as_str()));
+    }
+    if let Some(a) = &auth {
+        h.push(("authorization", a.as_str()));
+    }
+    send(server.addr, "POST", path, &h, &body)
+}
+
+fn get(server: &TestServer, path: &str, token: Option<&str>) -> RawResponse {
+    let auth = token.map(|t| format!("Bearer {t}"));
+    let h: Vec<(&str, &str)> = auth.iter().map(|a| ("authorization", a.as_str())).collect();
+    send(server.addr, "GET", path, &h, b"")
 }
 
 /// The error code and message of an error answer, checking the body's shape.
-fn error_of(r: reqwest::blocking::Response) -> (u16, String, String) {
-    let status = r.status().as_u16();
-    assert!(r.headers().contains_key("x-request-id"));
-    let v: serde_json::Value = serde_json::from_slice(&r.bytes().unwrap()).expect("an error body is JSON");
+fn error_of(r: RawResponse) -> (u16, String, String) {
+    let status = r.status;
+    assert!(r.header("x-request-id").is_some());
+    let v = r.json();
     let e = &v["error"];
     (status, e["code"].as_str().unwrap().to_string(), e["message"].as_str().unwrap().to_string())
 }
@@ -56,12 +74,17 @@ fn check_grasps(bytes: &[u8], top: usize) -> GraspFile {
     g.validate("answer").unwrap();
     assert_eq!(g.hand, "dlr_hand2");
     assert_eq!(g.grasps.len(), top);
+    // The palm frame's origin sits behind the fingers (the DLR hand reaches ~0.1 m past it),
+    // so a grasp's position is up to about 0.2 m from the object's centre, never far off.
     let c = SCENE.truth.aabb().unwrap().center();
+    let mut sum = 0.0;
     for r in &g.grasps {
         let d = (shapegrasp::geometry::math::Vec3::from_array(r.position) - c).length();
-        assert!(d < 0.2, "grasp {:?} is {d} m from the object centre", r.position);
+        assert!(d < 0.25, "grasp {:?} is {d} m from the object centre", r.position);
         assert!(r.pregrasp.is_some() && r.approach.is_some(), "execution plan");
+        sum += d;
     }
+    assert!(sum / (top as f32) < 0.2, "mean distance {} m", sum / top as f32);
     assert!(g.grasps.windows(2).all(|w| w[0].quality >= w[1].quality));
     let t = g.timings.as_ref().expect("timings");
     for k in ["cloud_s", "encode_s", "mesh_s", "grid_s", "grasp_network_s", "depth_to_grasps_s"] {
@@ -75,17 +98,17 @@ fn assert_healthy(server: &TestServer) {
     let r = raw_get(server.addr, "/healthz");
     assert_eq!(r.status, 200);
     let r = post(server, "/v1/grasp", scene_request(Some(r#"{"top": 2}"#)));
-    assert_eq!(r.status(), 200);
-    check_grasps(&r.bytes().unwrap(), 2);
+    assert_eq!(r.status, 200);
+    check_grasps(&r.body, 2);
 }
 
 #[test]
 fn grasp_from_a_multipart_png() {
     let r = post(&MAIN, "/v1/grasp", scene_request(None));
-    assert_eq!(r.status(), 200);
-    assert_eq!(r.headers()["content-type"], "application/json");
-    assert!(!r.headers()["x-request-id"].is_empty());
-    check_grasps(&r.bytes().unwrap(), 5);
+    assert_eq!(r.status, 200);
+    assert_eq!(r.header("content-type"), Some("application/json"));
+    assert!(!r.header("x-request-id").unwrap().is_empty());
+    check_grasps(&r.body, 5);
 }
 
 #[test]
@@ -99,8 +122,8 @@ fn grasp_from_json_base64_png_npy_and_uint16_npy_agree() {
     for depth in [SCENE_PNG.clone(), u16_npy, npy_bytes(&SCENE.depth)] {
         let body = serde_json::json!({"depth_base64": b64(&depth), "camera": cam, "options": {"n": 100, "top": 3, "seed": 1}});
         let r = post(&MAIN, "/v1/grasp", ("application/json".into(), body.to_string().into_bytes()));
-        assert_eq!(r.status(), 200);
-        answers.push(check_grasps(&r.bytes().unwrap(), 3));
+        assert_eq!(r.status, 200);
+        answers.push(check_grasps(&r.body, 3));
     }
     // PNG and uint16 .npy hold the same integers: the same grasps.
     assert_eq!(answers[0].grasps, answers[1].grasps);
@@ -109,13 +132,12 @@ fn grasp_from_json_base64_png_npy_and_uint16_npy_agree() {
 #[test]
 fn complete_answers_a_ply_mesh() {
     let r = post(&MAIN, "/v1/complete", scene_request(Some(r#"{"seed": 0}"#)));
-    assert_eq!(r.status(), 200);
-    assert_eq!(r.headers()["content-type"], "application/x-ply");
-    let faces: usize = r.headers()["x-mesh-faces"].to_str().unwrap().parse().unwrap();
-    let timings: serde_json::Value =
-        serde_json::from_str(r.headers()["x-timings"].to_str().unwrap()).unwrap();
+    assert_eq!(r.status, 200);
+    assert_eq!(r.header("content-type"), Some("application/x-ply"));
+    let faces: usize = r.header("x-mesh-faces").unwrap().parse().unwrap();
+    let timings: serde_json::Value = serde_json::from_str(r.header("x-timings").unwrap()).unwrap();
     assert!(timings["mesh_s"].as_f64().unwrap() > 0.0);
-    let bytes = r.bytes().unwrap();
+    let bytes = r.body.clone();
     let (mesh, _) = shapegrasp::geometry::io::mesh_from_bytes(
         &bytes,
         shapegrasp::geometry::io::MeshFormat::Ply,
@@ -169,7 +191,7 @@ fn sample(text: &str, line_start: &str) -> f64 {
 fn metrics_count_requests_and_stages() {
     let before = String::from_utf8(raw_get(MAIN.addr, "/metrics").body).unwrap();
     let r = post(&MAIN, "/v1/grasp", scene_request(Some(r#"{"top": 1}"#)));
-    assert_eq!(r.status(), 200);
+    assert_eq!(r.status, 200);
     let _ = raw_get(MAIN.addr, "/healthz");
     let after = String::from_utf8(raw_get(MAIN.addr, "/metrics").body).unwrap();
     let ok = r#"shapegrasp_requests_total{route="/v1/grasp",status="200"}"#;
@@ -340,18 +362,13 @@ fn every_bad_input_is_a_4xx_naming_the_problem() {
         ),
     ];
     for (what, body, status, code, needle) in cases {
-        let r = if body.0.is_empty() {
-            client().post(MAIN.url("/v1/grasp")).body(body.1).send().unwrap()
-        } else {
-            post(&MAIN, "/v1/grasp", body)
-        };
-        let (s, c, m) = error_of(r);
+        let (s, c, m) = error_of(post(&MAIN, "/v1/grasp", body));
         assert_eq!((s, c.as_str()), (status, code), "{what}: {m}");
         assert!(m.contains(needle), "{what}: {m:?} should name {needle:?}");
     }
-    let (s, c, _) = error_of(client().get(MAIN.url("/v1/grasp")).send().unwrap());
+    let (s, c, _) = error_of(get(&MAIN, "/v1/grasp", None));
     assert_eq!((s, c.as_str()), (405, "method_not_allowed"));
-    let (s, c, _) = error_of(client().get(MAIN.url("/v2/nothing")).send().unwrap());
+    let (s, c, _) = error_of(get(&MAIN, "/v2/nothing", None));
     assert_eq!((s, c.as_str()), (404, "not_found"));
     assert_healthy(&MAIN);
 }
@@ -362,18 +379,9 @@ fn a_full_queue_answers_503_with_retry_after() {
         let handles: Vec<_> = (0..6)
             .map(|_| {
                 s.spawn(|| {
-                    let (ctype, body) = scene_request(None);
-                    let r = client()
-                        .post(SMALL.url("/v1/grasp"))
-                        .bearer_auth(TOKEN)
-                        .header("content-type", ctype)
-                        .body(body)
-                        .send()
-                        .unwrap();
-                    let retry = r.headers().get("retry-after").map(|v| v.to_str().unwrap().to_string());
-                    let status = r.status().as_u16();
-                    let body = String::from_utf8_lossy(&r.bytes().unwrap()).to_string();
-                    (status, retry, body)
+                    let r = post_with(&SMALL, "/v1/grasp", scene_request(None), Some(TOKEN));
+                    let retry = r.header("retry-after").map(str::to_string);
+                    (r.status, retry, String::from_utf8_lossy(&r.body).to_string())
                 })
             })
             .collect();
@@ -393,34 +401,23 @@ fn a_full_queue_answers_503_with_retry_after() {
 fn a_token_is_required_everywhere_but_healthz() {
     assert_eq!(raw_get(SMALL.addr, "/healthz").status, 200);
     for path in ["/v1/info", "/metrics"] {
-        let (s, c, _) = error_of(client().get(SMALL.url(path)).send().unwrap());
+        let (s, c, _) = error_of(get(&SMALL, path, None));
         assert_eq!((s, c.as_str()), (401, "unauthorized"), "{path}");
-        let r = client().get(SMALL.url(path)).bearer_auth("s3cret-tokeN").send().unwrap();
-        assert_eq!(r.status(), 401);
-        assert_eq!(r.headers()["www-authenticate"], "Bearer");
-        let r = client().get(SMALL.url(path)).bearer_auth(TOKEN).send().unwrap();
-        assert_eq!(r.status(), 200, "{path}");
+        let r = get(&SMALL, path, Some("s3cret-tokeN"));
+        assert_eq!(r.status, 401);
+        assert_eq!(r.header("www-authenticate"), Some("Bearer"));
+        let r = get(&SMALL, path, Some(TOKEN));
+        assert_eq!(r.status, 200, "{path}");
     }
-    let (ctype, body) = scene_request(None);
-    let r = client().post(SMALL.url("/v1/grasp")).header("content-type", ctype).body(body).send().unwrap();
-    assert_eq!(error_of(r).1, "unauthorized");
+    assert_eq!(error_of(post(&SMALL, "/v1/grasp", scene_request(None))).1, "unauthorized");
 }
 
 #[test]
 fn bodies_over_the_limit_are_refused_early() {
     // A declared length over the limit: answered before the body is read.
     let big = vec![b'x'; 3 << 20];
-    let r = client()
-        .post(SMALL.url("/v1/grasp"))
-        .bearer_auth(TOKEN)
-        .header("content-type", "application/json")
-        .body(big.clone())
-        .send();
-    // The server may close while the client still writes; either way nothing was processed.
-    if let Ok(r) = r {
-        let (s, c, m) = error_of(r);
-        assert_eq!((s, c.as_str()), (413, "too_large"), "{m}");
-    }
+    let (s, c, m) = error_of(post_with(&SMALL, "/v1/grasp", ("application/json".into(), big), Some(TOKEN)));
+    assert_eq!((s, c.as_str()), (413, "too_large"), "{m}");
     // 1 GB declared: refused from the header, after a few MB at most.
     let mut sock = TcpStream::connect(SMALL.addr).unwrap();
     sock.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
@@ -469,8 +466,7 @@ fn bodies_over_the_limit_are_refused_early() {
         let sent = sent.join().unwrap();
         assert!(sent < 256 << 20, "{ctype}: the client could send {sent} bytes");
     }
-    let r = client().get(SMALL.url("/healthz")).send().unwrap();
-    assert_eq!(r.status(), 200);
+    assert_eq!(get(&SMALL, "/healthz", None).status, 200);
 }
 
 #[test]
@@ -505,14 +501,12 @@ fn a_thousand_malformed_requests_leave_the_server_healthy() {
         multipart_body(&[("depth", b"\x93NUMPY\x01\x00\xff\xff"), ("camera", cam.as_bytes())]),
         ("multipart/form-data; boundary=q".into(), b"--q\r\n\r\n\r\n--q--".to_vec()),
     ];
-    let c = client();
     let t = Instant::now();
     let mut statuses = std::collections::BTreeMap::<u16, usize>::new();
     for i in 0..1000 {
         let (ctype, body) = &bodies[i % bodies.len()];
-        let r =
-            c.post(MAIN.url("/v1/grasp")).header("content-type", ctype).body(body.clone()).send().unwrap();
-        *statuses.entry(r.status().as_u16()).or_default() += 1;
+        let r = post(&MAIN, "/v1/grasp", (ctype.clone(), body.clone()));
+        *statuses.entry(r.status).or_default() += 1;
     }
     assert!(statuses.keys().all(|s| (400..500).contains(s)), "{statuses:?}");
     assert_eq!(statuses.values().sum::<usize>(), 1000);

@@ -178,6 +178,39 @@ pub fn read_response(s: &mut TcpStream) -> std::io::Result<RawResponse> {
     Ok(RawResponse { status, headers, body })
 }
 
+impl RawResponse {
+    /// The body as JSON.
+    pub fn json(&self) -> serde_json::Value {
+        serde_json::from_slice(&self.body)
+            .unwrap_or_else(|e| panic!("not JSON ({e}): {}", String::from_utf8_lossy(&self.body)))
+    }
+}
+
+/// One request on a fresh connection (`Connection: close`, `Content-Length` body): a plain
+/// HTTP/1.1 exchange, as curl or any client library makes it. A server that answers before
+/// reading the whole body (a body over the limit) may reset the connection while we write:
+/// write errors are ignored and the answer is read.
+pub fn send(
+    addr: SocketAddr,
+    method: &str,
+    path: &str,
+    headers: &[(&str, &str)],
+    body: &[u8],
+) -> RawResponse {
+    let mut s = TcpStream::connect(addr).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(300))).unwrap();
+    let mut head = format!(
+        "{method} {path} HTTP/1.1\r\nHost: x\r\nConnection: close\r\nContent-Length: {}\r\n",
+        body.len()
+    );
+    for (k, v) in headers {
+        head.push_str(&format!("{k}: {v}\r\n"));
+    }
+    head.push_str("\r\n");
+    let _ = s.write_all(head.as_bytes()).and_then(|_| s.write_all(body));
+    read_response(&mut s).unwrap_or_else(|e| panic!("{method} {path}: {e}"))
+}
+
 /// Status and body of `GET path` on a fresh connection.
 pub fn raw_get(addr: SocketAddr, path: &str) -> RawResponse {
     let mut s = TcpStream::connect(addr).unwrap();
