@@ -34,8 +34,8 @@ pub struct ServeArgs {
     /// Longest a request may wait and run, seconds (then 504 timeout).
     #[arg(long, default_value_t = 60.0, value_parser = positive_f64)]
     timeout_s: f64,
-    /// Worker threads running the pipeline at once (each uses all cores through rayon; 1 is
-    /// fastest per request on a small machine).
+    /// Worker threads running the pipeline at once (each run already uses all cores through
+    /// rayon).
     #[arg(long, default_value_t = 1, value_parser = positive)]
     workers: usize,
     #[command(flatten)]
