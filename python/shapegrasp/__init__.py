@@ -29,6 +29,7 @@ import numpy as np
 
 from . import _shapegrasp
 from ._shapegrasp import Camera
+from .client import Client, ServiceBusy, ServiceError
 from ._types import (
     Completion,
     Contact,
@@ -42,6 +43,9 @@ __version__ = _shapegrasp.__version__
 
 __all__ = [
     "Camera",
+    "Client",
+    "ServiceBusy",
+    "ServiceError",
     "Completion",
     "Contact",
     "DemoScene",

@@ -365,6 +365,8 @@ async fn metrics_text(State(state): State<AppState>) -> impl IntoResponse {
 
 /// What a job sends back: the response body and headers, and the stage timings for the metrics.
 struct Done {
+    /// The body's content type when it is not the route's usual one.
+    content_type: Option<&'static str>,
     body: Vec<u8>,
     headers: Vec<(&'static str, String)>,
     timings: Vec<(String, f64)>,
@@ -487,7 +489,8 @@ fn respond(state: &AppState, done: Result<Done, ApiError>, content_type: &'stati
             for (stage, s) in &d.timings {
                 state.inner.metrics.stage(stage, *s);
             }
-            let mut r = ([(header::CONTENT_TYPE, content_type)], d.body).into_response();
+            let mut r =
+                ([(header::CONTENT_TYPE, d.content_type.unwrap_or(content_type))], d.body).into_response();
             for (k, v) in d.headers {
                 if let Ok(v) = HeaderValue::from_str(&v) {
                     r.headers_mut().insert(k, v);
@@ -545,7 +548,7 @@ fn grasp_job(
         .map_err(|e| ApiError::new(Code::Internal, format!("serialising the grasps: {e}")))?;
     let mut timings = stage_timings(&run.timings);
     timings.push(("decode_s".into(), decode_s));
-    Ok(Done { body, headers: Vec::new(), timings })
+    Ok(Done { content_type: None, body, headers: Vec::new(), timings })
 }
 
 fn stage_timings(t: &Timings) -> Vec<(String, f64)> {
@@ -561,7 +564,14 @@ async fn complete(State(state): State<AppState>, req: Request<Body>) -> Response
 
 async fn complete_inner(state: &AppState, id: &str, req: Request<Body>) -> Result<Done, ApiError> {
     let limits = state.inner.options.limits.clone();
-    let Input { depth, camera, options } = input::read(req, limits.max_body_bytes).await?;
+    let Input { depth, camera, mut options } = input::read(req, limits.max_body_bytes).await?;
+    // `format` is the only option that is not a pipeline option: the answer's file format.
+    let glb = match options.remove("format") {
+        None | Some(serde_json::Value::Null) => false,
+        Some(serde_json::Value::String(f)) if f == "ply" => false,
+        Some(serde_json::Value::String(f)) if f == "glb" => true,
+        Some(v) => fail!(Code::BadOptions, "option format = {v} is not \"ply\" or \"glb\""),
+    };
     let opts = input::apply_options(state.inner.pipeline.options(), &options, &COMPLETE_OPTIONS, &limits)?;
     let pipeline = Arc::clone(&state.inner.pipeline);
     on_worker(state, id, move || {
@@ -589,7 +599,22 @@ async fn complete_inner(state: &AppState, id: &str, req: Request<Body>) -> Resul
         ];
         let mut timings: Vec<(String, f64)> = map.into_iter().collect();
         timings.push(("decode_s".into(), decode_s));
-        Ok(Done { body: shapegrasp::geometry::io::ply_bytes(&c.mesh), headers, timings })
+        if glb {
+            // The 3-D scene of `grasp --glb` without hands: the object cloud and the mesh.
+            let scene = shapegrasp::export::ResultScene {
+                cloud: Some(c.cloud()),
+                completion: Some(&c.mesh),
+                truth: None,
+                grasps: None,
+                top: 0,
+            };
+            let body = scene
+                .build()
+                .and_then(|s| s.to_glb())
+                .map_err(|e| ApiError::new(Code::Internal, format!("exporting the scene: {e}")))?;
+            return Ok(Done { content_type: Some("model/gltf-binary"), body, headers, timings });
+        }
+        Ok(Done { content_type: None, body: shapegrasp::geometry::io::ply_bytes(&c.mesh), headers, timings })
     })
     .await
 }

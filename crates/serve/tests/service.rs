@@ -152,6 +152,23 @@ fn complete_answers_a_ply_mesh() {
     // Options of /v1/grasp are not options of /v1/complete.
     let (s, code, msg) = error_of(post(&MAIN, "/v1/complete", scene_request(Some(r#"{"n": 5}"#))));
     assert_eq!((s, code.as_str()), (400, "bad_options"), "{msg}");
+
+    // The same completion as a glTF scene: the cloud and the mesh, as many points and vertices
+    // as the headers say.
+    let r = post(&MAIN, "/v1/complete", scene_request(Some(r#"{"seed": 0, "format": "glb"}"#)));
+    assert_eq!(r.status, 200);
+    assert_eq!(r.header("content-type"), Some("model/gltf-binary"));
+    let doc = gltf::Gltf::from_slice(&r.body).unwrap();
+    let count = |name: &str| {
+        let node = doc.nodes().find(|n| n.name() == Some(name)).unwrap();
+        node.mesh().unwrap().primitives().next().unwrap().get(&gltf::Semantic::Positions).unwrap().count()
+    };
+    let header = |k: &str| r.header(k).unwrap().parse::<usize>().unwrap();
+    assert_eq!(count("cloud"), header("x-cloud-points"));
+    assert_eq!(count("completion"), header("x-mesh-vertices"));
+    let (s, code, msg) = error_of(post(&MAIN, "/v1/complete", scene_request(Some(r#"{"format": "obj"}"#))));
+    assert_eq!((s, code.as_str()), (400, "bad_options"), "{msg}");
+    assert!(msg.contains("format"), "{msg}");
 }
 
 #[test]
@@ -227,7 +244,9 @@ fn every_bad_input_is_a_4xx_naming_the_problem() {
     };
     let table = png_bytes(&table, &SCENE.camera);
     let mp = |parts: &[(&str, &[u8])]| multipart_body(parts);
-    let cases: Vec<(&str, (String, Vec<u8>), u16, &str, &str)> = vec![
+    // (what, (content type, body), status, error code, a word the message names)
+    type Case<'a> = (&'a str, (String, Vec<u8>), u16, &'a str, &'a str);
+    let cases: Vec<Case> = vec![
         ("text/plain body", ("text/plain".into(), b"hello".to_vec()), 415, "bad_content_type", "text/plain"),
         ("no content type", (String::new(), b"hello".to_vec()), 415, "bad_content_type", "Content-Type"),
         ("missing depth", mp(&[("camera", cam.as_bytes())]), 400, "missing_part", "depth"),
