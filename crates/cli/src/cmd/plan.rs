@@ -6,13 +6,10 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use shapegrasp::assets;
-use shapegrasp_geometry::Mesh;
+use shapegrasp::eval::sim::rank_by_simulation;
 use shapegrasp_geometry::io::load_mesh;
-use shapegrasp_hand::Hand;
-use shapegrasp_planner::format::GraspFile;
 use shapegrasp_planner::plan::{PlanParams, Planner, RobustnessParams};
 use shapegrasp_planner::quality::Friction;
-use shapegrasp_sim::{Execution, Scene, SimObject, SimParams, robustness};
 
 use crate::args::{HandArgs, finite, fraction, non_negative, positive, positive_f64};
 
@@ -130,33 +127,5 @@ pub fn run(a: PlanArgs) -> Result<()> {
         "wrote {}",
         a.out.display()
     );
-    Ok(())
-}
-
-/// Re-ranks `file`'s grasps (planned on `mesh`, world frame, table at `table_z`) by simulated
-/// robustness: each grasp executed unshifted and under the six object shifts of `shift`;
-/// `sim_success` = the share that lifts, `quality` = epsilon x that share (stable order among
-/// equals, so ties keep the planner's ranking).
-pub fn rank_by_simulation(
-    hand: &Hand,
-    mesh: &Mesh,
-    name: &str,
-    table_z: Option<f32>,
-    file: &mut GraspFile,
-    params: &SimParams,
-    shift: f32,
-) -> Result<()> {
-    let object = SimObject::new(mesh, name, params)?;
-    let mut scene = Scene::new(&object);
-    if let Some(z) = table_z {
-        scene.table_z = z;
-    }
-    for (i, g) in file.grasps.iter_mut().enumerate() {
-        let e = Execution::from_record(hand, g, i)?;
-        let r = robustness(hand, &scene, &e, params, shift)?;
-        g.sim_success = Some(r.share);
-        g.quality = g.epsilon * r.share;
-    }
-    file.grasps.sort_by(|a, b| b.quality.total_cmp(&a.quality));
     Ok(())
 }

@@ -8,10 +8,10 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use serde::Serialize;
+use shapegrasp::eval::sim::executions;
 use shapegrasp_geometry::io::load_mesh;
-use shapegrasp_hand::Hand;
 use shapegrasp_planner::format::GraspFile;
-use shapegrasp_sim::{Execution, Robustness, Scene, SimObject, SimParams, Summary, Trial};
+use shapegrasp_sim::{Robustness, Scene, SimObject, SimParams, Summary, Trial};
 
 use crate::util;
 
@@ -185,14 +185,6 @@ struct Row {
     /// Share of the unshifted and six shifted trials that lift (with --robust-shift).
     #[serde(skip_serializing_if = "Option::is_none")]
     robust_share: Option<f64>,
-}
-
-/// The execution plans of the first `top` records of `file`.
-pub fn executions(hand: &Hand, file: &GraspFile, top: usize) -> Result<Vec<Execution>> {
-    if file.hand != hand.name {
-        bail!("the grasps are for hand \"{}\", the hand given is \"{}\"", file.hand, hand.name);
-    }
-    file.grasps.iter().take(top).enumerate().map(|(i, r)| Ok(Execution::from_record(hand, r, i)?)).collect()
 }
 
 /// Runs `sim`.

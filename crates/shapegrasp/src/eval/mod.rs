@@ -1,6 +1,7 @@
 //! Evaluations: the cases (held-out views of a dataset split, or of a folder of meshes seen by
 //! simulated Kinect views) and the metrics of completion ([`completion`]), grasp success
-//! ([`grasp`]) and stage 2 at labelled poses ([`heads`]).
+//! ([`grasp`]), stage 2 at labelled poses ([`heads`]) and physical grasp success in the
+//! simulator, the paper's protocol ([`sim`]).
 //!
 //! Each evaluation returns its rows and summary; printing is the caller's. An object whose
 //! views cannot be made (too few points after table removal) is skipped with a warning and
@@ -9,6 +10,7 @@
 pub mod completion;
 pub mod grasp;
 pub mod heads;
+pub mod sim;
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
