@@ -13,9 +13,10 @@ use shapegrasp::{GraspPipeline, ModelPaths, PipelineOptions, View};
 
 use crate::args::{HandArgs, KeepGoing, job_policy, positive, resolution};
 use crate::cmd::completion::{CaseArgs, skipped_policy};
-use crate::cmd::eval_sim::{SimEval, System};
+use crate::cmd::eval_sim::{SimObjects, System};
 use crate::cmd::sim::SimFlags;
 use crate::util;
+use shapegrasp::eval::sim::SimEvalOptions;
 
 /// Arguments of `data grasp-train`.
 #[derive(Args, Debug)]
@@ -275,11 +276,13 @@ pub struct EvalGraspArgs {
 pub fn run_eval(a: EvalGraspArgs) -> Result<()> {
     if a.sim {
         let (data, split, meshes, limit) = a.cases.parts();
-        return crate::cmd::eval_sim::run(SimEval {
-            models: &a.models,
-            data,
-            split,
-            meshes,
+        let objects = match (data, meshes) {
+            (Some(data), _) => SimObjects::Dataset { data: data.into(), split: split.into() },
+            (None, Some(dir)) => SimObjects::Meshes(dir.into()),
+            (None, None) => anyhow::bail!("eval grasp --sim needs --data or --meshes"),
+        };
+        let o = SimEvalOptions {
+            objects,
             limit,
             rotations: a.rotations,
             n: a.n,
@@ -289,8 +292,8 @@ pub fn run_eval(a: EvalGraspArgs) -> Result<()> {
             seed: a.seed,
             systems: a.systems.clone(),
             params: a.sim_flags.params()?,
-            out: a.out.as_deref(),
-        });
+        };
+        return crate::cmd::eval_sim::run(&a.models, &o, a.out.as_deref());
     }
     util::check_outputs(a.out.as_deref())?;
     let pipeline = GraspPipeline::new(PipelineOptions { models: a.models.clone(), ..Default::default() })?;
