@@ -66,7 +66,7 @@ pub enum ExportError {
     /// The scene exceeds what one binary glTF can hold (4 GiB).
     #[error("the scene is {bytes} bytes, more than a binary glTF file can hold (4 GiB)")]
     TooLarge {
-        /// Size of the scene's binary data.
+        /// Size the file would have.
         bytes: usize,
     },
     /// The hand rejected a configuration.
@@ -303,9 +303,6 @@ impl SceneBuilder {
         while !self.bin.len().is_multiple_of(4) {
             self.bin.push(0);
         }
-        if u32::try_from(self.bin.len() + (1 << 20)).is_err() {
-            return Err(ExportError::TooLarge { bytes: self.bin.len() });
-        }
         self.root.push(json::Buffer {
             byte_length: USize64::from(self.bin.len()),
             extensions: Default::default(),
@@ -314,6 +311,12 @@ impl SceneBuilder {
             uri: None,
         });
         let text = json::serialize::to_string(&self.root).map_err(|e| ExportError::Gltf(e.to_string()))?;
+        // The GLB header stores the file length as u32 and the writer casts without checking:
+        // the exact length (12-byte header, two 8-byte chunk headers, the JSON padded to 4).
+        let bytes = 12 + 8 + text.len().next_multiple_of(4) + 8 + self.bin.len();
+        if u32::try_from(bytes).is_err() {
+            return Err(ExportError::TooLarge { bytes });
+        }
         let glb = gltf::binary::Glb {
             // `to_writer` computes the real length from the chunks.
             header: gltf::binary::Header { magic: *b"glTF", version: 2, length: 0 },

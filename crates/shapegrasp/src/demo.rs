@@ -178,24 +178,21 @@ pub struct Demo {
 }
 
 impl Demo {
-    /// The 3-D scene as binary glTF: the object cloud, the completed mesh, the true mesh and
-    /// the hand at every written grasp, coloured by quality (see [`crate::export`]).
-    pub fn scene_glb(&self) -> Result<Vec<u8>> {
-        let scene = shapegrasp_export::ResultScene {
+    /// The 3-D scene: the object cloud, the completed mesh, the true mesh and the hand at
+    /// every written grasp, coloured by quality (see [`crate::export`]).
+    pub fn scene_3d(&self) -> shapegrasp_export::ResultScene<'_> {
+        shapegrasp_export::ResultScene {
             cloud: Some(self.run.cloud()),
             completion: Some(self.run.mesh()),
             truth: Some(&self.scene.truth),
             grasps: Some((&self.hand, &self.run.grasps)),
             top: self.run.grasps.grasps.len(),
-        };
-        Ok(scene.build()?.to_glb()?)
+        }
     }
 
-    /// Writes [`Demo::scene_glb`] to `path`, atomically.
+    /// Writes [`Demo::scene_3d`] to `path` as binary glTF, atomically.
     pub fn write_glb(&self, path: &std::path::Path) -> Result<()> {
-        let bytes = self.scene_glb()?;
-        shapegrasp_geometry::io::atomic_write(path, |w| w.write_all(&bytes))?;
-        Ok(())
+        Ok(self.scene_3d().write(path)?)
     }
 
     /// Writes the demo's files into the folder `out` (created): depth.png, depth_preview.png,
