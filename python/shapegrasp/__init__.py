@@ -141,6 +141,7 @@ class Pipeline:
         verify: bool = True,
         pool: int = 50,
         seed: int = 0,
+        sim_check: int = 0,
     ) -> GraspResult:
         """Depth image -> ranked grasps (world frame).
 
@@ -155,13 +156,16 @@ class Pipeline:
             pool: with ``verify``, screen this many best predictions on the completed mesh
                 first and keep the ``top`` best of them (0 or <= top: no screening).
             seed: seed of pose sampling and the table RANSAC (same seed, same grasps).
+            sim_check: with ``verify``, execute this many best verified grasps in the physics
+                simulator on the completed mesh and rank those that lift first (their
+                ``sim_success`` 1; the failed ones' 0, with quality 0); 0: no simulation.
 
         Returns a :class:`GraspResult`: a list of :class:`Grasp`, best first, with
         ``.timings`` (seconds per stage), ``.hand``, and the completed mesh
         (``.vertices``, ``.faces``) and object ``.cloud``.
         """
         text, vertices, faces, cloud = self._native.grasp(
-            depth, camera, n=n, top=top, verify=verify, pool=pool, seed=seed
+            depth, camera, n=n, top=top, verify=verify, pool=pool, seed=seed, sim_check=sim_check
         )
         result = grasps_from_json(text)
         result.vertices, result.faces, result.cloud = vertices, faces, cloud

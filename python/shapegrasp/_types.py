@@ -99,6 +99,8 @@ class Grasp:
         joints: joint angles of the grasp by URDF joint name, radians (mimic joints included).
         pregrasp: the opened posture the hand approaches with (joint name -> radians), or None.
         approach: unit direction the palm travels over the last centimetres, shape (3,), or None.
+        waypoints: finger configurations the closing passes through between ``pregrasp`` and
+            ``joints`` (a list of joint name -> radians, in order), or None (straight line).
         quality: the ranking score (predicted quality, or the verified robust quality).
         epsilon: Ferrari-Canny epsilon of the contacts (0: not in force closure, or unverified).
         contacts: the contacts (empty when the grasp was not closed onto a surface).
@@ -107,7 +109,8 @@ class Grasp:
         sim_success: share of simulated lifts, or None.
 
     Executing it: palm at the pose backed off along ``-approach`` with the fingers at
-    ``pregrasp``; move along ``approach`` to the pose; close towards ``joints``; lift.
+    ``pregrasp``; move along ``approach`` to the pose; close through ``waypoints`` towards
+    ``joints``; lift.
     """
 
     position: np.ndarray
@@ -117,6 +120,7 @@ class Grasp:
     epsilon: float
     pregrasp: Optional[Dict[str, float]] = None
     approach: Optional[np.ndarray] = None
+    waypoints: Optional[List[Dict[str, float]]] = None
     contacts: List[Contact] = field(default_factory=list)
     volume: Optional[float] = None
     robust: Optional[bool] = None
@@ -137,6 +141,9 @@ class Grasp:
                 raise ValueError(f"{where}: missing field {key!r}")
         approach = d.get("approach")
         pregrasp = d.get("pregrasp")
+        waypoints = d.get("waypoints")
+        if waypoints is not None and not isinstance(waypoints, list):
+            raise ValueError(f"{where}: waypoints must be a list of joint maps")
         return cls(
             position=_vector(d, "position", 3, where),
             quaternion=_vector(d, "orientation", 4, where),
@@ -145,6 +152,9 @@ class Grasp:
             epsilon=float(d["epsilon"]),
             pregrasp=None if pregrasp is None else _joints(pregrasp, "pregrasp", where),
             approach=None if approach is None else _vector(d, "approach", 3, where),
+            waypoints=None
+            if waypoints is None
+            else [_joints(w, f"waypoints[{k}]", where) for k, w in enumerate(waypoints)],
             contacts=[
                 Contact.from_record(c, f"{where} contact {i}")
                 for i, c in enumerate(d.get("contacts") or [])
@@ -165,6 +175,8 @@ class Grasp:
             d["pregrasp"] = dict(self.pregrasp)
         if self.approach is not None:
             d["approach"] = self.approach.tolist()
+        if self.waypoints is not None:
+            d["waypoints"] = [dict(w) for w in self.waypoints]
         d["epsilon"] = self.epsilon
         d["quality"] = self.quality
         for key in ("volume", "robust", "sim_success"):

@@ -494,7 +494,7 @@ impl NativePipeline {
 
     /// Depth -> ranked grasps. Returns (the grasp file JSON text with its timings, mesh
     /// vertices (N, 3) float32, mesh faces (M, 3) uint32, object cloud (K, 3) float32).
-    #[pyo3(signature = (depth, camera, n=1000, top=10, verify=true, pool=50, seed=0))]
+    #[pyo3(signature = (depth, camera, n=1000, top=10, verify=true, pool=50, seed=0, sim_check=0))]
     #[allow(clippy::too_many_arguments)]
     fn grasp<'py>(
         &self,
@@ -506,15 +506,17 @@ impl NativePipeline {
         verify: bool,
         pool: i64,
         seed: i64,
+        sim_check: i64,
     ) -> PyResult<GraspResult<'py>> {
         let camera = camera.inner;
         let depth = depth_image(depth, &camera)?;
         let (n, top, pool, seed) =
             (count("n", n)?, count("top", top)?, count("pool", pool)?, non_negative("seed", seed)?);
+        let sim_check = count("sim_check", sim_check)?;
         let (json, mesh, cloud) = compute(py, || {
             let mut p = self.lock();
             let o = p.options_mut();
-            (o.n, o.top, o.verify, o.pool, o.seed) = (n, top, verify, pool, seed);
+            (o.n, o.top, o.verify, o.pool, o.seed, o.sim_check) = (n, top, verify, pool, seed, sim_check);
             let run = p.grasp(&depth, &camera)?;
             let json = serde_json::to_string(&run.grasps)
                 .map_err(|e| Error::invalid(format!("writing the grasp JSON: {e}")))?;

@@ -30,8 +30,18 @@ fn labels_every_object_resumes_and_shards() {
     let args =
         ["-q", "data", "grasps", "--data", d, "--out", o, "--grasps", "2", "--chains", "6", "--seed", "5"];
     ok(shapegrasp().args(args));
-    let mut files: Vec<_> = std::fs::read_dir(&out).unwrap().map(|e| e.unwrap().path()).collect();
-    files.sort();
+    // The grasp files, one per object, beside the run's manifest.json (its options).
+    let grasp_files = |dir: &std::path::Path| {
+        let mut f: Vec<_> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.file_name().is_some_and(|n| n != "manifest.json"))
+            .collect();
+        f.sort();
+        f
+    };
+    assert!(out.join("manifest.json").is_file());
+    let files = grasp_files(&out);
     assert_eq!(files.len(), 2, "{files:?}");
     for f in &files {
         let g = GraspFile::read(f).unwrap();
@@ -55,9 +65,9 @@ fn labels_every_object_resumes_and_shards() {
     sharded[6] = o2;
     sharded.extend(["--shard", "0", "--num-shards", "2"]);
     ok(shapegrasp().args(&sharded));
-    let names: Vec<_> = std::fs::read_dir(&out2).unwrap().map(|e| e.unwrap().file_name()).collect();
+    let names = grasp_files(&out2);
     assert_eq!(names.len(), 1);
-    assert_eq!(std::fs::read_to_string(out2.join(&names[0])).unwrap(), first);
+    assert_eq!(std::fs::read_to_string(&names[0]).unwrap(), first);
 }
 
 #[test]

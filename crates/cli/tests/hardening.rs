@@ -324,3 +324,268 @@ fn grasp_leaves_no_output_when_the_mesh_cannot_be_written() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(out.is_file() && d.join("mesh.ply").is_file());
 }
+
+/// Replaces the completion decoder's output layer (`implicit.fc_out`) by a constant logit:
+/// weight 0, bias `logit` (occupancy sigmoid(logit) everywhere).
+struct ConstantOutput {
+    path: Vec<String>,
+    logit: f32,
+}
+
+impl burn::module::ModuleMapper for ConstantOutput {
+    fn enter_module(&mut self, name: &str, _: &str) {
+        self.path.push(name.to_string());
+    }
+    fn exit_module(&mut self, _: &str, _: &str) {
+        self.path.pop();
+    }
+    fn map_float<const D: usize>(
+        &mut self,
+        param: burn::module::Param<burn::tensor::Tensor<D>>,
+    ) -> burn::module::Param<burn::tensor::Tensor<D>> {
+        match self.path.join(".").as_str() {
+            "implicit.fc_out.weight" => param.map(|t| t.zeros_like()),
+            "implicit.fc_out.bias" => param.map(|t| t.zeros_like().add_scalar(self.logit)),
+            _ => param,
+        }
+    }
+}
+
+/// Writes a Kinect view of the YCB can on a table into `dir` (`kinect.png`, `0000.json`).
+fn can_view(dir: &Path) -> (PathBuf, PathBuf) {
+    let can = repo("assets/ycb/005_tomato_soup_can.ply");
+    let o = run(dir, &["views", "--mesh", s(&can), "--table", "--n", "1", "--seed", "3", "--out", "v"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (camera, depth) = (dir.join("v/0000.json"), dir.join("v/kinect.png"));
+    let args = ["render", "--mesh", s(&can), "--table", "--camera", s(&camera), "--sensor", "kinect"];
+    let o = run(dir, &[&args[..], &["--seed", "1", "--out", s(&depth)]].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    (depth, camera)
+}
+
+/// Item 5: `grasp --verify` on an empty completion skipped the verification silently and wrote
+/// unverified grasps with exit 0. The completion model here predicts nothing (the shipped one
+/// with a constant output logit of -10), on a real view of the can.
+#[test]
+fn grasp_verify_on_an_empty_completion_is_refused() {
+    use burn::module::Module;
+    use shapegrasp_completion::{CompletionModel, Device};
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let shipped = CompletionModel::load(&repo("models/completion-cpu")).unwrap();
+    let net = shipped.net().clone().map(&mut ConstantOutput { path: Vec::new(), logit: -10.0 });
+    CompletionModel::new(shipped.config().clone(), net, &Device::flex()).save(&d.join("empty")).unwrap();
+    let (depth, camera) = can_view(d);
+    let (g, h) = (repo("models/grasp-cpu"), repo("hands/dlr_hand2"));
+    let view = ["grasp", "--depth", s(&depth), "--camera", s(&camera), "--model", s(&g), "--hand", s(&h)];
+    let args = [&view[..], &["--n", "20", "--top", "5", "--out", "g.json", "--completion", "empty"]].concat();
+    let o = run(d, &[&args[..], &["--verify"]].concat());
+    assert_eq!(
+        error_line(&o),
+        "error: the completed mesh is empty (no occupancy probability above 0.5): there is no surface to verify \
+         the grasps on (run without verification, or with another completion model)"
+    );
+    assert!(!d.join("g.json").exists(), "no unverified grasps written as verified");
+    // The same view without --verify: the network's grasps, written (nothing to verify them on).
+    let o = run(d, &args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(d.join("g.json").is_file());
+    // The shipped completion model completes the view: it is the completion that is empty.
+    let o = run(d, &[&view[..], &["--n", "20", "--top", "5", "--out", "ok.json", "--verify"]].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// The ids of the complete objects of a dataset, sorted (the order of `data grasps`' shards).
+fn dataset_ids(data: &Path) -> Vec<String> {
+    let mut ids: Vec<String> = std::fs::read_dir(data)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.join("meta.json").is_file())
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    ids.sort();
+    ids
+}
+
+/// A temporary file of [`shapegrasp_geometry::io::atomic_write`] left by a killed process
+/// (process ids stop below 2^22 on Linux) in `dir`.
+fn stale_temp_file(dir: &Path) -> PathBuf {
+    let path = dir.join(format!("{}4000000000-killed", shapegrasp_geometry::io::TEMP_PREFIX));
+    std::fs::write(&path, b"half a file").unwrap();
+    path
+}
+
+/// Jobs that cannot mix, for `data grasps` (issue 19; `data make` has its own test in
+/// crates/datagen): resuming with other options mixed old and new grasp files silently; now
+/// `manifest.json` refuses it naming the option, the shard's lock refuses a second concurrent
+/// writer, and a resume removes the temporary files of killed runs even when it has nothing
+/// left to write.
+#[test]
+fn data_grasps_refuses_other_options_and_a_second_writer() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let o = run(d, &["data", "make", "--procedural", "2", "--small", "--views", "1", "--out", "data"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let hand = repo("hands/dlr_hand2");
+    let args =
+        ["data", "grasps", "--data", "data", "--out", "g", "--hand", s(&hand), "--grasps", "2", "--chains"];
+    let labels = |extra: &[&str]| run(d, &[&args[..], &["6", "--seed", "5"], extra].concat());
+    let o = labels(&[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("g/manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["job"], "data grasps");
+    assert_eq!(
+        (manifest["options"]["seed"].as_u64(), manifest["options"]["grasps"].as_u64()),
+        (Some(5), Some(2))
+    );
+    let files = || {
+        let mut f: Vec<String> = std::fs::read_dir(d.join("g"))
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into())
+            .collect();
+        f.sort();
+        f
+    };
+    let before = files();
+    assert_eq!(before.len(), 3, "two grasp files and the manifest: {before:?}");
+
+    // Other options: refused, naming the option, nothing written.
+    let o = run(d, &[&args[..], &["6", "--seed", "6"]].concat());
+    assert_eq!(
+        error_line(&o),
+        "error: g/manifest.json: the dataset was made with option `seed` = 5, this run has 6: resume with the same \
+         options or choose another --out"
+    );
+    let o = run(d, &[&args[..], &["7", "--seed", "5"]].concat());
+    assert!(error_line(&o).contains("option `chains` = 6, this run has 7"));
+    // Another job's output folder is refused too.
+    let o = run(d, &["data", "grasps", "--data", "data", "--out", "data"]);
+    assert_eq!(
+        error_line(&o),
+        "error: data/manifest.json: this folder was made by `data make`, not `data grasps`: choose another --out"
+    );
+    assert_eq!(files(), before);
+
+    // A second writer of the shard (here this test, a live process, holds its lock): refused.
+    let ids = dataset_ids(&d.join("data"));
+    let lock =
+        shapegrasp_datagen::ShardLock::acquire_ids(&d.join("g"), ids.iter().map(String::as_str)).unwrap();
+    let o = labels(&[]);
+    assert_eq!(
+        error_line(&o),
+        format!(
+            "error: {}: another run (process {}) is writing these objects; wait for it to end (delete the lock only if \
+             that process is gone)",
+            lock.path().strip_prefix(d).unwrap().display(),
+            std::process::id()
+        )
+    );
+    drop(lock);
+
+    // The resume with the same options removes a killed run's temporary file though every object
+    // is done.
+    let stale = stale_temp_file(&d.join("g"));
+    let o = labels(&[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("0 objects labelled") && err.contains("2 already done"), "{err}");
+    assert!(err.contains("1 temporary files of killed runs removed"), "{err}");
+    assert!(!stale.exists());
+    assert_eq!(files(), before, "no lock or .partial/ left behind");
+}
+
+/// The same for `data grasp-train` (GDATA): a resume with another `--resolution` used to
+/// rewrite meta.json over examples of the old resolution.
+#[test]
+fn data_grasp_train_refuses_other_options_and_a_second_writer() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let o = run(d, &["data", "make", "--procedural", "3", "--small", "--views", "1", "--out", "data"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (c, h) = (repo("models/completion-cpu"), repo("hands/dlr_hand2"));
+    let args =
+        ["data", "grasp-train", "--data", "data", "--completion", s(&c), "--hand", s(&h), "--out", "gd"];
+    let gdata = |extra: &[&str]| {
+        let small = ["--views", "1", "--grasps", "2", "--chains", "6", "--limit", "1"];
+        run(d, &[&args[..], &small, extra].concat())
+    };
+    let o = gdata(&["--resolution", "8"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let meta = std::fs::read_to_string(d.join("gd/meta.json")).unwrap();
+    let examples = std::fs::read_dir(d.join("gd/examples")).unwrap().count();
+    assert!(examples >= 1);
+
+    let o = gdata(&["--resolution", "16"]);
+    assert_eq!(
+        error_line(&o),
+        "error: gd/manifest.json: the dataset was made with option `resolution` = 8, this run has 16: resume with the \
+         same options or choose another --out"
+    );
+    assert_eq!(std::fs::read_to_string(d.join("gd/meta.json")).unwrap(), meta, "meta.json untouched");
+
+    // The shard of `--limit 1`: the first training object.
+    let ds = shapegrasp_datagen::read::Dataset::open(
+        &d.join("data"),
+        "train",
+        shapegrasp_datagen::read::InputDepth::Kinect,
+        Some(1),
+    )
+    .unwrap();
+    let lock =
+        shapegrasp_datagen::ShardLock::acquire_ids(&d.join("gd"), [ds.objects[0].id.as_str()]).unwrap();
+    let line = error_line(&gdata(&["--resolution", "8"]));
+    let rel = lock.path().strip_prefix(d).unwrap().display().to_string();
+    assert!(
+        line.starts_with(&format!("error: {rel}: another run (process {})", std::process::id())),
+        "{line}"
+    );
+    drop(lock);
+
+    let stale = stale_temp_file(&d.join("gd/examples"));
+    let o = gdata(&["--resolution", "8"]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        out.contains("1 already done") && out.contains("1 temporary files of killed runs removed"),
+        "{out}"
+    );
+    assert!(!stale.exists());
+    assert_eq!(std::fs::read_dir(d.join("gd/examples")).unwrap().count(), examples);
+    assert!(!d.join("gd/.partial").exists());
+}
+
+/// Item 10: one failure policy for the long jobs. `data make` used to exit 0 when an object
+/// failed; now every job lists the failures, keeps the others, and exits 1 unless
+/// `--keep-going`.
+#[test]
+fn data_make_fails_when_an_object_failed_unless_keep_going() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::create_dir_all(d.join("meshes/boxes")).unwrap();
+    write_cube(&d.join("meshes/boxes/good.ply"), 0.04);
+    // A mesh with faces but no volume (every vertex on one line): the watertight conversion and
+    // the mass properties of the object have nothing to work with.
+    std::fs::write(d.join("meshes/boxes/flat.obj"), "v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n").unwrap();
+    let args = ["data", "make", "--meshes", "meshes", "--small", "--views", "1", "--out"];
+    let o = run(d, &[&args[..], &["data"]].concat());
+    // The job's summary lists the failure on stderr before the error line (and a warning).
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(err.contains("failed boxes_flat: meshes/boxes/flat.obj: mesh has no faces"), "{err}");
+    let line = err.lines().last().unwrap_or_default();
+    assert!(line.starts_with("error: 1 of 2 objects failed (first boxes_flat"), "{line}");
+    assert!(line.ends_with("--keep-going accepts the others"), "{line}");
+    // The good object was made all the same.
+    let made = |root: &str| {
+        std::fs::read_dir(d.join(root))
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .any(|e| e.file_name().to_string_lossy().contains("good") && e.path().join("mesh.ply").is_file())
+    };
+    assert!(made("data"), "the object that did not fail is kept");
+    let o = run(d, &[&args[..], &["data2", "--keep-going"]].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(made("data2"));
+}

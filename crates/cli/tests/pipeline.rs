@@ -351,3 +351,63 @@ fn demo_runs_with_the_shipped_weights() {
     assert!(e.contains("cloud.txt") && e.contains("unsupported"), "{e}");
     assert!(!out.join("bad.glb").exists());
 }
+
+/// `grasp --verify --sim-check K` on the demo's depth image: the K best verified grasps are
+/// executed in the simulator on the completed mesh; those that lift come first (sim_success 1,
+/// quality unchanged), those that drop last (sim_success 0, quality 0); the file stays sorted.
+/// Without --verify the flag is refused.
+#[test]
+fn grasp_sim_check_ranks_the_grasps_that_lift_first() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    ok(shapegrasp().args(["-q", "demo", "--small", "--out", out.to_str().unwrap()]));
+    let f = |n: &str| out.join(n).to_str().unwrap().to_string();
+    let args = |extra: &[&str], to: &str| -> Vec<String> {
+        let mut a: Vec<String> = ["-q", "grasp", "--depth", &f("depth.png"), "--camera", &f("camera.json")]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        a.extend(
+            ["--n", "100", "--top", "6", "--resolution", "32", "--seed", "3", "--out"].map(String::from),
+        );
+        a.push(f(to));
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    };
+    ok(shapegrasp().args(args(&["--verify"], "plain.json")));
+    ok(shapegrasp().args(args(&["--verify", "--sim-check", "4"], "sim.json")));
+    let plain = GraspFile::read(&out.join("plain.json")).unwrap();
+    let sim = GraspFile::read(&out.join("sim.json")).unwrap();
+    assert_eq!(plain.grasps.len(), sim.grasps.len());
+    assert!(sim.timings.as_ref().unwrap().contains_key("sim_check_s"));
+    // The 4 best verified grasps with a positive quality were simulated, the others not.
+    let simulated: Vec<_> = plain.grasps.iter().take(4).filter(|g| g.quality > 0.0).collect();
+    let judged: Vec<_> = sim.grasps.iter().filter(|g| g.sim_success.is_some()).collect();
+    assert_eq!(
+        judged.len(),
+        simulated.len(),
+        "{:?}",
+        sim.grasps.iter().map(|g| g.sim_success).collect::<Vec<_>>()
+    );
+    for g in &judged {
+        let s = g.sim_success.unwrap();
+        assert!(s == 0.0 || s == 1.0);
+        // The same grasp in the plain file (same pose), with the quality times the outcome.
+        let twin =
+            plain.grasps.iter().find(|p| p.position == g.position && p.orientation == g.orientation).unwrap();
+        assert!((g.quality - twin.quality * s).abs() < 1e-12, "{} vs {} x {s}", g.quality, twin.quality);
+    }
+    // Lifted first, in their verified order; sorted best first throughout.
+    let lifted: Vec<_> = sim.grasps.iter().take_while(|g| g.sim_success == Some(1.0)).collect();
+    let lifted_in_plain: Vec<_> = simulated
+        .iter()
+        .filter(|p| judged.iter().any(|g| g.position == p.position && g.sim_success == Some(1.0)))
+        .collect();
+    assert_eq!(lifted.len(), lifted_in_plain.len());
+    assert!(sim.grasps.windows(2).all(|w| w[0].quality >= w[1].quality));
+    // --sim-check needs --verify.
+    let o = shapegrasp().args(args(&["--sim-check", "4"], "bad.json")).output().unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--verify"));
+    assert!(!out.join("bad.json").exists());
+}

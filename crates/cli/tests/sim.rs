@@ -53,7 +53,14 @@ fn plan_writes_execution_plans_that_sim_executes() {
         assert_eq!(pre.len(), g.joints.len());
         let a = g.approach.expect("plan writes approach");
         assert!(((a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt() - 1.0).abs() < 1e-4);
+        // Waypoints, where written, name the same joints as `joints`.
+        for w in g.waypoints.iter().flatten() {
+            assert!(w.keys().eq(g.joints.keys()), "waypoint {w:?}");
+        }
     }
+    // A closing along a can is no straight joint line (a finger's base joint stops at the can
+    // and its outer joints go on): the planner writes the corner.
+    assert!(file.grasps.iter().any(|g| g.waypoints.as_ref().is_some_and(|w| !w.is_empty())));
     let (ok, out) =
         run(shapegrasp().args(["sim", "--mesh", m, "--grasps", &d("g.json"), "--out", &d("r.json")]));
     assert!(ok, "{out}");
@@ -72,6 +79,7 @@ fn plan_writes_execution_plans_that_sim_executes() {
     for g in &mut old.grasps {
         g.pregrasp = None;
         g.approach = None;
+        g.waypoints = None;
     }
     old.write(&dir.path().join("old.json")).unwrap();
     let (ok, out) = run(shapegrasp().args([
@@ -116,6 +124,24 @@ fn plan_writes_execution_plans_that_sim_executes() {
         &d("r3.json"),
     ]));
     assert!(!ok && err.contains("friction"), "{err}");
+    // A waypoint naming a joint the hand lacks: one line naming the grasp and the waypoint.
+    let mut bad = file.clone();
+    let mut w = bad.grasps[0].joints.clone();
+    w.insert("elbow".into(), 0.1);
+    bad.grasps[0].waypoints = Some(vec![w]);
+    bad.write(&dir.path().join("bad.json")).unwrap();
+    let (ok, err) = run(shapegrasp().args([
+        "-q",
+        "sim",
+        "--mesh",
+        m,
+        "--grasps",
+        &d("bad.json"),
+        "--out",
+        &d("r4.json"),
+    ]));
+    assert!(!ok && err.contains("waypoints[0]") && err.contains("elbow"), "{err}");
+    assert!(!dir.path().join("r4.json").exists());
 }
 
 /// `eval grasp --sim` on one bundled YCB mesh, one turn, two systems: a table per object and

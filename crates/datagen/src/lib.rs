@@ -15,7 +15,9 @@
 //! (it used to skip every finished object and leave a mixed dataset). A lock file per set of
 //! objects (`DATA/.partial/objects-<hash>.lock`, [`ShardLock`]) refuses a second concurrent
 //! writer of the same shard, and leftover partial folders are removed only when the process
-//! that made them is gone. An empty `.partial/` is removed at the end of a run.
+//! that made them is gone. An empty `.partial/` is removed at the end of a run. The manifest and
+//! the lock are generic ([`Manifest::for_job`], [`ShardLock::acquire_ids`]): the facade's
+//! `data grasps` and `data grasp-train` use them for their output folders too.
 //!
 //! Frames: *source* = the mesh file in metres (file coordinates x the collection's scale);
 //! *normalised* = `(source - center) * scale` (see [`shapegrasp_geometry::Normalization`]), the
@@ -423,32 +425,40 @@ pub fn clean_partials(out: &Path, jobs: &[Job]) -> Result<usize> {
     Ok(n)
 }
 
-/// The options a dataset was generated with (`DATA/manifest.json`): every value that changes
-/// the bytes of an object. Nested settings are recorded by their `Debug` text, which names
-/// every field and value.
+/// The options a job's output folder was made with (`OUT/manifest.json`): every value that
+/// changes the bytes of an item. Written by `data make` (a dataset root, [`Manifest::new`]) and,
+/// through [`Manifest::for_job`], by the other resumable jobs (`data grasps`, `data
+/// grasp-train`), so that a resume with other options is refused instead of mixing outputs.
+/// Nested settings are recorded by their `Debug` text, which names every field and value.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {
-    /// Layout version ([`FORMAT_VERSION`]).
+    /// The command that made the folder ([`DATA_MAKE_JOB`] when absent: manifests written
+    /// before the field existed were all `data make`'s).
+    #[serde(default = "data_make_job")]
+    pub job: String,
+    /// Layout version of the job's output ([`FORMAT_VERSION`] for `data make`).
     pub format_version: u32,
     /// Option name -> value, in name order.
     pub options: BTreeMap<String, serde_json::Value>,
 }
 
-/// Name of the manifest file in a dataset root.
+/// Name of the manifest file in a dataset root (or another job's output folder).
 pub const MANIFEST_FILE: &str = "manifest.json";
 
+/// [`Manifest::job`] of `data make`.
+pub const DATA_MAKE_JOB: &str = "data make";
+
+fn data_make_job() -> String {
+    DATA_MAKE_JOB.to_string()
+}
+
 impl Manifest {
-    /// The manifest of generating `all_jobs` with `config`.
+    /// The manifest of generating `all_jobs` with `config` (`data make`).
     pub fn new(all_jobs: &[Job], config: &Config) -> Self {
-        let mut ids = String::new();
-        for j in all_jobs {
-            ids.push_str(&j.id);
-            ids.push('\n');
-        }
         let debug = |v: &dyn std::fmt::Debug| serde_json::Value::String(format!("{v:?}"));
         let options = BTreeMap::from([
             ("objects".to_string(), all_jobs.len().into()),
-            ("object_ids_fnv1a".to_string(), format!("{:016x}", fnv1a(ids.as_bytes())).into()),
+            ("object_ids_fnv1a".to_string(), ids_digest(all_jobs.iter().map(|j| j.id.as_str())).into()),
             ("seed".to_string(), config.seed.into()),
             ("views".to_string(), config.views.into()),
             ("scale_aug".to_string(), config.scale_aug.into()),
@@ -459,12 +469,19 @@ impl Manifest {
             ("watertight".to_string(), debug(&config.watertight)),
             ("mesh_size".to_string(), debug(&config.mesh_size)),
         ]);
-        Self { format_version: FORMAT_VERSION, options }
+        Self::for_job(DATA_MAKE_JOB, FORMAT_VERSION, options)
+    }
+
+    /// The manifest of another job (`job`: its command, e.g. `data grasps`) writing layout
+    /// `format_version` with `options`.
+    pub fn for_job(job: &str, format_version: u32, options: BTreeMap<String, serde_json::Value>) -> Self {
+        Self { job: job.to_string(), format_version, options }
     }
 
     /// Writes the manifest into `out`, or, when one is there, checks that it is the same: a
-    /// difference is an error naming the first differing option with both values. A root that
-    /// already holds objects but no manifest (made before manifests) gets one, with a warning.
+    /// difference is an error naming the first differing option with both values (or the job
+    /// that made the folder, when another one did). A root that already holds objects but no
+    /// manifest (made before manifests) gets one.
     pub fn check_or_write(&self, out: &Path) -> Result<()> {
         let path = out.join(MANIFEST_FILE);
         if !path.exists() {
@@ -473,6 +490,12 @@ impl Manifest {
         let text = io(&path, std::fs::read_to_string(&path))?;
         let old: Manifest = serde_json::from_str(&text)
             .map_err(|e| DatagenError::format(&path, format!("bad manifest: {e}")))?;
+        if old.job != self.job {
+            return Err(DatagenError::format(
+                &path,
+                format!("this folder was made by `{}`, not `{}`: choose another --out", old.job, self.job),
+            ));
+        }
         if old.format_version != self.format_version {
             return Err(DatagenError::format(
                 &path,
@@ -504,14 +527,26 @@ impl Manifest {
 }
 
 /// FNV-1a of `bytes` (a stable digest for names and manifests, not for security).
-fn fnv1a(bytes: &[u8]) -> u64 {
+pub fn fnv1a(bytes: &[u8]) -> u64 {
     bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
 }
 
-/// An exclusive lock on one set of objects (a shard) of a dataset root: the file
-/// `DATA/.partial/objects-<hash of the ids>.lock` holding the owner's process id, created with
-/// `O_EXCL` and removed when dropped. A lock left by a killed process (its id no longer alive)
-/// is taken over.
+/// The digest of a list of ids, in order ([`fnv1a`] of the ids, one a line, as 16 hex digits):
+/// the `object_ids_fnv1a` of a manifest and the name of a shard's lock.
+pub fn ids_digest<'a>(ids: impl IntoIterator<Item = &'a str>) -> String {
+    let mut text = String::new();
+    for id in ids {
+        text.push_str(id);
+        text.push('\n');
+    }
+    format!("{:016x}", fnv1a(text.as_bytes()))
+}
+
+/// An exclusive lock on one set of items (a shard) of an output folder (a dataset root, or the
+/// folder of `data grasps` / `data grasp-train`): the file `OUT/.partial/objects-<hash of the
+/// ids>.lock` holding the owner's process id, created with `O_EXCL` and removed when dropped
+/// (with `.partial/` when it is then empty). A lock left by a killed process (its id no longer
+/// alive) is taken over.
 #[derive(Debug)]
 pub struct ShardLock {
     path: PathBuf,
@@ -521,14 +556,22 @@ impl ShardLock {
     /// Takes the lock of `jobs` in `out`; an error naming the lock file and the owner when a
     /// live process holds it.
     pub fn acquire(out: &Path, jobs: &[Job]) -> Result<Self> {
-        let mut ids = String::new();
-        for j in jobs {
-            ids.push_str(&j.id);
-            ids.push('\n');
-        }
+        Self::acquire_ids(out, jobs.iter().map(|j| j.id.as_str()))
+    }
+
+    /// The lock file of the items `ids` (a shard's, in order) in the output folder `out`.
+    pub fn path_of<'a>(out: &Path, ids: impl IntoIterator<Item = &'a str>) -> PathBuf {
+        out.join(PARTIAL_DIR).join(format!("objects-{}.lock", ids_digest(ids)))
+    }
+
+    /// Takes the lock of the items `ids` (a shard of any job: objects of `data make`, grasp
+    /// files of `data grasps`, examples of `data grasp-train`) in the output folder `out`
+    /// ([`ShardLock::path_of`]); an error naming the lock file and the owner when a live
+    /// process holds it.
+    pub fn acquire_ids<'a>(out: &Path, ids: impl IntoIterator<Item = &'a str>) -> Result<Self> {
+        let path = Self::path_of(out, ids);
         let dir = out.join(PARTIAL_DIR);
         io(&dir, std::fs::create_dir_all(&dir))?;
-        let path = dir.join(format!("objects-{:016x}.lock", fnv1a(ids.as_bytes())));
         for _ in 0..2 {
             match std::fs::OpenOptions::new().write(true).create_new(true).open(&path) {
                 Ok(mut f) => {

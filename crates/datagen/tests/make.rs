@@ -406,3 +406,43 @@ fn other_options_and_concurrent_writers_are_refused() {
     assert!(live.is_dir(), "process 1 is alive: its folder stays");
     assert!(!path.exists(), "the lock is released at the end");
 }
+
+/// The manifest is shared with the facade's jobs (`data grasps`, `data grasp-train`): a folder
+/// made by another job is refused naming that job, a manifest written before `job` was recorded
+/// reads as `data make`'s, and the shard lock works for any list of item ids.
+#[test]
+fn manifests_name_their_job_and_locks_take_any_ids() {
+    use shapegrasp_datagen::{MANIFEST_FILE, Manifest, ShardLock};
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("data");
+    let cfg = tiny(2);
+    let jobs = vec![box_job(tmp.path(), 0, true)];
+    run(&jobs, &jobs, &out, &cfg, &no_progress).unwrap();
+    let path = out.join(MANIFEST_FILE);
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(v["job"], "data make");
+    // A pre-`job` manifest resumes as before.
+    v.as_object_mut().unwrap().remove("job");
+    std::fs::write(&path, v.to_string()).unwrap();
+    assert_eq!(run(&jobs, &jobs, &out, &cfg, &no_progress).unwrap().skipped, 1);
+    // Another job's manifest on the same folder is refused before anything is written.
+    let other = Manifest::for_job("data grasps", 1, [("seed".to_string(), 2.into())].into());
+    let e = other.check_or_write(&out).unwrap_err().to_string();
+    assert_eq!(
+        e,
+        format!(
+            "{}: this folder was made by `data make`, not `data grasps`: choose another --out",
+            path.display()
+        )
+    );
+    // Generic ids: the lock of ["a", "b"] refuses a second holder and goes when dropped.
+    let lock = ShardLock::acquire_ids(&out, ["a", "b"]).unwrap();
+    assert_eq!(lock.path(), ShardLock::path_of(&out, ["a", "b"]));
+    assert!(
+        ShardLock::acquire_ids(&out, ["a", "b"]).unwrap_err().to_string().contains("another run (process")
+    );
+    let other_shard = ShardLock::acquire_ids(&out, ["c"]).unwrap();
+    drop((lock, other_shard));
+    assert!(!out.join(PARTIAL_DIR).exists());
+}

@@ -23,6 +23,7 @@ fn record(hand: &Hand, position: Vec3, rotation: Quat, quality: f64) -> GraspRec
         joints: hand.joint_map(&hand.pregrasp),
         pregrasp: None,
         approach: None,
+        waypoints: None,
         epsilon: quality,
         quality,
         volume: None,

@@ -102,7 +102,18 @@ pub struct ClosedGrasp {
     pub q_start: Vec<f32>,
     /// How the fingers closed (re-closing uses the same mode).
     pub mode: ClosingMode,
+    /// Intermediate configurations of the closing motion, in order, between `q_start` and `q`
+    /// (both excluded): the fewest such that the piecewise-linear joint path through them stays
+    /// within [`PATH_TOLERANCE`] of the motion the fingers made (empty when the straight line
+    /// from `q_start` to `q` does). A robot that drives its joints along this path closes the
+    /// way the planner did; level (tabletop) closing needs it, since the straight line dips the
+    /// fingertips into the table.
+    pub path: Vec<Vec<f32>>,
 }
+
+/// Largest distance (radians, Euclidean over all dofs) of the closing motion from the
+/// piecewise-linear path through [`ClosedGrasp::path`].
+pub const PATH_TOLERANCE: f32 = 0.02;
 
 impl ClosedGrasp {
     /// Whether finger `f` touches the object at a central contact point.
@@ -237,7 +248,10 @@ impl Hand {
             speed: vec![0.0; self.links.len()],
             grad: vec![0.0; self.dof()],
         };
+        // Per finger: its closing dofs' values at the start and after every step (flat).
+        let mut traces: Vec<Vec<f32>> = Vec::with_capacity(self.fingers.len());
         for fi in 0..self.fingers.len() {
+            let mut trace = Vec::new();
             steps += self.close_finger(
                 fi,
                 scene,
@@ -249,8 +263,13 @@ impl Hand {
                 &mut active,
                 &mut vel,
                 &mut scratch,
+                &mut trace,
             );
+            let dofs = &self.fingers[fi].closing;
+            trace.extend(dofs.iter().map(|&(d, _)| q[d]));
+            traces.push(trace);
         }
+        let path = self.closing_path(&q_start, &q, &traces);
         self.forward_into(&q, &palm, &mut poses);
         let contacts = self.contacts(&poses, scene, params);
         let mut finger_contact = vec![false; self.fingers.len()];
@@ -270,7 +289,65 @@ impl Hand {
             steps,
             q_start,
             mode,
+            path,
         }))
+    }
+
+    /// The closing motion as few waypoints ([`ClosedGrasp::path`]) from per-finger traces of
+    /// their closing dofs. The fingers close one after another in the planner but together on a
+    /// robot: finger `f` at parameter `s` in [0, 1] is where it was after the share `s` of its
+    /// own joint travel, and the hand's motion is all fingers at the same `s`. The sampled
+    /// motion is then simplified (Douglas-Peucker in joint space) to within [`PATH_TOLERANCE`].
+    fn closing_path(&self, q_start: &[f32], q_end: &[f32], traces: &[Vec<f32>]) -> Vec<Vec<f32>> {
+        // Per finger: cumulative joint travel after each trace entry, normalised to [0, 1].
+        let mut params: Vec<Vec<f32>> = Vec::with_capacity(traces.len());
+        let mut breaks: Vec<f32> = Vec::new();
+        for (f, trace) in traces.iter().enumerate() {
+            let c = self.fingers[f].closing.len().max(1);
+            let entries = trace.chunks_exact(c).collect::<Vec<_>>();
+            let mut arc = vec![0.0f32; entries.len()];
+            for i in 1..entries.len() {
+                let d: f32 = entries[i].iter().zip(entries[i - 1]).map(|(a, b)| (a - b) * (a - b)).sum();
+                arc[i] = arc[i - 1] + d.sqrt();
+            }
+            let total = arc.last().copied().unwrap_or(0.0);
+            if total > 0.0 {
+                arc.iter_mut().for_each(|a| *a /= total);
+                breaks.extend(arc.iter().copied().filter(|&a| a > 0.0 && a < 1.0));
+            }
+            params.push(arc);
+        }
+        breaks.sort_by(f32::total_cmp);
+        breaks.dedup_by(|a, b| (*a - *b).abs() < 1e-4);
+        // The hand's configuration at parameter `s`.
+        let at = |s: f32| -> Vec<f32> {
+            let mut q = q_start.to_vec();
+            for (f, trace) in traces.iter().enumerate() {
+                let dofs = &self.fingers[f].closing;
+                let c = dofs.len().max(1);
+                let arc = &params[f];
+                if arc.len() < 2 || arc[arc.len() - 1] <= 0.0 {
+                    for &(d, _) in dofs {
+                        q[d] = q_end[d];
+                    }
+                    continue;
+                }
+                let i = arc.partition_point(|&a| a <= s).clamp(1, arc.len() - 1);
+                let (a0, a1) = (arc[i - 1], arc[i]);
+                let t = if a1 > a0 { ((s - a0) / (a1 - a0)).clamp(0.0, 1.0) } else { 1.0 };
+                for (k, &(d, _)) in dofs.iter().enumerate() {
+                    let (v0, v1) = (trace[(i - 1) * c + k], trace[i * c + k]);
+                    q[d] = v0 + (v1 - v0) * t;
+                }
+            }
+            q
+        };
+        let mut samples: Vec<Vec<f32>> = Vec::with_capacity(breaks.len() + 2);
+        samples.push(q_start.to_vec());
+        samples.extend(breaks.iter().map(|&s| at(s)));
+        samples.push(q_end.to_vec());
+        let keep = douglas_peucker(&samples, PATH_TOLERANCE);
+        keep[1..keep.len() - 1].iter().map(|&i| samples[i].clone()).collect()
     }
 
     /// Closes finger `fi` in place (conservative advancement). Scratch buffers are passed in so
@@ -288,8 +365,10 @@ impl Hand {
         active: &mut [bool],
         vel: &mut [f32],
         scratch: &mut Scratch,
+        trace: &mut Vec<f32>,
     ) -> usize {
         let finger = &self.fingers[fi];
+        trace.extend(finger.closing.iter().map(|&(d, _)| q[d]));
         // Lower bounds of each link's gap, carried between steps: a link is re-measured only
         // when its bound has halved since its last exact query or is within a few tolerances.
         scratch.lb.iter_mut().for_each(|v| *v = f32::NEG_INFINITY);
@@ -444,6 +523,7 @@ impl Hand {
                     return step + 1;
                 }
             }
+            trace.extend(finger.closing.iter().map(|&(d, _)| q[d]));
         }
         params.max_steps
     }
@@ -614,5 +694,67 @@ impl Hand {
             * shapegrasp_geometry::math::Quat::from_rotation_arc(approach, dir);
         let center = target - standoff * dir;
         Pose::from_parts(center - rot * grasp_center, rot)
+    }
+}
+
+/// Indices of `points` kept by Douglas-Peucker simplification: the first and the last, and
+/// recursively the farthest point from the chord of a stretch while it is farther than `tol`
+/// (Euclidean distance to the segment). Hand-written: a few lines over joint vectors of any
+/// length, which the geometry crates' 2-D/3-D simplifiers do not take.
+pub(crate) fn douglas_peucker(points: &[Vec<f32>], tol: f32) -> Vec<usize> {
+    if points.len() <= 2 {
+        return (0..points.len()).collect();
+    }
+    let mut keep = vec![false; points.len()];
+    keep[0] = true;
+    keep[points.len() - 1] = true;
+    let mut stack = vec![(0usize, points.len() - 1)];
+    while let Some((a, b)) = stack.pop() {
+        let (pa, pb) = (&points[a], &points[b]);
+        let ab: Vec<f32> = pb.iter().zip(pa).map(|(x, y)| x - y).collect();
+        let ab2: f32 = ab.iter().map(|x| x * x).sum();
+        let mut worst = (0.0f32, a);
+        for (i, p) in points.iter().enumerate().take(b).skip(a + 1) {
+            let ap: Vec<f32> = p.iter().zip(pa).map(|(x, y)| x - y).collect();
+            let t = if ab2 > 0.0 {
+                (ap.iter().zip(&ab).map(|(x, y)| x * y).sum::<f32>() / ab2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let d2: f32 = ap.iter().zip(&ab).map(|(x, y)| (x - t * y) * (x - t * y)).sum();
+            if d2 > worst.0 {
+                worst = (d2, i);
+            }
+        }
+        if worst.0.sqrt() > tol {
+            keep[worst.1] = true;
+            stack.push((a, worst.1));
+            stack.push((worst.1, b));
+        }
+    }
+    (0..points.len()).filter(|&i| keep[i]).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::douglas_peucker;
+
+    #[test]
+    fn douglas_peucker_keeps_corners_and_drops_collinear_points() {
+        let line: Vec<Vec<f32>> = (0..=10).map(|i| vec![i as f32 * 0.1, i as f32 * 0.05]).collect();
+        assert_eq!(douglas_peucker(&line, 0.01), vec![0, 10]);
+        // An L: the corner stays, the points along both legs go.
+        let mut l: Vec<Vec<f32>> = (0..=5).map(|i| vec![i as f32 * 0.1, 0.0]).collect();
+        l.extend((1..=5).map(|i| vec![0.5, i as f32 * 0.1]));
+        assert_eq!(douglas_peucker(&l, 0.01), vec![0, 5, 10]);
+        // Within tolerance of the chord: dropped; beyond: kept.
+        let bump = vec![vec![0.0, 0.0], vec![0.5, 0.015], vec![1.0, 0.0]];
+        assert_eq!(douglas_peucker(&bump, 0.02), vec![0, 2]);
+        assert_eq!(douglas_peucker(&bump, 0.01), vec![0, 1, 2]);
+        // Degenerate: repeated points, fewer than three.
+        let same = vec![vec![0.3, 0.3]; 4];
+        assert_eq!(douglas_peucker(&same, 0.01), vec![0, 3]);
+        assert_eq!(douglas_peucker(&same[..1], 0.01), vec![0]);
+        assert!(douglas_peucker(&[], 0.01).is_empty());
     }
 }

@@ -263,12 +263,36 @@ fn level_closing_keeps_the_tip_on_a_line() {
         assert!(along > 0.0, "closes: {:?} -> {:?}", p.q, g.q);
         if steps == 400 {
             assert!((end.x - start.x).abs() > 0.1, "the tip travels: x {} -> {}", start.x, end.x);
+            // The recorded path: driving the joints piecewise-linearly through its waypoints
+            // keeps the tip on the line (to the path tolerance times the arm's ~0.2 m reach),
+            // where the straight joint line from start to end leaves it by centimetres.
+            assert!(!g.path.is_empty(), "level closing is not a straight joint line");
+            let mut knots = vec![g.q_start.clone()];
+            knots.extend(g.path.iter().cloned());
+            knots.push(g.q.clone());
+            let lerp = |a: &[f32], b: &[f32], t: f32| -> Vec<f32> {
+                a.iter().zip(b).map(|(x, y)| x + (y - x) * t).collect()
+            };
+            let worst = knots
+                .windows(2)
+                .flat_map(|w| (0..=20).map(move |i| (w, i as f32 / 20.0)))
+                .map(|(w, t)| (tip(&lerp(&w[0], &w[1], t)).y - start.y).abs())
+                .fold(0.0f32, f32::max);
+            assert!(worst < 0.005, "along the waypoints the tip leaves the line by {worst} m");
+            let mid = tip(&lerp(&g.q_start, &g.q, 0.5)).y - start.y;
+            assert!(mid.abs() > 0.01, "the straight joint line leaves it by {mid} m");
         }
         assert_eq!(g.mode, p.closing);
     }
-    // The same start closed at the fixed ratios leaves the line by centimetres.
+    // The same start closed at the fixed ratios leaves the line by centimetres; its motion is
+    // two straight joint lines: both joints until j1 reaches its upper limit, then j2 alone
+    // (one waypoint, at the corner).
     let g = h.close(&scene, &Pose::IDENTITY, &p.q, &CloseParams::default()).unwrap().unwrap();
     assert!((tip(&g.q).y - start.y).abs() > 0.02, "fixed ratios: y {} -> {}", start.y, tip(&g.q).y);
+    assert_eq!(g.path.len(), 1, "fixed-ratio closing without contact: {:?}", g.path);
+    let corner = &g.path[0];
+    assert!((corner[0] - h.dofs[0].upper).abs() < 1e-4, "corner {corner:?}");
+    assert!((corner[1] - (p.q[1] + 0.5 * (h.dofs[0].upper - p.q[0]))).abs() < 1e-3, "corner {corner:?}");
     // Level closing needs a tip on every finger, on the finger's own links.
     let e = arm(Some(
         r#"{"fingers": [{"name": "f", "closing": {"j1": 1.0, "j2": 0.5}}],

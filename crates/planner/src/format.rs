@@ -5,6 +5,7 @@
 //!   "position": [x, y, z], "orientation": [qx, qy, qz, qw],
 //!   "joints": {"urdf_joint_name": radians},
 //!   "pregrasp": {"urdf_joint_name": radians}, "approach": [ax, ay, az],
+//!   "waypoints": [{"urdf_joint_name": radians}],
 //!   "epsilon": 0.12, "quality": 0.12, "volume": 0.003, "robust": true,
 //!   "contacts": [{"point": [x, y, z], "normal": [nx, ny, nz], "link": "name", "central": true}]}]}
 //! ```
@@ -15,9 +16,10 @@
 //!
 //! The execution plan: `pregrasp` is the opened hand the robot approaches with (the posture the
 //! fingers closed from, at the same palm pose), `approach` the unit direction (world) the palm
-//! travels over the last centimetres. Executing a grasp: palm at `position`/`orientation` backed
+//! travels over the last centimetres, `waypoints` the finger configurations the closing passes
+//! through on its way to `joints`. Executing a grasp: palm at `position`/`orientation` backed
 //! off along `-approach`, fingers at `pregrasp`; move along `approach` to the pose; drive the
-//! fingers towards `joints` and beyond (squeeze); lift. Both are optional on read, so files
+//! fingers through `waypoints` towards `joints` and beyond (squeeze); lift. Both are optional on read, so files
 //! written before they existed still load (readers then use the hand's main pre-grasp posture
 //! and its approach axis).
 
@@ -62,6 +64,13 @@ pub struct GraspRecord {
     /// fingers close (optional on read).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub approach: Option<[f32; 3]>,
+    /// Intermediate finger configurations of the closing motion from `pregrasp` to `joints`,
+    /// in order, by URDF joint name (optional; absent or empty: the straight joint line). The
+    /// planner writes the fewest that keep the piecewise-linear joint path within 0.02 rad of
+    /// the motion it closed along; its tabletop closing, which keeps the fingertips at constant
+    /// height above the table, needs them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub waypoints: Option<Vec<BTreeMap<String, f32>>>,
     /// Ferrari-Canny epsilon of the contacts (0 without force closure).
     pub epsilon: f64,
     /// Robust quality: epsilon, times the devaluation factor when the pose-uncertainty check
@@ -110,6 +119,7 @@ impl GraspFile {
                 && g.joints.values().all(|x| x.is_finite())
                 && g.pregrasp.iter().flat_map(|p| p.values()).all(|x| x.is_finite())
                 && g.approach.iter().flatten().all(|x| x.is_finite())
+                && g.waypoints.iter().flatten().flat_map(|w| w.values()).all(|x| x.is_finite())
                 && g.epsilon.is_finite()
                 && g.quality.is_finite()
                 && g.contacts.iter().all(|c| c.point.iter().chain(&c.normal).all(|x| x.is_finite()));
@@ -188,6 +198,7 @@ mod tests {
                 joints: [("j1".to_string(), 0.5f32)].into_iter().collect(),
                 pregrasp: Some([("j1".to_string(), 0.1f32)].into_iter().collect()),
                 approach: Some([0.0, 0.0, -1.0]),
+                waypoints: Some(vec![[("j1".to_string(), 0.3f32)].into_iter().collect()]),
                 epsilon: 0.2,
                 quality: 0.06,
                 volume: Some(1e-3),

@@ -955,6 +955,13 @@ impl<'a> Planner<'a> {
                         joints: self.hand.joint_map(&g.closed.q).into_iter().collect(),
                         pregrasp: Some(self.hand.joint_map(&g.closed.q_start).into_iter().collect()),
                         approach: Some(self.hand.approach_world(p).normalize().to_array()),
+                        waypoints: (!g.closed.path.is_empty()).then(|| {
+                            g.closed
+                                .path
+                                .iter()
+                                .map(|q| self.hand.joint_map(q).into_iter().collect())
+                                .collect()
+                        }),
                         epsilon: g.epsilon,
                         quality: g.quality,
                         volume: Some(g.volume),

@@ -184,7 +184,7 @@ fn suggest(name: &str, known: &[&str]) -> String {
 }
 
 /// The options a route accepts.
-pub const GRASP_OPTIONS: [&str; 5] = ["n", "top", "verify", "pool", "seed"];
+pub const GRASP_OPTIONS: [&str; 6] = ["n", "top", "verify", "pool", "seed", "sim_check"];
 /// The options of `/v1/complete`.
 pub const COMPLETE_OPTIONS: [&str; 1] = ["seed"];
 
@@ -232,6 +232,9 @@ pub fn apply_options(
     }
     if let Some(s) = whole("seed", 0, u64::MAX)? {
         o.seed = s;
+    }
+    if let Some(k) = whole("sim_check", 0, limits.max_sim_check as u64)? {
+        o.sim_check = k as usize;
     }
     match options.get("verify") {
         None | Some(Value::Null) => {}

@@ -71,11 +71,21 @@ pub struct Limits {
     pub max_top: usize,
     /// Largest `pool` (grasps screened on the mesh, ~20 ms each on 2 cores).
     pub max_pool: usize,
+    /// Largest `sim_check` (grasps executed in the simulator on the completed mesh, ~0.15 s
+    /// each on 2 cores).
+    pub max_sim_check: usize,
 }
 
 impl Default for Limits {
     fn default() -> Self {
-        Self { max_body_bytes: 32 << 20, max_pixels: 1 << 22, max_n: 20_000, max_top: 1000, max_pool: 500 }
+        Self {
+            max_body_bytes: 32 << 20,
+            max_pixels: 1 << 22,
+            max_n: 20_000,
+            max_top: 1000,
+            max_pool: 500,
+            max_sim_check: 50,
+        }
     }
 }
 

@@ -219,35 +219,44 @@ pub struct ModelFiles {
 /// sha256 of their contents, computed (not copied from meta.json, which records the weights
 /// only and could be stale).
 pub fn model_files(completion: Option<&Path>, grasp: Option<&Path>) -> Result<Vec<ModelFiles>> {
-    let mut out = Vec::new();
-    for (kind, given, files) in [
-        (Kind::Completion, completion, &["config.json", "model.bpk"][..]),
-        (Kind::Grasp, grasp, &["config.json", "meta.json", "stage1.bpk", "stage2.bpk"][..]),
-    ] {
-        let found = locate(kind, given, home().as_deref())?;
-        let mut sha256 = BTreeMap::new();
-        let name = match &found {
-            Found::Path(p) => {
-                for f in files {
-                    let bytes = std::fs::read(p.join(f))
-                        .map_err(|e| shapegrasp_geometry::GeometryError::io(p.join(f), e))?;
-                    sha256.insert(f.to_string(), sha256_hex(&bytes));
-                }
-                p.file_name()
-                    .map(|n| n.to_string_lossy().into_owned())
-                    .unwrap_or_else(|| p.display().to_string())
-            }
-            Found::Bundled(n) => {
-                for (f, bytes) in bundled::files(n) {
-                    sha256.insert(f.to_string(), sha256_hex(bytes));
-                }
-                n.to_string()
-            }
-        };
-        let kind = if kind == Kind::Completion { "completion" } else { "grasp" };
-        out.push(ModelFiles { kind, name, source: found.to_string(), sha256 });
+    Ok(vec![
+        files_of(Kind::Completion, completion, &["config.json", "model.bpk"])?,
+        files_of(Kind::Grasp, grasp, &["config.json", "meta.json", "stage1.bpk", "stage2.bpk"])?,
+    ])
+}
+
+/// The sha256 of the weights (`model.bpk`) of the completion model `given` (or the default
+/// one), computed from the bytes where it is loaded from: what a job's manifest records of the
+/// model it used.
+pub fn completion_weights_sha256(given: Option<&Path>) -> Result<String> {
+    let files = files_of(Kind::Completion, given, &["model.bpk"])?;
+    match files.sha256.get("model.bpk") {
+        Some(sha) => Ok(sha.clone()),
+        None => Err(Error::invalid(format!("completion model {}: no model.bpk", files.source))),
     }
-    Ok(out)
+}
+
+fn files_of(kind: Kind, given: Option<&Path>, files: &[&str]) -> Result<ModelFiles> {
+    let found = locate(kind, given, home().as_deref())?;
+    let mut sha256 = BTreeMap::new();
+    let name = match &found {
+        Found::Path(p) => {
+            for f in files {
+                let bytes = std::fs::read(p.join(f))
+                    .map_err(|e| shapegrasp_geometry::GeometryError::io(p.join(f), e))?;
+                sha256.insert(f.to_string(), sha256_hex(&bytes));
+            }
+            p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| p.display().to_string())
+        }
+        Found::Bundled(n) => {
+            for (f, bytes) in bundled::files(n) {
+                sha256.insert(f.to_string(), sha256_hex(bytes));
+            }
+            n.to_string()
+        }
+    };
+    let kind = if kind == Kind::Completion { "completion" } else { "grasp" };
+    Ok(ModelFiles { kind, name, source: found.to_string(), sha256 })
 }
 
 /// The shipped files, compiled in. They are embedded rather than looked up next to the

@@ -5,11 +5,20 @@
 //! They live in the facade rather than in `datagen` because they need the planner, the
 //! completion network and the grasp network, which sit further down the pipeline than dataset
 //! generation: `datagen` depending on them would turn the crate graph's direction around.
+//!
+//! Jobs that cannot mix, as `data make`'s (the same code: `shapegrasp_datagen::Manifest` and
+//! `ShardLock`): the output folder's `manifest.json` records the options that change an output
+//! file, and a resume with other options is refused naming the first differing one; a lock file
+//! per shard (`OUT/.partial/objects-<hash>.lock`) refuses a second concurrent writer of the same
+//! items; a run first removes the temporary files (`.shapegrasp-tmp-<pid>-*`) that killed runs
+//! left in its output folders, also when it has nothing left to write.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use shapegrasp_completion::{CompletionError, Example, ExampleSource};
 use shapegrasp_datagen::read::{Dataset, InputDepth};
+use shapegrasp_datagen::{MANIFEST_FILE, Manifest, ShardLock, fnv1a};
 use shapegrasp_geometry::io::load_mesh;
 use shapegrasp_geometry::math::{Pose, Quat, Vec3};
 use shapegrasp_geometry::{Mesh, rng};
@@ -143,8 +152,84 @@ pub struct JobSummary {
     pub robust: usize,
     /// `(object id, reason)` of each failed object, in order.
     pub failures: Vec<(String, String)>,
+    /// Temporary files of killed runs removed from the output folder.
+    pub cleaned: usize,
     /// Wall time, s.
     pub seconds: f64,
+}
+
+/// [`Manifest::job`] of [`label_dataset`].
+pub const LABELS_JOB: &str = "data grasps";
+/// [`Manifest::job`] of [`make_gdata`].
+pub const GDATA_JOB: &str = "data grasp-train";
+/// Layout version of the output folders of [`label_dataset`] and [`make_gdata`] (their
+/// manifests' `format_version`).
+pub const JOB_FORMAT_VERSION: u32 = 1;
+
+/// How a manifest records an input folder made by another job (a dataset, planner labels): the
+/// digest of that folder's `manifest.json`, so that a remade input is noticed; a folder without
+/// one (made before manifests) by its path.
+fn input_record(dir: &Path) -> serde_json::Value {
+    match std::fs::read(dir.join(MANIFEST_FILE)) {
+        Ok(bytes) => format!("manifest fnv1a {:016x}", fnv1a(&bytes)).into(),
+        Err(_) => {
+            let path = dir.canonicalize().unwrap_or_else(|_| dir.to_path_buf());
+            format!("{} (no manifest)", path.display()).into()
+        }
+    }
+}
+
+/// An `f32` option as the JSON number of its shortest decimal text (0.18, not
+/// 0.18000000715255737).
+fn number(x: f32) -> serde_json::Value {
+    format!("{x}")
+        .parse::<f64>()
+        .ok()
+        .and_then(serde_json::Number::from_f64)
+        .map_or(serde_json::Value::Null, Into::into)
+}
+
+/// The options of the hand that change a planner label: its name and a digest of its
+/// kinematics, fingers and postures (not of where it was loaded from).
+fn hand_options(hand: &Hand, options: &mut BTreeMap<String, serde_json::Value>) {
+    let kinematics = format!(
+        "{:?}",
+        (
+            &hand.joints,
+            &hand.dofs,
+            &hand.fingers,
+            &hand.postures,
+            &hand.pregrasp,
+            hand.palm_link,
+            hand.palm_in_link,
+            hand.approach,
+            hand.grasp_center
+        )
+    );
+    options.insert("hand".into(), hand.name.clone().into());
+    options.insert("hand_fnv1a".into(), format!("{:016x}", fnv1a(kinematics.as_bytes())).into());
+}
+
+/// Claims the output folder `out` of a resumable job for this process's share `ids`: checks
+/// `manifest` against the folder's (writing it into a new folder), takes the shard's lock
+/// (held until the returned guard is dropped) and removes the temporary files of killed runs
+/// from `out` and `temp_dirs`. Returns the lock and the number of files removed.
+fn claim_output<'a>(
+    out: &Path,
+    manifest: &Manifest,
+    ids: impl IntoIterator<Item = &'a str>,
+    temp_dirs: &[PathBuf],
+) -> Result<(ShardLock, usize)> {
+    std::fs::create_dir_all(out)
+        .map_err(|e| shapegrasp_geometry::GeometryError::io(out, e))
+        .with_context(|| format!("creating {}", out.display()))?;
+    manifest.check_or_write(out)?;
+    let lock = ShardLock::acquire_ids(out, ids)?;
+    let mut cleaned = 0;
+    for dir in std::iter::once(out).chain(temp_dirs.iter().map(PathBuf::as_path)) {
+        cleaned += shapegrasp_geometry::io::remove_stale_temp_files(dir)?;
+    }
+    Ok((lock, cleaned))
 }
 
 /// A planner label: palm pose (world), joint angles, robust quality.
@@ -237,6 +322,8 @@ fn world_mesh(object_dir: &Path) -> Result<Mesh> {
 /// world frame, written atomically; objects with a file are skipped (resumable); each object's
 /// seed is derived from the run seed and its id, so results do not depend on sharding or
 /// thread count. A failed object is logged and listed in the summary; the others go on.
+/// `out/manifest.json` records the options (hand, grasps, chains, seed, planner, the dataset's
+/// manifest): a resume with others is refused, as is a second concurrent run on the same shard.
 pub fn label_dataset(o: &LabelOptions, progress: Progress) -> Result<JobSummary> {
     o.shard.validate()?;
     if o.grasps == 0 {
@@ -249,13 +336,20 @@ pub fn label_dataset(o: &LabelOptions, progress: Progress) -> Result<JobSummary>
         ..PlanParams::default()
     };
     let all = dataset_objects(&o.data)?;
-    std::fs::create_dir_all(&o.out)
-        .map_err(|e| shapegrasp_geometry::GeometryError::io(&o.out, e))
-        .with_context(|| format!("creating {}", o.out.display()))?;
-    let start = std::time::Instant::now();
-    let mut s = JobSummary::default();
     let mine: Vec<&String> =
         all.iter().enumerate().filter(|(i, _)| o.shard.owns(*i)).map(|(_, id)| id).collect();
+    let mut options = BTreeMap::from([
+        ("dataset".to_string(), input_record(&o.data)),
+        ("grasps".to_string(), o.grasps.into()),
+        ("chains".to_string(), params.chains.into()),
+        ("seed".to_string(), o.seed.into()),
+        ("planner".to_string(), format!("{params:?}").into()),
+    ]);
+    hand_options(&hand, &mut options);
+    let manifest = Manifest::for_job(LABELS_JOB, JOB_FORMAT_VERSION, options);
+    let (_lock, cleaned) = claim_output(&o.out, &manifest, mine.iter().map(|id| id.as_str()), &[])?;
+    let start = std::time::Instant::now();
+    let mut s = JobSummary { cleaned, ..JobSummary::default() };
     for (k, id) in mine.iter().copied().enumerate() {
         let out = o.out.join(format!("{id}.json"));
         if out.is_file() {
@@ -350,7 +444,9 @@ fn example_path(out: &Path, id: &str, view: usize, extra: bool) -> PathBuf {
 /// The grasp network's training data: planner labels on each training object's true mesh with
 /// the completion network's occupancy grid of its Kinect views as input; with a sampler, stage-2
 /// extra poses. Resumable (objects with all their examples are skipped) and shardable; a failed
-/// object is logged and listed in the summary.
+/// object is logged and listed in the summary. `out/manifest.json` records the options
+/// (completion weights, hand, views, labels, sampler, grid, seed, planner, the dataset's
+/// manifest): a resume with others is refused, as is a second concurrent run on the same shard.
 pub fn make_gdata(o: &GdataOptions, progress: Progress) -> Result<JobSummary> {
     o.shard.validate()?;
     if o.views == 0 || o.grasps == 0 || o.resolution < 2 {
@@ -363,6 +459,7 @@ pub fn make_gdata(o: &GdataOptions, progress: Progress) -> Result<JobSummary> {
     }
     let hand = assets::load_hand(o.hand.as_deref())?;
     let model = assets::load_completion(o.completion.as_deref())?;
+    let completion_sha256 = assets::completion_weights_sha256(o.completion.as_deref())?;
     let sampler = match &o.sampler {
         Some(p) => {
             Some(PoseSampler::load(p).with_context(|| format!("loading pose sampler {}", p.display()))?)
@@ -380,13 +477,40 @@ pub fn make_gdata(o: &GdataOptions, progress: Progress) -> Result<JobSummary> {
         // same hand).
         postures: Some(hand.postures.iter().map(|p| p.name.clone()).collect()),
     };
-    GraspDataset::create(&o.out, &meta)?;
     let n = o.limit.map_or(ds.objects.len(), |l| l.min(ds.objects.len()));
     let params = PlanParams { num_grasps: o.grasps, chains: o.chains, ..PlanParams::default() };
+    let mine: Vec<usize> = (0..n).filter(|&i| o.shard.owns(i)).collect();
+    // `limit` and the shard choose objects, they do not change an object's examples (its seed
+    // is its index in the dataset): not recorded, so that a resume may take more objects.
+    let sampler_sha256 = match &o.sampler {
+        Some(p) => {
+            shapegrasp_completion::store::file_sha256(&p.join(shapegrasp_grasp_net::predict::STAGE1_FILE))?
+                .into()
+        }
+        None => serde_json::Value::Null,
+    };
+    let mut options = BTreeMap::from([
+        ("dataset".to_string(), input_record(&o.data)),
+        ("completion_sha256".to_string(), completion_sha256.into()),
+        ("views".to_string(), o.views.into()),
+        ("labels".to_string(), o.labels.as_deref().map_or(serde_json::Value::Null, input_record)),
+        ("grasps".to_string(), o.grasps.into()),
+        ("chains".to_string(), o.chains.into()),
+        ("sampler_sha256".to_string(), sampler_sha256),
+        ("extra".to_string(), if o.sampler.is_some() { o.extra.into() } else { serde_json::Value::Null }),
+        ("resolution".to_string(), o.resolution.into()),
+        ("half_extent".to_string(), number(o.half_extent)),
+        ("seed".to_string(), o.seed.into()),
+        ("planner".to_string(), format!("{params:?}").into()),
+    ]);
+    hand_options(&hand, &mut options);
+    let manifest = Manifest::for_job(GDATA_JOB, JOB_FORMAT_VERSION, options);
+    let ids = mine.iter().map(|&i| ds.objects[i].id.as_str());
+    let (_lock, cleaned) = claim_output(&o.out, &manifest, ids, &[o.out.join(EXAMPLES_DIR)])?;
+    GraspDataset::create(&o.out, &meta)?;
     let ctx = Labelling { ds: &ds, hand: &hand, model: &model, sampler: sampler.as_ref(), params, meta, o };
     let start = std::time::Instant::now();
-    let mut s = JobSummary::default();
-    let mine: Vec<usize> = (0..n).filter(|&i| o.shard.owns(i)).collect();
+    let mut s = JobSummary { cleaned, ..JobSummary::default() };
     for (k, &obj) in mine.iter().enumerate() {
         let id = &ds.objects[obj].id;
         let done = (0..ds.objects[obj].views.len()).all(|v| {

@@ -313,6 +313,7 @@ pub fn run(o: &DemoOptions) -> Result<Demo> {
         top: o.top.max(1),
         verify: true,
         pool: o.pool,
+        sim_check: 0,
         resolution,
         seed: o.seed,
     };

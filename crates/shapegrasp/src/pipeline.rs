@@ -13,6 +13,7 @@ use shapegrasp_planner::format::{GraspFile, GraspRecord};
 use shapegrasp_planner::plan::RobustnessParams;
 use shapegrasp_planner::verify::{Candidate, Verified, screen, screening_planner, verify_on};
 use shapegrasp_sensor::{Camera, DepthImage};
+use shapegrasp_sim::SimParams;
 
 use crate::assets;
 use crate::complete::{self, CompleteOptions, Completion, View};
@@ -53,6 +54,11 @@ pub struct PipelineOptions {
     /// With `verify`: screen this many best predictions on the completed mesh first (epsilon
     /// of the closed fingers) and keep the `top` best of them; 0 or <= `top`: no screening.
     pub pool: usize,
+    /// With `verify`: execute this many best verified grasps in the physics simulator on the
+    /// completed mesh (above the estimated table) and rank those that lift first (`quality` =
+    /// verified quality x 1 or 0, `sim_success` = 1 or 0; the others keep their order after
+    /// them); 0: no simulation.
+    pub sim_check: usize,
     /// Seed of pose sampling and the table RANSAC.
     pub seed: u64,
 }
@@ -67,6 +73,7 @@ impl Default for PipelineOptions {
             top: 100,
             verify: false,
             pool: 0,
+            sim_check: 0,
             seed: 0,
         }
     }
@@ -81,6 +88,9 @@ impl PipelineOptions {
         }
         if self.top == 0 {
             bail!("top = 0: at least one grasp must be kept");
+        }
+        if self.sim_check > 0 && !self.verify {
+            bail!("sim_check = {} needs verify: only verified grasps are simulated", self.sim_check);
         }
         Ok(())
     }
@@ -108,6 +118,8 @@ pub struct Timings {
     pub screen_s: Option<f64>,
     /// Verifying the kept grasps.
     pub verify_s: Option<f64>,
+    /// Simulating the best verified grasps on the completed mesh (`sim_check`).
+    pub sim_check_s: Option<f64>,
 }
 
 impl Timings {
@@ -143,6 +155,7 @@ impl Timings {
         put("verify_setup_s", self.verify_setup_s);
         put("screen_s", self.screen_s);
         put("verify_s", self.verify_s);
+        put("sim_check_s", self.sim_check_s);
         put("depth_to_grasps_s", self.grasp_network_s.map(|_| self.depth_to_grasps_s()));
         m
     }
@@ -368,10 +381,56 @@ impl GraspPipeline {
             verified = order.iter().map(|&i| v[i].0.clone()).collect();
             timings.verify_s = Some(t.elapsed().as_secs_f64());
         }
+        if opts.sim_check > 0 {
+            let t = Instant::now();
+            let order = sim_check(hand, &c.mesh, table_z, &mut records, opts.sim_check)?;
+            records = order.iter().map(|&i| records[i].clone()).collect();
+            predicted = order.iter().map(|&i| predicted[i].clone()).collect();
+            verified = order.iter().map(|&i| verified[i].clone()).collect();
+            timings.sim_check_s = Some(t.elapsed().as_secs_f64());
+        }
         let grasps =
             GraspFile { hand: hand.name.clone(), frame: "world".into(), grasps: records, timings: None };
         Ok(GraspRun { completion: c, predicted, grasps, verified, timings })
     }
+}
+
+/// Executes the `k` best of `records` (verified, sorted best first) in the simulator on `mesh`
+/// (the completed shape, world frame) standing on the table at `table_z` (the mesh's lowest
+/// point without one), with the default [`SimParams`]. Each simulated record gets
+/// `sim_success` 1 or 0 and `quality` times that; returns the order that sorts them by quality
+/// again (stable: lifted grasps keep their verified order, unsimulated ones follow them, failed
+/// ones come last). Records with quality 0 are not simulated (they fail verification).
+pub fn sim_check(
+    hand: &Hand,
+    mesh: &shapegrasp_geometry::Mesh,
+    table_z: Option<f32>,
+    records: &mut [GraspRecord],
+    k: usize,
+) -> Result<Vec<usize>> {
+    use shapegrasp_sim::{Execution, Scene, SimObject, simulate_all};
+    let params = SimParams::default();
+    let object = SimObject::new(mesh, "completed mesh", &params)?;
+    let mut scene = Scene::new(&object);
+    if let Some(z) = table_z {
+        // The estimated table, not the completion's lowest point: a completion reaching below
+        // the table would otherwise lower the table under the real object's fingertips.
+        scene.table_z = z;
+    }
+    let chosen: Vec<usize> = (0..records.len().min(k)).filter(|&i| records[i].quality > 0.0).collect();
+    let plans = chosen
+        .iter()
+        .map(|&i| Execution::from_record(hand, &records[i], i))
+        .collect::<std::result::Result<Vec<_>, _>>()?;
+    let trials = simulate_all(hand, &scene, &plans, &params)?;
+    for (&i, t) in chosen.iter().zip(&trials) {
+        let lifted = if t.lifted() { 1.0 } else { 0.0 };
+        records[i].sim_success = Some(lifted);
+        records[i].quality *= lifted;
+    }
+    let mut order: Vec<usize> = (0..records.len()).collect();
+    order.sort_by(|&x, &y| records[y].quality.total_cmp(&records[x].quality));
+    Ok(order)
 }
 
 /// Predictions as the planner's verification candidates (palm pose, joints).
@@ -413,6 +472,7 @@ pub fn record_of(
         joints: hand.joint_map(&q).into_iter().collect(),
         pregrasp: Some(hand.joint_map(&open).into_iter().collect()),
         approach: Some(hand.approach_world(&pose).normalize().to_array()),
+        waypoints: None,
         epsilon: 0.0,
         quality: g.quality as f64,
         volume: None,

@@ -25,6 +25,9 @@ pub struct Execution {
     pub pregrasp: Vec<f32>,
     /// Unit direction (world) the palm travels over the last centimetres.
     pub approach: Vec3,
+    /// Configurations the closing passes through between `pregrasp` and `joints` (one value
+    /// per dof each; empty: the straight joint line).
+    pub waypoints: Vec<Vec<f32>>,
 }
 
 impl Execution {
@@ -50,10 +53,35 @@ impl Execution {
         if !(approach.is_finite() && (approach.length() - 1.0).abs() < 1e-3) {
             return Err(bad("approach is not a unit vector".into()));
         }
-        if !(pose.translation.is_finite() && joints.iter().chain(&pregrasp).all(|v| v.is_finite())) {
+        let n = record.waypoints.as_ref().map_or(0, Vec::len);
+        let waypoints = record
+            .waypoints
+            .iter()
+            .flatten()
+            .enumerate()
+            .map(|(k, w)| {
+                let named = hand.config_from_map(w).map_err(|e| bad(format!("waypoints[{k}]: {e}")))?;
+                // Joints a waypoint leaves out stay on the straight line from the pregrasp to
+                // the joints.
+                let t = (k + 1) as f32 / (n + 1) as f32;
+                Ok(pregrasp
+                    .iter()
+                    .zip(&joints)
+                    .zip(named)
+                    .enumerate()
+                    .map(
+                        |(d, ((a, b), v))| {
+                            if w.contains_key(&hand.dofs[d].name) { v } else { a + (b - a) * t }
+                        },
+                    )
+                    .collect())
+            })
+            .collect::<Result<Vec<Vec<f32>>>>()?;
+        let finite = joints.iter().chain(&pregrasp).chain(waypoints.iter().flatten()).all(|v| v.is_finite());
+        if !(pose.translation.is_finite() && finite) {
             return Err(bad("a non-finite number".into()));
         }
-        Ok(Self { pose, joints, pregrasp, approach: approach.normalize() })
+        Ok(Self { pose, joints, pregrasp, approach: approach.normalize(), waypoints })
     }
 
     /// The same grasp with the palm moved by `offset` (world): an object shifted by `-offset`.
@@ -94,6 +122,10 @@ pub struct Trial {
     pub start_penetration: f32,
     /// Motion of the object while it settled alone on the table (m).
     pub settle_drift: f32,
+    /// Motion of the object's centre of mass from its settled place to the end of the squeeze
+    /// (m): large when the closing fingers pushed it away instead of enclosing it.
+    #[serde(default)]
+    pub close_motion: f32,
     /// With [`SimParams::disturb`]: whether the object stayed within
     /// [`SimParams::disturb_limit`] of its held place under all six pushes.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -233,6 +265,60 @@ fn touching_links(world: &PhysicsWorld, rig: &Rig, object: ColliderHandle) -> us
     links.len()
 }
 
+/// A piecewise-linear joint path through knots, timed by joint travel (each stretch takes the
+/// share of the time its length has of the whole).
+struct JointPath {
+    knots: Vec<Vec<f32>>,
+    /// Cumulative length at each knot, normalised to [0, 1].
+    arc: Vec<f32>,
+}
+
+impl JointPath {
+    fn new(start: &[f32], via: &[Vec<f32>], end: &[f32]) -> Self {
+        let mut knots = Vec::with_capacity(via.len() + 2);
+        knots.push(start.to_vec());
+        knots.extend(via.iter().cloned());
+        knots.push(end.to_vec());
+        let mut arc = vec![0.0f32; knots.len()];
+        for i in 1..knots.len() {
+            let d: f32 = knots[i].iter().zip(&knots[i - 1]).map(|(a, b)| (a - b) * (a - b)).sum();
+            arc[i] = arc[i - 1] + d.sqrt();
+        }
+        let total = arc[knots.len() - 1];
+        for a in &mut arc {
+            *a = if total > 0.0 { *a / total } else { 1.0 };
+        }
+        Self { knots, arc }
+    }
+
+    /// The configuration at parameter `s` in [0, 1].
+    fn at(&self, s: f32) -> Vec<f32> {
+        let i = self.arc.partition_point(|&a| a < s).clamp(1, self.knots.len() - 1);
+        let (a0, a1) = (self.arc[i - 1], self.arc[i]);
+        let t = if a1 > a0 { ((s - a0) / (a1 - a0)).clamp(0.0, 1.0) } else { 1.0 };
+        self.knots[i - 1].iter().zip(&self.knots[i]).map(|(x, y)| x + (y - x) * t).collect()
+    }
+}
+
+/// A debug line of the hand's contact forces on the object (per touching link: name and force
+/// in the world, N), for `RUST_LOG=shapegrasp_sim=debug` traces of why a grasp drops.
+fn contact_forces(world: &PhysicsWorld, rig: &Rig, hand: &Hand, object: ColliderHandle, dt: f32) -> String {
+    let mut total = Vec3::ZERO;
+    let mut parts = Vec::new();
+    for &(h, l) in &rig.colliders {
+        if let Some(pair) = world.narrow_phase.contact_pair(h, object)
+            && pair.has_any_active_contact()
+        {
+            // Rapier's impulse pushes collider1 away from collider2: orient it onto the object.
+            let sign = if pair.collider1 == object { -1.0 } else { 1.0 };
+            let f = pair.total_impulse() * (sign / dt);
+            total += f;
+            parts.push(format!("{} [{:.1} {:.1} {:.1}]", hand.links[l].name, f.x, f.y, f.z));
+        }
+    }
+    format!("total [{:.2} {:.2} {:.2}] N; {}", total.x, total.y, total.z, parts.join(", "))
+}
+
 /// Per-dof targets `joints` moved on by `squeeze` along each finger's closing direction.
 fn squeezed(hand: &Hand, joints: &[f32], squeeze: f32) -> Vec<f32> {
     let mut q = joints.to_vec();
@@ -277,6 +363,7 @@ pub fn simulate(hand: &Hand, scene: &Scene, grasp: &Execution, p: &SimParams) ->
         contacts: 0,
         start_penetration: start_penetration(&st.world, &rig, &st),
         settle_drift,
+        close_motion: 0.0,
         disturb_passed: None,
         disturb_motion: None,
         closed: Vec::new(),
@@ -327,11 +414,12 @@ pub fn simulate(hand: &Hand, scene: &Scene, grasp: &Execution, p: &SimParams) ->
         let palm = Pose::from_parts(start.translation.lerp(grasp.pose.translation, s), grasp.pose.rotation);
         step_or_fail!(&palm, &pregrasp);
     }
-    // Close towards the grasp's joints, then squeeze beyond them.
+    // Close towards the grasp's joints through its waypoints, then squeeze beyond them.
     let squeeze = squeezed(hand, &grasp.joints, p.squeeze);
+    let path = JointPath::new(&pregrasp, &grasp.waypoints, &grasp.joints);
     let n = p.steps(p.close_time);
     for i in 1..=n {
-        let targets = lerp(&pregrasp, &grasp.joints, smooth(i as f32 / n as f32));
+        let targets = path.at(smooth(i as f32 / n as f32));
         step_or_fail!(&grasp.pose, &targets);
     }
     let n = p.steps(p.squeeze_time);
@@ -340,6 +428,15 @@ pub fn simulate(hand: &Hand, scene: &Scene, grasp: &Execution, p: &SimParams) ->
         step_or_fail!(&grasp.pose, &targets);
     }
     trial.closed = rig.configuration(world);
+    trial.close_motion = (com(world, st.object) - com0).length();
+    if tracing::enabled!(tracing::Level::DEBUG) {
+        tracing::debug!(
+            "squeezed: closed {:?}; object moved {:.4} m; {}",
+            trial.closed,
+            trial.close_motion,
+            contact_forces(world, &rig, hand, st.object_collider, p.dt)
+        );
+    }
     let in_palm = |w: &PhysicsWorld| -> Vec3 {
         let palm = *w.bodies[rig.palm].position();
         palm.inverse_transform_point(com(w, st.object))
@@ -351,6 +448,14 @@ pub fn simulate(hand: &Hand, scene: &Scene, grasp: &Execution, p: &SimParams) ->
         let up = Vec3::Z * p.lift_height * smooth(i as f32 / n as f32);
         let palm = Pose::from_parts(grasp.pose.translation + up, grasp.pose.rotation);
         step_or_fail!(&palm, &squeeze);
+        if i % (n / 4).max(1) == 0 && tracing::enabled!(tracing::Level::DEBUG) {
+            tracing::debug!(
+                "lift {:.0} %: object rose {:.4} m; {}",
+                100.0 * i as f32 / n as f32,
+                com(world, st.object).z - com0.z,
+                contact_forces(world, &rig, hand, st.object_collider, p.dt)
+            );
+        }
     }
     let top = Pose::from_parts(grasp.pose.translation + Vec3::Z * p.lift_height, grasp.pose.rotation);
     for _ in 0..p.steps(p.hold_time) {
@@ -388,6 +493,22 @@ pub fn simulate(hand: &Hand, scene: &Scene, grasp: &Execution, p: &SimParams) ->
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn joint_path_passes_its_knots_timed_by_travel() {
+        let p = JointPath::new(&[0.0, 0.0], &[vec![1.0, 0.0]], &[1.0, 3.0]);
+        // Lengths 1 and 3: the waypoint is reached at a quarter of the time.
+        assert_eq!(p.at(0.0), vec![0.0, 0.0]);
+        assert_eq!(p.at(0.125), vec![0.5, 0.0]);
+        assert_eq!(p.at(0.25), vec![1.0, 0.0]);
+        assert_eq!(p.at(0.5), vec![1.0, 1.0]);
+        assert_eq!(p.at(1.0), vec![1.0, 3.0]);
+        // No waypoints: the straight line; no motion at all: the end.
+        let line = JointPath::new(&[0.0], &[], &[2.0]);
+        assert_eq!(line.at(0.5), vec![1.0]);
+        let still = JointPath::new(&[0.5], &[vec![0.5]], &[0.5]);
+        assert_eq!(still.at(0.3), vec![0.5]);
+    }
 
     #[test]
     fn smooth_is_monotone_from_0_to_1() {

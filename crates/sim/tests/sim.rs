@@ -35,6 +35,7 @@ fn power_grasp(hand: &Hand, mesh: &Mesh) -> Execution {
         joints: closed.q.clone(),
         pregrasp: closed.q_start.clone(),
         approach: hand.approach_world(&closed.palm_pose),
+        waypoints: closed.path.clone(),
     }
 }
 
@@ -172,7 +173,7 @@ fn a_thousand_random_grasps_neither_panic_nor_produce_nan() {
             let pose: Pose = hand.pose_facing(target, dir, draw(-3.2, 3.2), draw(-0.02, 0.08));
             let mut q = |_: usize| -> Vec<f32> { hand.dofs.iter().map(|d| draw(d.lower, d.upper)).collect() };
             let (joints, pregrasp) = (q(0), q(1));
-            Execution { pose, joints, pregrasp, approach: hand.approach_world(&pose) }
+            Execution { pose, joints, pregrasp, approach: hand.approach_world(&pose), waypoints: Vec::new() }
         })
         .collect();
     let trials = shapegrasp_sim::simulate_all(&hand, &scene, &grasps, &p).unwrap();

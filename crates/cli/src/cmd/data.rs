@@ -1,6 +1,8 @@
 //! `shapegrasp data`: training-data generation (`data make`: the `shapegrasp-datagen` crate;
 //! `data grasps` and `data grasp-train`: `shapegrasp::data`). All three are resumable and
-//! shardable, and fail with a summary when an object failed unless `--keep-going`.
+//! shardable, and fail with a summary when an object failed unless `--keep-going`. All three
+//! record their options in the output's `manifest.json` (a resume with others is refused) and
+//! lock their shard against a second concurrent writer.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -124,8 +126,8 @@ fn grasps(a: GraspsArgs) -> Result<()> {
     let s = label_dataset(&a.o, &crate::util::tick(&pb))?;
     pb.finish_and_clear();
     eprintln!(
-        "shard {}/{}: {} objects labelled ({} grasps, {} robust), {} already done, {} failed; {:.1} s ({:.2} \
-         s/object)",
+        "shard {}/{}: {} objects labelled ({} grasps, {} robust), {} already done, {} failed, {} temporary \
+         files of killed runs removed; {:.1} s ({:.2} s/object)",
         a.o.shard.index,
         a.o.shard.count,
         s.done,
@@ -133,6 +135,7 @@ fn grasps(a: GraspsArgs) -> Result<()> {
         s.robust,
         s.skipped,
         s.failures.len(),
+        s.cleaned,
         s.seconds,
         s.seconds / s.done.max(1) as f64
     );

@@ -33,13 +33,15 @@ pub fn run_data(a: GraspTrainDataArgs) -> Result<()> {
     let s = make_gdata(o, &util::tick(&pb))?;
     pb.finish_and_clear();
     println!(
-        "shard {}/{}: {} objects labelled ({} planner grasps), {} already done, {} failed; {:.1} s",
+        "shard {}/{}: {} objects labelled ({} planner grasps), {} already done, {} failed, {} temporary files \
+         of killed runs removed; {:.1} s",
         o.shard.index,
         o.shard.count,
         s.done,
         s.grasps,
         s.skipped,
         s.failures.len(),
+        s.cleaned,
         s.seconds
     );
     job_policy(&s, a.keep.keep_going)
@@ -149,6 +151,13 @@ pub struct GraspArgs {
     /// cores. Ignored without --verify.
     #[arg(long, default_value_t = 0)]
     pool: usize,
+    /// With --verify: execute this many best verified grasps in the physics simulator
+    /// (rapier3d, docs/SIM.md defaults) on the completed mesh above the estimated table, and
+    /// rank those that lift first (their `sim_success` 1, the failed ones' 0 and quality 0).
+    /// Costs about 0.5 s to prepare the completed shape plus 0.15 s per grasp on 2 cores.
+    /// 0: no simulation. Needs --verify.
+    #[arg(long, default_value_t = 0, requires = "verify")]
+    sim_check: usize,
     /// Mesh extraction resolution.
     #[arg(long, default_value_t = 64, value_parser = resolution)]
     resolution: usize,
@@ -183,6 +192,7 @@ pub fn run_grasp(a: GraspArgs) -> Result<()> {
         top: a.top,
         verify: a.verify,
         pool: a.pool,
+        sim_check: a.sim_check,
         resolution: a.resolution,
         seed: a.seed,
     })?;

@@ -42,6 +42,10 @@ pub enum System {
     Verify,
     /// `grasp --verify --pool 50`: 50 predictions screened on the completed mesh first.
     VerifyPool,
+    /// `grasp --verify --pool 50 --sim-check 10`: as `verify-pool`, then the 10 best verified
+    /// grasps executed in the simulator on the COMPLETED mesh and those that lift ranked first
+    /// (deployable: it never sees the true shape).
+    VerifySim,
     /// `plan` on the true mesh: the label source, an upper bound of what the networks learn.
     Plan,
     /// `plan --sim-robust` on the true mesh: the planner's grasps re-ranked by epsilon x the
@@ -56,6 +60,7 @@ impl System {
             System::Network => "network",
             System::Verify => "verify",
             System::VerifyPool => "verify-pool",
+            System::VerifySim => "verify-pool --sim-check",
             System::Plan => "plan (true mesh)",
             System::PlanSim => "plan --sim-robust (true mesh)",
         }
@@ -300,7 +305,12 @@ pub fn evaluate(pipeline: &GraspPipeline, o: &SimEvalOptions, progress: Progress
                                 n: o.n,
                                 top: o.top,
                                 verify: system != System::Network,
-                                pool: if system == System::VerifyPool { o.pool } else { 0 },
+                                pool: if matches!(system, System::VerifyPool | System::VerifySim) {
+                                    o.pool
+                                } else {
+                                    0
+                                },
+                                sim_check: if system == System::VerifySim { o.top } else { 0 },
                                 resolution: o.resolution,
                                 seed: scene_seed,
                                 ..PipelineOptions::default()

@@ -1,0 +1,122 @@
+//! Why planner grasps drop in physics: plans on every mesh of a folder (turned once at random
+//! about the up axis, standing on the table, as `eval grasp --sim` does), executes the 10 best in
+//! the simulator and prints one line per grasp (posture, epsilon, outcome, lift, slip, contacts)
+//! and the success per posture. A development tool for the planner and the simulator; tune on
+//! procedural objects (`shapegrasp objects`), never on the YCB test meshes.
+//!
+//! ```sh
+//! cargo run --release --example sim_diagnose -- out/tune/objects [limit] [seed]
+//! ```
+
+use std::collections::BTreeMap;
+
+use rand::RngExt;
+use shapegrasp::assets::load_hand;
+use shapegrasp::eval::sim::turned;
+use shapegrasp_geometry::io::load_mesh;
+use shapegrasp_geometry::rng;
+use shapegrasp_planner::plan::{PlanParams, plan_object};
+use shapegrasp_sensor::views::resting_pose;
+use shapegrasp_sim::{Execution, Scene, SimObject, SimParams, simulate_all};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    // RUST_LOG=shapegrasp_sim=debug: the simulator's contact forces per phase.
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .with_writer(std::io::stderr)
+        .init();
+    let args: Vec<String> = std::env::args().collect();
+    let dir = args.get(1).ok_or("usage: sim_diagnose DIR [limit] [seed]")?;
+    let limit: usize = args.get(2).map_or(Ok(usize::MAX), |s| s.parse())?;
+    let seed: u64 = args.get(3).map_or(Ok(0), |s| s.parse())?;
+    let hand = load_hand(None)?;
+    // SIM_SET="squeeze=0.1,friction=0.8": settings other than the defaults.
+    let mut params = serde_json::to_value(SimParams::default())?;
+    if let Ok(set) = std::env::var("SIM_SET") {
+        for kv in set.split(',').filter(|s| !s.is_empty()) {
+            let (k, v) = kv.split_once('=').ok_or("SIM_SET: key=value")?;
+            params[k] = serde_json::from_str(v)?;
+        }
+    }
+    let params: SimParams = serde_json::from_value(params)?;
+    let mut files: Vec<_> = std::fs::read_dir(dir)?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "ply" || e == "obj" || e == "stl"))
+        .collect();
+    files.sort();
+    files.truncate(limit);
+    // Per posture name: (top-1 trials, top-1 lifts, all trials, all lifts).
+    let mut by_posture: BTreeMap<String, [usize; 4]> = BTreeMap::new();
+    let (mut top1, mut scenes) = (0, 0);
+    for (oi, f) in files.iter().enumerate() {
+        let name = f.file_stem().unwrap_or_default().to_string_lossy().to_string();
+        // ONLY=0014,0033: just these objects (same turns and seeds as in the full run).
+        if let Ok(only) = std::env::var("ONLY")
+            && !only.split(',').any(|o| name.contains(o))
+        {
+            continue;
+        }
+        let mesh = load_mesh(f)?;
+        let mut r = rng::stream(seed, oi as u64 * 1000);
+        let angle = r.random::<f32>() * std::f32::consts::TAU;
+        let scene_seed: u64 = r.random();
+        let rotated = turned(&mesh, angle)?;
+        let world = rotated.transformed(&resting_pose(&rotated, 0.0)?);
+        let plan_params = PlanParams { num_grasps: 10, chains: 24, ..PlanParams::default() };
+        let plan = plan_object(&world, Some(0.0), &hand, &plan_params, scene_seed)?;
+        let object = SimObject::new(&world, &name, &params)?;
+        let scene = Scene::new(&object);
+        let grasps: Vec<Execution> = plan
+            .file
+            .grasps
+            .iter()
+            .enumerate()
+            .map(|(i, g)| Execution::from_record(&hand, g, i))
+            .collect::<Result<_, _>>()?;
+        let trials = simulate_all(&hand, &scene, &grasps, &params)?;
+        scenes += 1;
+        let ext = world.aabb().map(|b| b.extent()).unwrap_or_default();
+        println!(
+            "{name}: {:.0}x{:.0}x{:.0} mm, {:.3} kg, {} grasps",
+            ext.x * 1e3,
+            ext.y * 1e3,
+            ext.z * 1e3,
+            object.mass.mass(),
+            trials.len()
+        );
+        for (i, (g, t)) in plan.grasps.iter().zip(&trials).enumerate() {
+            let posture = hand.postures[g.posture].name.clone();
+            let e = by_posture.entry(posture.clone()).or_default();
+            if i == 0 {
+                e[0] += 1;
+                e[1] += t.lifted() as usize;
+                top1 += t.lifted() as usize;
+            }
+            e[2] += 1;
+            e[3] += t.lifted() as usize;
+            let target: Vec<String> = g.closed.q.iter().map(|v| format!("{v:.2}")).collect();
+            let closed: Vec<String> = t.closed.iter().map(|v| format!("{v:.2}")).collect();
+            println!(
+                "  #{i} {posture:9} eps {:.3} q {:.3} fingers {} {:?} lift {:.3} slip {:.3} moved {:.3} contacts {} \
+                 startpen {:.4} backoff {:.3}\n      target [{}]\n      closed [{}]",
+                g.epsilon,
+                g.quality,
+                g.closed.finger_contact.iter().filter(|&&c| c).count(),
+                t.outcome,
+                t.lift,
+                t.slip,
+                t.close_motion,
+                t.contacts,
+                t.start_penetration,
+                g.closed.backoff,
+                target.join(" "),
+                closed.join(" "),
+            );
+        }
+    }
+    println!("top-1: {top1}/{scenes}");
+    for (p, e) in by_posture {
+        println!("{p:10} top-1 {}/{}  all {}/{}", e[1], e[0], e[3], e[2]);
+    }
+    Ok(())
+}
