@@ -25,6 +25,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod alloc;
 pub mod error;
 pub mod input;
 pub mod metrics;
@@ -186,9 +187,12 @@ struct Inner {
 }
 
 impl AppState {
-    /// Checks `options`, starts the worker pool and computes the model checksums of `/v1/info`.
+    /// Checks `options`, applies the service's allocator settings ([`alloc::tune_allocator`]:
+    /// process-wide), starts the worker pool and computes the model checksums of `/v1/info`.
     pub fn new(options: ServeOptions, pipeline: GraspPipeline) -> Result<Self, ServeError> {
         options.validate()?;
+        let tuned = alloc::tune_allocator();
+        tracing::debug!(tuned, "glibc malloc: 2 arenas, mmap threshold 32 MiB, trim threshold 512 MiB");
         let po = pipeline.options();
         let models =
             shapegrasp::assets::model_files(po.models.completion.as_deref(), po.models.grasp.as_deref())?;
@@ -202,10 +206,11 @@ impl AppState {
                 "actuated_joints": hand.dofs.iter().map(|d| d.name.as_str()).collect::<Vec<_>>(),
             },
             "models": models,
-            "defaults": {"n": po.n, "top": po.top, "verify": po.verify, "pool": po.pool, "seed": po.seed, "resolution": po.resolution},
+            "defaults": {"n": po.n, "top": po.top, "verify": po.verify, "pool": po.pool, "sim_check": po.sim_check, "seed": po.seed, "resolution": po.resolution},
             "limits": {
                 "max_body_bytes": options.limits.max_body_bytes, "max_pixels": options.limits.max_pixels,
                 "max_n": options.limits.max_n, "max_top": options.limits.max_top, "max_pool": options.limits.max_pool,
+                "max_sim_check": options.limits.max_sim_check,
                 "queue": options.queue, "workers": options.workers, "timeout_s": options.timeout.as_secs_f64(),
             },
         });

@@ -78,6 +78,9 @@ pub fn run(a: ServeArgs) -> Result<()> {
     };
     // Refused before the models load.
     options.validate()?;
+    // Before the models load and the rayon pool starts, so that no thread gets an arena of its
+    // own first (the service's allocator settings; AppState::new applies them again).
+    shapegrasp_serve::alloc::tune_allocator();
     let pipeline = GraspPipeline::new(PipelineOptions {
         models: a.models,
         n: a.n,
