@@ -88,3 +88,53 @@ fn bad_dataset_is_one_error_line() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.trim().starts_with("error:") && err.contains("/nonexistent/data"), "{err}");
 }
+
+/// `data grasps --sim`: physics-checked labels. Every grasp carries the share of its seven
+/// simulated trials (unshifted and the six +-2 cm shifts) that lifted the object, its quality is
+/// epsilon times that share, the file is sorted by it, and the option is part of the manifest
+/// (a resume without `--sim` is refused).
+#[test]
+fn sim_labels_carry_the_share_of_trials_that_lift() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let d = data.to_str().unwrap();
+    ok(shapegrasp().args(["-q", "data", "make", "--procedural", "2", "--small", "--views", "1", "--out", d]));
+    let out = dir.path().join("grasps");
+    let o = out.to_str().unwrap();
+    let args =
+        ["-q", "data", "grasps", "--data", d, "--out", o, "--grasps", "2", "--chains", "6", "--seed", "5"];
+    let err = ok(shapegrasp().args([&args[..], &["--sim"]].concat()));
+    assert!(err.contains("lift in simulation"), "{err}");
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["options"]["sim"]["shift"].as_f64(), Some(0.02f32 as f64));
+    let mut seen = 0;
+    for e in std::fs::read_dir(&out).unwrap() {
+        let f = e.unwrap().path();
+        if f.file_name().unwrap() == "manifest.json" {
+            continue;
+        }
+        let g = GraspFile::read(&f).unwrap();
+        for w in g.grasps.windows(2) {
+            assert!(w[0].quality >= w[1].quality, "{f:?}: sorted by the simulated quality");
+        }
+        for r in &g.grasps {
+            let share = r.sim_success.expect("every grasp simulated");
+            let trials = share * 7.0;
+            assert!((trials - trials.round()).abs() < 1e-9 && (0.0..=1.0).contains(&share), "{f:?}: {share}");
+            assert!(
+                (r.quality - r.epsilon * share).abs() < 1e-12,
+                "{f:?}: {} vs {} x {share}",
+                r.quality,
+                r.epsilon
+            );
+            seen += 1;
+        }
+    }
+    assert!(seen > 0, "some grasps were labelled");
+    // Without --sim into the same folder: the options differ.
+    let o = shapegrasp().args(args).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("manifest.json") && err.contains("`sim`"), "{err}");
+}

@@ -330,8 +330,12 @@ pub fn load_views(ds: &GraspDataset, stage: Stage) -> Result<Vec<View>> {
     let mut out = Vec::new();
     for (i, f) in ds.files.iter().enumerate() {
         let ex = ds.example(i)?;
-        let eligible: Vec<usize> =
-            (0..ex.len()).filter(|&g| stage == Stage::Two || ex.kind[g] == GraspKind::Planner).collect();
+        // Stage 1 imitates the planner's grasps that hold: a physics-checked label that never
+        // lifted (`data grasps --sim`, quality 0) is a negative for stage 2's quality head, not
+        // a pose to learn (analytic labels all have quality > 0).
+        let eligible: Vec<usize> = (0..ex.len())
+            .filter(|&g| stage == Stage::Two || (ex.kind[g] == GraspKind::Planner && ex.quality[g] > 0.0))
+            .collect();
         if eligible.is_empty() {
             continue;
         }

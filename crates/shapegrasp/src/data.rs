@@ -28,6 +28,7 @@ use shapegrasp_hand::Hand;
 use shapegrasp_planner::format::GraspFile;
 use shapegrasp_planner::plan::{PlanParams, Planner, plan_object};
 use shapegrasp_planner::quality::QualityEvaluator;
+use shapegrasp_sim::SimParams;
 
 use crate::assets;
 use crate::complete::{encode_cloud, occupancy_grid};
@@ -150,6 +151,12 @@ pub struct JobSummary {
     pub grasps: usize,
     /// Of those, grasps that passed the robustness check (`data grasps` only).
     pub robust: usize,
+    /// With `data grasps --sim`: grasps that lifted the object in at least one of their seven
+    /// simulated trials.
+    pub sim_lifting: usize,
+    /// With `data grasps --sim`: the sum over grasps of the share of their trials that lifted
+    /// (divide by `grasps` for the mean).
+    pub sim_share: f64,
     /// `(object id, reason)` of each failed object, in order.
     pub failures: Vec<(String, String)>,
     /// Temporary files of killed runs removed from the output folder.
@@ -272,10 +279,20 @@ pub struct LabelOptions {
     /// Run seed.
     #[cfg_attr(feature = "clap", arg(long, default_value_t = 0))]
     pub seed: u64,
+    /// Physics-checked labels: execute every planner grasp in the simulator (docs/SIM.md,
+    /// default settings) unshifted and under the six +-2 cm object shifts; `sim_success` = the
+    /// share of the seven trials that lift, `quality` = epsilon x that share, grasps re-sorted.
+    /// Grasps that never lift stay in the file with quality 0 (negatives for the quality head).
+    /// About 2 s per grasp on 2 cores.
+    #[cfg_attr(feature = "clap", arg(long))]
+    pub sim: bool,
     /// This process's share.
     #[cfg_attr(feature = "clap", command(flatten))]
     pub shard: Shard,
 }
+
+/// The object shift of the physics-checked labels (m): the paper's +-2 cm.
+pub const LABEL_SIM_SHIFT: f32 = 0.02;
 
 /// The complete objects of a dataset (folders with a `meta.json`), sorted by id.
 fn dataset_objects(data: &Path) -> Result<Vec<String>> {
@@ -346,6 +363,14 @@ pub fn label_dataset(o: &LabelOptions, progress: Progress) -> Result<JobSummary>
         ("planner".to_string(), format!("{params:?}").into()),
     ]);
     hand_options(&hand, &mut options);
+    let sim = SimParams::default();
+    if o.sim {
+        // Recorded only when on, so that label folders made before the option resume.
+        options.insert(
+            "sim".to_string(),
+            serde_json::json!({"shift": LABEL_SIM_SHIFT, "params": format!("{sim:?}")}),
+        );
+    }
     let manifest = Manifest::for_job(LABELS_JOB, JOB_FORMAT_VERSION, options);
     let (_lock, cleaned) = claim_output(&o.out, &manifest, mine.iter().map(|id| id.as_str()), &[])?;
     let start = std::time::Instant::now();
@@ -357,8 +382,20 @@ pub fn label_dataset(o: &LabelOptions, progress: Progress) -> Result<JobSummary>
         } else {
             let dir = o.data.join(id);
             let labelled = world_mesh(&dir).with_context(|| format!("object {id}")).and_then(|mesh| {
-                let plan = plan_object(&mesh, Some(0.0), &hand, &params, object_seed(o.seed, id))
+                let mut plan = plan_object(&mesh, Some(0.0), &hand, &params, object_seed(o.seed, id))
                     .with_context(|| format!("object {id}: {}", dir.join("mesh.ply").display()))?;
+                if o.sim && !plan.file.grasps.is_empty() {
+                    crate::eval::sim::rank_by_simulation(
+                        &hand,
+                        &mesh,
+                        id,
+                        Some(0.0),
+                        &mut plan.file,
+                        &sim,
+                        LABEL_SIM_SHIFT,
+                    )
+                    .with_context(|| format!("object {id}: simulating its grasps"))?;
+                }
                 plan.file.write(&out)?;
                 Ok(plan)
             });
@@ -367,6 +404,12 @@ pub fn label_dataset(o: &LabelOptions, progress: Progress) -> Result<JobSummary>
                     s.done += 1;
                     s.grasps += plan.grasps.len();
                     s.robust += plan.grasps.iter().filter(|g| g.robust == Some(true)).count();
+                    for g in &plan.file.grasps {
+                        if let Some(share) = g.sim_success {
+                            s.sim_lifting += usize::from(share > 0.0);
+                            s.sim_share += share;
+                        }
+                    }
                 }
                 Err(e) => {
                     tracing::warn!("failed: {id}: {e}");

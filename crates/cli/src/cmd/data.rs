@@ -125,8 +125,17 @@ fn grasps(a: GraspsArgs) -> Result<()> {
     let pb = crate::util::progress(0, "objects");
     let s = label_dataset(&a.o, &crate::util::tick(&pb))?;
     pb.finish_and_clear();
+    let sim = if a.o.sim {
+        format!(
+            ", {} lift in simulation (mean share of trials {:.2})",
+            s.sim_lifting,
+            s.sim_share / s.grasps.max(1) as f64
+        )
+    } else {
+        String::new()
+    };
     eprintln!(
-        "shard {}/{}: {} objects labelled ({} grasps, {} robust), {} already done, {} failed, {} temporary \
+        "shard {}/{}: {} objects labelled ({} grasps, {} robust{sim}), {} already done, {} failed, {} temporary \
          files of killed runs removed; {:.1} s ({:.2} s/object)",
         a.o.shard.index,
         a.o.shard.count,
