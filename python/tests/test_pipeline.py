@@ -117,3 +117,23 @@ def test_the_gil_is_released_while_grasping(pipeline, scene):
     expected = (end - start) / 0.005
     # With the GIL held throughout, the ticker would not tick at all during the call.
     assert len(during) > 0.2 * expected and len(during) >= 10, (len(during), expected, end - start)
+
+
+def test_sim_check_ranks_the_grasps_that_lift_first(pipeline, scene):
+    """sim_check=K: the K best verified grasps are executed in the simulator on the completed
+    mesh; each gets sim_success 0 or 1, quality times it, and the ones that lift come first."""
+    k = 3
+    r = pipeline.grasp(scene.depth, scene.camera, n=200, top=6, verify=True, pool=20, seed=0, sim_check=k)
+    assert "sim_check_s" in r.timings and r.timings["sim_check_s"] > 0
+    simulated = [g for g in r if g.sim_success is not None]
+    assert 1 <= len(simulated) <= k
+    assert all(g.sim_success in (0.0, 1.0) for g in simulated)
+    assert all(g.quality == 0 for g in simulated if g.sim_success == 0.0)
+    q = [g.quality for g in r]
+    assert q == sorted(q, reverse=True)
+    # Verified grasps carry the planner closing's waypoints, keyed by the grasp's joints.
+    for g in r:
+        for w in g.waypoints or []:
+            assert set(w) == set(g.joints)
+    with pytest.raises(ValueError, match="sim_check"):
+        pipeline.grasp(scene.depth, scene.camera, n=50, top=2, verify=False, sim_check=2)
