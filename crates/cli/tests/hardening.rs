@@ -589,3 +589,30 @@ fn data_make_fails_when_an_object_failed_unless_keep_going() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(made("data2"));
 }
+
+/// `--device wgpu` in a build without the GPU backend (the default build): one line saying how
+/// to get it, before any file is read or written; an unknown device is refused by clap.
+#[test]
+fn a_gpu_device_without_the_backend_is_refused_before_any_work() {
+    if cfg!(feature = "wgpu") {
+        eprintln!("skipped: this build has the wgpu backend");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let o = run(d, &["train", "completion", "--data", "nodata", "--out", "run", "--device", "wgpu"]);
+    assert_eq!(
+        error_line(&o),
+        "error: invalid configuration: device wgpu: this build has no GPU backend; build with `--features wgpu` \
+         (cargo build --release --features wgpu)"
+    );
+    assert!(!d.join("run").exists(), "nothing written");
+    let o =
+        run(d, &["train", "grasp", "--data", "nodata", "--stage", "1", "--out", "run", "--device", "wgpu"]);
+    let line = error_line(&o);
+    assert!(line.contains("--features wgpu") || line.contains("nodata"), "{line}");
+    assert!(!d.join("run").exists(), "nothing written");
+    let o = run(d, &["train", "completion", "--data", "nodata", "--out", "run", "--device", "cuda"]);
+    assert_eq!(o.status.code(), Some(2), "clap refuses an unknown device");
+    assert!(String::from_utf8_lossy(&o.stderr).contains("possible values: cpu, wgpu"));
+}

@@ -15,6 +15,7 @@
 #![warn(missing_docs)]
 
 pub mod config;
+pub mod device;
 pub mod error;
 pub mod grid;
 mod host;
@@ -28,6 +29,7 @@ pub mod train;
 pub mod vq;
 
 pub use config::VqdifConfig;
+pub use device::DeviceChoice;
 pub use error::{CompletionError, Result};
 pub use inference::{CompletionModel, Latent};
 pub use model::Vqdif;

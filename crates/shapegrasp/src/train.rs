@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 use shapegrasp_completion::train::{Progress, RunOptions, SamplerKind, TrainData, TrainOutcome, train};
-use shapegrasp_completion::{Device, ExampleSource, TrainConfig, VqdifConfig, store};
+use shapegrasp_completion::{Device, DeviceChoice, ExampleSource, TrainConfig, VqdifConfig, store};
 use shapegrasp_datagen::read::InputDepth;
 use shapegrasp_grasp_net::{GraspMeta, GraspTrainConfig, LocalGrid, Stage};
 
@@ -82,6 +82,9 @@ pub struct CompletionTrainOptions {
     pub max_views: Option<usize>,
     /// Query points per example.
     pub queries: usize,
+    /// Where the network trains (`--device`; the GPU needs a build with the `wgpu` feature).
+    /// Not part of the run record: a run may resume on another device.
+    pub device: DeviceChoice,
 }
 
 /// What a run directory remembers besides the network and training configs (`run.json`).
@@ -100,6 +103,8 @@ pub fn train_completion(
     a: &CompletionTrainOptions,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<TrainOutcome> {
+    // Before anything is read or written: a build without the backend is refused at once.
+    let device = a.device.device()?;
     let info_path = a.out.join("run.json");
     let (cfg, mut tcfg, info) = if a.resume {
         let mut info: RunInfo = store::read_json(&info_path, "run record")?;
@@ -169,7 +174,8 @@ pub fn train_completion(
     }
     let options = RunOptions { resume: a.resume, init_from: info.finetune_from.clone() };
     let data = TrainData { train: &train_src, val: &val_src };
-    let outcome = train(&cfg, &tcfg, data, &a.out, &options, &Device::flex(), progress)?;
+    tracing::info!(device = %a.device, "training device");
+    let outcome = train(&cfg, &tcfg, data, &a.out, &options, &device, progress)?;
     for m in &outcome.state.history {
         tracing::debug!(epoch = m.epoch, val_loss = m.val_loss, val_iou = m.val_iou, "history");
     }
@@ -239,14 +245,18 @@ pub fn grasp_train_config(data: &Path, o: &GraspTrainOverrides) -> Result<GraspT
     Ok(cfg)
 }
 
-/// Trains one stage of the grasp network into `out`.
+/// Trains one stage of the grasp network into `out`, on `device` (the GPU needs a build with
+/// the `wgpu` feature; a run may resume on another device).
 pub fn train_grasp(
     data: &Path,
     stage: Stage,
     cfg: &GraspTrainConfig,
     out: &Path,
     resume: bool,
+    device: DeviceChoice,
     progress: &mut dyn FnMut(shapegrasp_grasp_net::Progress),
 ) -> Result<shapegrasp_grasp_net::TrainOutcome> {
-    Ok(shapegrasp_grasp_net::train(data, stage, cfg, out, resume, progress)?)
+    let d = device.device()?;
+    tracing::info!(device = %device, "training device");
+    Ok(shapegrasp_grasp_net::train::train_on(data, stage, cfg, out, resume, &d, progress)?)
 }

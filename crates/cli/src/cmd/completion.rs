@@ -73,6 +73,11 @@ pub struct TrainCompletionArgs {
     /// Seed of initialisation and sampling.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Where the network trains: cpu (burn's Flex backend, always built) or wgpu (the best GPU
+    /// wgpu finds; needs a build with `--features wgpu`, see tools/gpu/train-paper.sh). A run
+    /// may resume on another device.
+    #[arg(long, default_value = "cpu", value_parser = ["cpu", "wgpu"])]
+    device: String,
 }
 
 /// Runs `train completion`.
@@ -98,6 +103,7 @@ pub fn run_train(a: TrainCompletionArgs) -> Result<()> {
         },
         max_views: a.max_views,
         queries: a.queries,
+        device: a.device.parse()?,
     };
     let pb = util::progress(0, "epoch");
     let mut last_epoch = 0;

@@ -86,6 +86,11 @@ pub struct TrainGraspArgs {
     /// the GDATA's meta.json).
     #[command(flatten)]
     hand: HandArgs,
+    /// Where the network trains: cpu (burn's Flex backend, always built) or wgpu (the best GPU
+    /// wgpu finds; needs a build with `--features wgpu`, see tools/gpu/train-paper.sh). A run
+    /// may resume on another device.
+    #[arg(long, default_value = "cpu", value_parser = ["cpu", "wgpu"])]
+    device: String,
 }
 
 /// Runs `train grasp`.
@@ -103,7 +108,7 @@ pub fn run_train(a: TrainGraspArgs) -> Result<()> {
     let cfg = grasp_train_config(&a.data, &overrides)?;
     let pb = util::progress(0, "epoch");
     let mut last = 0;
-    let outcome = train_grasp(&a.data, stage, &cfg, &a.out, a.resume, &mut |p| {
+    let outcome = train_grasp(&a.data, stage, &cfg, &a.out, a.resume, a.device.parse()?, &mut |p| {
         if p.epoch != last {
             last = p.epoch;
             pb.reset();
