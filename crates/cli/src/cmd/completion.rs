@@ -275,6 +275,10 @@ pub struct EvalCompletionArgs {
     /// Write the report (tables and per-view rows) as JSON here.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Leave out the no-learning baseline (the convex hull of the cloud and its projection onto
+    /// the table), which is scored on the same views by default.
+    #[arg(long)]
+    no_baseline: bool,
 }
 
 /// Runs `eval completion`.
@@ -291,6 +295,7 @@ pub fn run_eval(a: EvalCompletionArgs) -> Result<()> {
             seed: a.seed,
             ..Default::default()
         },
+        baseline: !a.no_baseline,
     };
     let pb = util::progress(0, "evaluating");
     let e = evaluate(&model, &o, &util::tick(&pb))?;
