@@ -19,14 +19,20 @@ fn ok(c: &mut Command) -> String {
     err
 }
 
+/// A two-object `--small` dataset in `dir/data`, and where its labels go (`dir/grasps`).
+fn two_object_dataset(dir: &std::path::Path) -> (std::path::PathBuf, std::path::PathBuf) {
+    let data = dir.join("data");
+    ok(shapegrasp()
+        .args(["-q", "data", "make", "--procedural", "2", "--small", "--views", "1", "--out"])
+        .arg(&data));
+    (data, dir.join("grasps"))
+}
+
 #[test]
 fn labels_every_object_resumes_and_shards() {
     let dir = tempfile::tempdir().unwrap();
-    let data = dir.path().join("data");
-    let d = data.to_str().unwrap();
-    ok(shapegrasp().args(["-q", "data", "make", "--procedural", "2", "--small", "--views", "1", "--out", d]));
-    let out = dir.path().join("grasps");
-    let o = out.to_str().unwrap();
+    let (data, out) = two_object_dataset(dir.path());
+    let (d, o) = (data.to_str().unwrap(), out.to_str().unwrap());
     let args =
         ["-q", "data", "grasps", "--data", d, "--out", o, "--grasps", "2", "--chains", "6", "--seed", "5"];
     ok(shapegrasp().args(args));
@@ -96,11 +102,8 @@ fn bad_dataset_is_one_error_line() {
 #[test]
 fn sim_labels_carry_the_share_of_trials_that_lift() {
     let dir = tempfile::tempdir().unwrap();
-    let data = dir.path().join("data");
-    let d = data.to_str().unwrap();
-    ok(shapegrasp().args(["-q", "data", "make", "--procedural", "2", "--small", "--views", "1", "--out", d]));
-    let out = dir.path().join("grasps");
-    let o = out.to_str().unwrap();
+    let (data, out) = two_object_dataset(dir.path());
+    let (d, o) = (data.to_str().unwrap(), out.to_str().unwrap());
     let args =
         ["-q", "data", "grasps", "--data", d, "--out", o, "--grasps", "2", "--chains", "6", "--seed", "5"];
     let err = ok(shapegrasp().args([&args[..], &["--sim"]].concat()));

@@ -609,8 +609,11 @@ fn a_gpu_device_without_the_backend_is_refused_before_any_work() {
     assert!(!d.join("run").exists(), "nothing written");
     let o =
         run(d, &["train", "grasp", "--data", "nodata", "--stage", "1", "--out", "run", "--device", "wgpu"]);
-    let line = error_line(&o);
-    assert!(line.contains("--features wgpu") || line.contains("nodata"), "{line}");
+    assert_eq!(
+        error_line(&o),
+        "error: invalid configuration: device wgpu: this build has no GPU backend; build with `--features wgpu` \
+         (cargo build --release --features wgpu)"
+    );
     assert!(!d.join("run").exists(), "nothing written");
     let o = run(d, &["train", "completion", "--data", "nodata", "--out", "run", "--device", "cuda"]);
     assert_eq!(o.status.code(), Some(2), "clap refuses an unknown device");

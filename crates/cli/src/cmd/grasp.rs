@@ -96,6 +96,9 @@ pub struct TrainGraspArgs {
 /// Runs `train grasp`.
 pub fn run_train(a: TrainGraspArgs) -> Result<()> {
     let stage = Stage::from_number(a.stage).context("--stage must be 1 or 2")?;
+    // Before the data is read: a build without the backend is refused at once.
+    let device: shapegrasp::completion::DeviceChoice = a.device.parse()?;
+    device.device()?;
     let overrides = GraspTrainOverrides {
         config: a.config,
         epochs: a.epochs,
@@ -108,7 +111,7 @@ pub fn run_train(a: TrainGraspArgs) -> Result<()> {
     let cfg = grasp_train_config(&a.data, &overrides)?;
     let pb = util::progress(0, "epoch");
     let mut last = 0;
-    let outcome = train_grasp(&a.data, stage, &cfg, &a.out, a.resume, a.device.parse()?, &mut |p| {
+    let outcome = train_grasp(&a.data, stage, &cfg, &a.out, a.resume, device, &mut |p| {
         if p.epoch != last {
             last = p.epoch;
             pb.reset();
