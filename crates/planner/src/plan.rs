@@ -122,6 +122,9 @@ pub struct PlanParams {
     pub robustness: Option<RobustnessParams>,
     /// Finger closing.
     pub close: CloseParams,
+    /// Further rounds of `chains` chains while fewer than `num_grasps` distinct grasps are
+    /// found (default 3; 0: one round only).
+    pub extra_rounds: usize,
 }
 
 impl Default for PlanParams {
@@ -148,6 +151,7 @@ impl Default for PlanParams {
             search_edges: 4,
             robustness: Some(RobustnessParams::default()),
             close: CloseParams::default(),
+            extra_rounds: 3,
         }
     }
 }
@@ -245,6 +249,8 @@ pub struct PlanStats {
     pub force_closure_states: usize,
     /// Grasps robustness-checked.
     pub checked: usize,
+    /// Chains run in the extra rounds ([`PlanParams::extra_rounds`]).
+    pub extra_chains: usize,
 }
 
 /// Distance between palm poses: translation distance plus `rotation_weight` times the rotation
@@ -910,23 +916,34 @@ impl<'a> Planner<'a> {
             stats.evaluations += n;
             states.extend(s);
         }
-        stats.force_closure_states = states.len();
-        // Stable sort: ties keep chain order, so the result is deterministic.
-        states.sort_by(|a, b| b.score.total_cmp(&a.score));
-        let mut picked: Vec<(ClosedGrasp, usize)> = Vec::new();
-        for s in states {
-            let closed = s.closed.expect("force-closure states are closed");
-            let far = picked.iter().all(|(p, _)| {
-                pose_distance(&p.palm_pose, &closed.palm_pose, self.params.rotation_weight)
-                    >= self.params.min_pose_distance
-            });
-            if far {
-                picked.push((closed, s.posture));
-                if picked.len() == self.params.num_grasps {
-                    break;
-                }
+        let mut picked = self.select(&states);
+        // Objects whose grasps are rare (a plate's rim, a flat tool) get more rounds of chains,
+        // in proportion to what each posture found so far, until enough distinct grasps are
+        // found or the rounds are spent: the common object pays nothing for them.
+        let mut next = total;
+        for _ in 0..self.params.extra_rounds {
+            if picked.len() >= self.params.num_grasps {
+                break;
             }
+            let mut found = vec![0usize; np];
+            for st in &states {
+                found[st.posture] += 1;
+            }
+            let postures = allocate_chains(&found, total, next);
+            let more: Vec<(Vec<State>, usize)> = postures
+                .into_par_iter()
+                .enumerate()
+                .map(|(k, p)| self.chain(seed, next + k, p))
+                .collect::<Result<_>>()?;
+            next += total;
+            stats.extra_chains += total;
+            for (s, n) in more {
+                stats.evaluations += n;
+                states.extend(s);
+            }
+            picked = self.select(&states);
         }
+        stats.force_closure_states = states.len();
         stats.checked = picked.len();
         let mut grasps: Vec<PlannedGrasp> = picked
             .into_par_iter()
@@ -937,6 +954,29 @@ impl<'a> Planner<'a> {
             .collect::<Result<_>>()?;
         grasps.sort_by(|a, b| b.quality.total_cmp(&a.quality));
         Ok((grasps, stats))
+    }
+
+    /// The best force-closure states of `states`, greedily kept when their palm poses are at
+    /// least `min_pose_distance` from every one kept before, up to `num_grasps`.
+    fn select(&self, states: &[State]) -> Vec<(ClosedGrasp, usize)> {
+        let mut order: Vec<&State> = states.iter().collect();
+        // Stable sort: ties keep chain order, so the result is deterministic.
+        order.sort_by(|a, b| b.score.total_cmp(&a.score));
+        let mut picked: Vec<(ClosedGrasp, usize)> = Vec::new();
+        for s in order {
+            let Some(closed) = &s.closed else { continue };
+            let far = picked.iter().all(|(p, _)| {
+                pose_distance(&p.palm_pose, &closed.palm_pose, self.params.rotation_weight)
+                    >= self.params.min_pose_distance
+            });
+            if far {
+                picked.push((closed.clone(), s.posture));
+                if picked.len() == self.params.num_grasps {
+                    break;
+                }
+            }
+        }
+        picked
     }
 
     /// The grasps as the project's JSON format.

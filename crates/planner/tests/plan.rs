@@ -282,3 +282,22 @@ fn level_parameters_are_validated() {
         assert!(e.contains("plan parameters"), "{e}");
     }
 }
+
+#[test]
+fn extra_rounds_search_on_only_while_grasps_are_missing() {
+    let hand = tri_gripper();
+    let mut mesh = primitives::icosphere(0.035, 3);
+    mesh.transform(&Mat4::from_translation(Vec3::new(0.0, 0.0, 0.035)));
+    // Enough distinct grasps after the first round: no extra chains.
+    let few = PlanParams { num_grasps: 1, chains: 8, ..PlanParams::default() };
+    let (grasps, stats) = Planner::new(&hand, &mesh, Some(0.0), few).unwrap().plan(7).unwrap();
+    assert_eq!((grasps.len(), stats.extra_chains), (1, 0), "{stats:?}");
+    // More grasps asked than one round finds: up to three more rounds of 8 chains, and at least
+    // as many distinct grasps as one round alone gives.
+    let many = PlanParams { num_grasps: 200, chains: 8, ..PlanParams::default() };
+    let one = PlanParams { extra_rounds: 0, ..many.clone() };
+    let (g1, s1) = Planner::new(&hand, &mesh, Some(0.0), one).unwrap().plan(7).unwrap();
+    let (g4, s4) = Planner::new(&hand, &mesh, Some(0.0), many).unwrap().plan(7).unwrap();
+    assert_eq!((s1.extra_chains, s4.extra_chains), (0, 24), "{s4:?}");
+    assert!(s4.evaluations > s1.evaluations && g4.len() > g1.len(), "{} vs {}", g4.len(), g1.len());
+}

@@ -181,7 +181,100 @@ fn smooth(s: f32) -> f32 {
     s * s * (3.0 - 2.0 * s)
 }
 
+/// How the object came to rest on the table when simulated alone ([`settle`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Settled {
+    /// The object's pose at rest (world; the mesh frame's, as [`Scene::object_pose`]).
+    pub pose: Pose,
+    /// Simulated time until it was at rest, or the limit when it never was (s).
+    pub time: f32,
+    /// Whether it came to rest within the limit.
+    pub at_rest: bool,
+    /// Motion of its centre of mass from the scene's pose to the rest pose (m).
+    pub drift: f32,
+}
+
+/// Motion of the centre of mass over [`REST_HOLD`] below which the object is at rest (m).
+pub const REST_MOTION: f32 = 1e-3;
+/// Turn over [`REST_HOLD`] below which the object is at rest (rad; about 1 degree).
+pub const REST_TURN: f32 = 0.02;
+/// Window over which the object must have stayed (nearly) where it was to be at rest (s).
+pub const REST_HOLD: f32 = 0.25;
+/// Shortest time [`settle`] lets the object fall before it may call it at rest (s).
+pub const REST_MIN_TIME: f32 = 1.0;
+/// Linear damping of the object while it settles in [`settle`] (1/s).
+pub const SETTLE_LINEAR_DAMPING: f32 = 2.0;
+/// Angular damping of the object while it settles in [`settle`] (1/s).
+pub const SETTLE_ANGULAR_DAMPING: f32 = 4.0;
+
+/// Lets `scene`'s object fall and rock on the table alone until it has stayed in place
+/// ([`REST_MOTION`], [`REST_TURN`]) for two windows of [`REST_HOLD`], at least [`REST_MIN_TIME`]
+/// (at most `max_time` simulated seconds) and returns where it lies.
+///
+/// A mesh put on the table by its lowest point is not always lying stably (an ellipsoid on its
+/// long axis, a bottle on a rounded base, a ball that rolls): the object a camera sees and a
+/// planner plans on must be the one at rest, or the grasp is made for a pose the object has
+/// already left when the hand arrives. Evaluations call this first and put the scene's object in
+/// the returned pose; the trial's own settle phase then only confirms it.
+pub fn settle(scene: &Scene, p: &SimParams, max_time: f32) -> Result<Settled> {
+    p.validate()?;
+    if !(max_time.is_finite() && max_time >= 0.0) {
+        return Err(SimError::Params(format!("settle time must be finite and >= 0, not {max_time}")));
+    }
+    let mut st = stage_with(scene, p, 0);
+    // Rapier has no rolling resistance: a ball or an ellipsoid on its side would rock and roll
+    // for many seconds where a real one stops in a few. Damping the object while it looks for
+    // its rest (never in a trial) stands in for it; it slows the fall but not where it ends.
+    if let Some(b) = st.world.bodies.get_mut(st.object) {
+        b.set_linear_damping(SETTLE_LINEAR_DAMPING);
+        b.set_angular_damping(SETTLE_ANGULAR_DAMPING);
+    }
+    let local_com = scene.object.mass.local_com;
+    let com0 = scene.object_pose * local_com;
+    let (max_steps, window) = (p.steps(max_time), p.steps(REST_HOLD).max(1));
+    // Still = moved less than REST_MOTION and turned less than REST_TURN over the last window.
+    // Positions, not speeds: the solver's contact jitter keeps a resting body's velocity at a
+    // few cm/s and a few tenths of rad/s while it goes nowhere.
+    let (mut steps, mut still, mut at_rest) = (0usize, 0usize, false);
+    let mut last = *st.world.bodies[st.object].position();
+    while steps < max_steps {
+        st.world.step();
+        steps += 1;
+        if !sane(&st.world) {
+            return Err(SimError::Object {
+                name: scene.object.name.clone(),
+                message: "the object blew up while settling on the table".into(),
+            });
+        }
+        if steps % window == 0 {
+            let now = *st.world.bodies[st.object].position();
+            let moved = (now * local_com - last * local_com).length();
+            let turned = now.rotation.angle_between(last.rotation);
+            tracing::trace!(
+                "settling {:.2} s: moved {moved:.4} m, turned {turned:.4} rad",
+                steps as f32 * p.dt
+            );
+            last = now;
+            // Two still windows after REST_MIN_TIME: a body balanced where it cannot stay
+            // (an ellipsoid on its end) starts tipping slowly.
+            still = if moved < REST_MOTION && turned < REST_TURN { still + 1 } else { 0 };
+            if still >= 2 && steps as f32 * p.dt >= REST_MIN_TIME {
+                at_rest = true;
+                break;
+            }
+        }
+    }
+    let pose = *st.world.bodies[st.object].position();
+    let drift = (pose * local_com - com0).length();
+    Ok(Settled { pose, time: steps as f32 * p.dt, at_rest, drift })
+}
+
 fn stage(scene: &Scene, p: &SimParams) -> Stage {
+    stage_with(scene, p, p.steps(p.settle_time))
+}
+
+/// The table and the object, stepped `steps` times before the hand comes.
+fn stage_with(scene: &Scene, p: &SimParams, steps: usize) -> Stage {
     let mut world = PhysicsWorld::new();
     world.gravity = Vec3::new(0.0, 0.0, -p.gravity);
     let ip = &mut world.integration_parameters;
@@ -217,7 +310,6 @@ fn stage(scene: &Scene, p: &SimParams) -> Stage {
             .collision_groups(groups(OBJECT, HAND | TABLE)),
         Some(object),
     );
-    let steps = p.steps(p.settle_time);
     for _ in 0..steps {
         world.step();
     }
@@ -414,6 +506,13 @@ pub fn simulate(hand: &Hand, scene: &Scene, grasp: &Execution, p: &SimParams) ->
         let palm = Pose::from_parts(start.translation.lerp(grasp.pose.translation, s), grasp.pose.rotation);
         step_or_fail!(&palm, &pregrasp);
     }
+    if tracing::enabled!(tracing::Level::DEBUG) {
+        tracing::debug!(
+            "approached: object moved {:.4} m; {}",
+            (com(world, st.object) - com0).length(),
+            contact_forces(world, &rig, hand, st.object_collider, p.dt)
+        );
+    }
     // Close towards the grasp's joints through its waypoints, then squeeze beyond them.
     let squeeze = squeezed(hand, &grasp.joints, p.squeeze);
     let path = JointPath::new(&pregrasp, &grasp.waypoints, &grasp.joints);
@@ -421,6 +520,14 @@ pub fn simulate(hand: &Hand, scene: &Scene, grasp: &Execution, p: &SimParams) ->
     for i in 1..=n {
         let targets = path.at(smooth(i as f32 / n as f32));
         step_or_fail!(&grasp.pose, &targets);
+    }
+    if tracing::enabled!(tracing::Level::DEBUG) {
+        tracing::debug!(
+            "closed to the grasp's joints: {:?}; object moved {:.4} m; {}",
+            rig.configuration(world),
+            (com(world, st.object) - com0).length(),
+            contact_forces(world, &rig, hand, st.object_collider, p.dt)
+        );
     }
     let n = p.steps(p.squeeze_time);
     for i in 1..=n {

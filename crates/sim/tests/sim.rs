@@ -8,7 +8,9 @@ use shapegrasp_geometry::math::{Mat4, Pose, Vec3};
 use shapegrasp_geometry::primitives;
 use shapegrasp_hand::Hand;
 use shapegrasp_planner::plan::{PlanParams, Planner};
-use shapegrasp_sim::{Execution, Outcome, Scene, SimObject, SimParams, Summary, robustness, simulate};
+use shapegrasp_sim::{
+    Execution, Outcome, Scene, SimObject, SimParams, Summary, robustness, settle, simulate,
+};
 
 fn dlr() -> Hand {
     Hand::load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../hands/dlr_hand2")).unwrap()
@@ -186,4 +188,37 @@ fn a_thousand_random_grasps_neither_panic_nor_produce_nan() {
     // Random hands mostly start inside the box or the table, and most others close on nothing.
     assert!(s.invalid_start > 100 && s.dropped > 100, "{s:?}");
     assert!(s.sim_error < 10, "{s:?}");
+}
+
+/// An ellipsoid (half-axes 2, 3 and 6 cm) standing on the table at z = 0 on its long axis,
+/// tilted by 3 degrees (as a mesh put down by its lowest point can be).
+fn standing_ellipsoid() -> Mesh {
+    let m = primitives::icosphere(1.0, 3).transformed(
+        &(Mat4::from_rotation_x(3f32.to_radians()) * Mat4::from_scale(Vec3::new(0.02, 0.03, 0.06))),
+    );
+    let b = m.aabb().unwrap();
+    m.transformed(&Mat4::from_translation(Vec3::new(0.0, 0.0, -b.min.z)))
+}
+
+#[test]
+fn settling_finds_where_an_object_comes_to_rest() {
+    let p = SimParams::default();
+    // A can on its flat base stays where it stands.
+    let can = SimObject::new(&can(), "can", &p).unwrap();
+    let rest = settle(&Scene::new(&can), &p, 3.0).unwrap();
+    assert!(rest.drift < 3e-3, "{rest:?}");
+    assert!(rest.pose.rotation.angle_between(Pose::IDENTITY.rotation) < 0.02, "{rest:?}");
+    // An ellipsoid balanced on its long axis falls over: its centre of mass ends about its
+    // shortest half-axis (2 cm) above the table, not 6 cm, lying still.
+    let mesh = standing_ellipsoid();
+    let e = SimObject::new(&mesh, "ellipsoid", &p).unwrap();
+    let rest = settle(&Scene::new(&e), &p, 6.0).unwrap();
+    let com = rest.pose * e.mass.local_com;
+    assert!(rest.at_rest, "{rest:?}");
+    assert!((0.018..0.024).contains(&com.z), "centre of mass at {com:?}");
+    assert!(rest.drift > 0.03, "{rest:?}");
+    // Settled again from there, it stays.
+    let again = settle(&Scene { object_pose: rest.pose, ..Scene::new(&e) }, &p, 3.0).unwrap();
+    assert!(again.drift < 2e-3, "{again:?}");
+    assert!(settle(&Scene::new(&e), &p, f32::NAN).is_err());
 }

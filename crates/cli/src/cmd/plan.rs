@@ -40,6 +40,10 @@ pub struct PlanArgs {
     /// Annealing steps per chain.
     #[arg(long, default_value_t = 12, value_parser = positive)]
     steps: usize,
+    /// Further rounds of --chains chains while fewer than --n distinct grasps are found (objects
+    /// whose grasps are rare: a plate's rim, a flat tool); 0: one round.
+    #[arg(long, default_value_t = 3)]
+    extra_rounds: usize,
     /// Coefficient of friction.
     #[arg(long, default_value_t = 0.5, value_parser = positive_f64)]
     mu: f64,
@@ -80,6 +84,7 @@ pub fn run(a: PlanArgs) -> Result<()> {
         num_grasps: a.n,
         chains: a.chains.unwrap_or((a.n * 12).div_ceil(5).max(8)),
         steps: a.steps,
+        extra_rounds: a.extra_rounds,
         friction: Friction { mu: a.mu, ..Friction::default() },
         robustness: (a.shift > 0.0).then_some(RobustnessParams {
             shift: a.shift,

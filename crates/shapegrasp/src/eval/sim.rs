@@ -16,15 +16,16 @@ use rand::RngExt;
 use serde::Serialize;
 use shapegrasp_datagen::read::{Dataset, InputDepth};
 use shapegrasp_geometry::io::load_mesh;
-use shapegrasp_geometry::math::Mat4;
+use shapegrasp_geometry::math::{Mat4, Pose};
 use shapegrasp_geometry::{Mesh, rng};
 use shapegrasp_hand::Hand;
+use shapegrasp_hand::mesh::pose_matrix;
 use shapegrasp_planner::format::GraspFile;
 use shapegrasp_planner::plan::{PlanParams, plan_object};
 use shapegrasp_sensor::Camera;
 use shapegrasp_sensor::kinect::SensorMode;
 use shapegrasp_sensor::views::{ViewSampling, bounding_radius, hemisphere_views, resting_pose};
-use shapegrasp_sim::{Execution, Outcome, Scene, SimObject, SimParams, robustness, simulate_all};
+use shapegrasp_sim::{Execution, Outcome, Scene, SimObject, SimParams, robustness, settle, simulate_all};
 
 use crate::complete::{object_cloud, simulate_on_table};
 use crate::error::{Context, Result, bail};
@@ -202,6 +203,35 @@ fn objects(o: &SimEvalOptions) -> Result<Vec<ObjectSource>> {
     Ok(out)
 }
 
+/// Longest simulated time an evaluated object may take to come to rest (s).
+pub const SETTLE_LIMIT: f32 = 6.0;
+
+/// `placed` (standing on the table z = 0 by its lowest point; `object` prepared from it) as it
+/// lies once at rest ([`settle`]), moved back onto the vertical axis and the table (the rest pose
+/// may have rolled away or sunk by the contact tolerance): the mesh in the world and the pose
+/// of `placed`'s frame that gives it, for [`Scene::object_pose`]. An object that never comes to
+/// rest within [`SETTLE_LIMIT`] is used where it is then, with a warning.
+pub fn at_rest(placed: &Mesh, object: &SimObject, params: &SimParams) -> Result<(Mesh, Pose)> {
+    let rest = settle(&Scene::new(object), params, SETTLE_LIMIT)?;
+    tracing::debug!(
+        "{}: at rest after {:.2} s, moved {:.4} m{}",
+        object.name,
+        rest.time,
+        rest.drift,
+        if rest.at_rest { "" } else { " (still moving)" }
+    );
+    if !rest.at_rest {
+        tracing::warn!(
+            "{}: still moving after {SETTLE_LIMIT} s on the table; used as it lies then",
+            object.name
+        );
+    }
+    let rested = placed.transformed(&pose_matrix(&rest.pose));
+    let centre = resting_pose(&rested, 0.0)?.w_axis.truncate();
+    let pose = Pose::from_parts(rest.pose.translation + centre, rest.pose.rotation);
+    Ok((placed.transformed(&pose_matrix(&pose)), pose))
+}
+
 /// `mesh` turned by `angle` about the vertical through its bounding-box centre.
 pub fn turned(mesh: &Mesh, angle: f32) -> Result<Mesh> {
     let c = mesh.aabb().context("empty mesh")?.center();
@@ -248,22 +278,26 @@ pub fn evaluate(pipeline: &GraspPipeline, o: &SimEvalOptions, progress: Progress
             let scene_seed: u64 = r.random();
             let scene = (|| -> Result<_> {
                 let rotated = turned(&mesh, angle)?;
-                let pose = resting_pose(&rotated, 0.0)?;
-                let target = pose.transform_point3(rotated.aabb().context("empty mesh")?.center());
+                let placed = rotated.transformed(&resting_pose(&rotated, 0.0)?);
+                // The object the camera sees, the planner plans on and the hand meets is the one
+                // at rest: put on the table by its lowest point it may still tip or roll.
+                let object = SimObject::new(&placed, name, &o.params)?;
+                let (world, object_pose) = at_rest(&placed, &object, &o.params)?;
+                let target = world.aabb().context("empty mesh")?.center();
                 let cams = hemisphere_views(
                     target,
-                    bounding_radius(&rotated),
+                    bounding_radius(&world),
                     1,
                     scene_seed,
                     &ViewSampling::default(),
                 )?;
                 let camera = Camera::kinect_v1(cams[0]);
-                let (depth, world) = simulate_on_table(&rotated, &camera, SensorMode::Kinect, scene_seed)?;
+                let (depth, _) = simulate_on_table(&world, &camera, SensorMode::Kinect, scene_seed)?;
                 let what = format!("{name} turn {k}");
                 let (cloud, table_z) = object_cloud(&depth, &camera, &what, scene_seed)?;
-                Ok((world, cloud, table_z))
+                Ok((world, object, object_pose, cloud, table_z))
             })();
-            let (world, cloud, table_z) = match scene {
+            let (world, object, object_pose, cloud, table_z) = match scene {
                 Ok(s) => s,
                 Err(err) => {
                     tracing::warn!("{name} turn {k}: skipped: {err}");
@@ -273,8 +307,7 @@ pub fn evaluate(pipeline: &GraspPipeline, o: &SimEvalOptions, progress: Progress
             };
             let scene_rows = (|| -> Result<Vec<SimEvalRow>> {
                 let mut out = Vec::new();
-                let object = SimObject::new(&world, name, &o.params)?;
-                let sim_scene = Scene::new(&object);
+                let sim_scene = Scene { object_pose, ..Scene::new(&object) };
                 for &system in &systems {
                     let t = Instant::now();
                     let file: GraspFile = match system {
