@@ -12,7 +12,7 @@ use std::collections::BTreeMap;
 
 use rand::RngExt;
 use shapegrasp::assets::load_hand;
-use shapegrasp::eval::sim::turned;
+use shapegrasp::eval::sim::{at_rest, turned};
 use shapegrasp_geometry::io::load_mesh;
 use shapegrasp_geometry::rng;
 use shapegrasp_planner::plan::{PlanParams, plan_object};
@@ -61,11 +61,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let angle = r.random::<f32>() * std::f32::consts::TAU;
         let scene_seed: u64 = r.random();
         let rotated = turned(&mesh, angle)?;
-        let world = rotated.transformed(&resting_pose(&rotated, 0.0)?);
+        let placed = rotated.transformed(&resting_pose(&rotated, 0.0)?);
+        // As `eval grasp --sim`: planned on and grasped where the object comes to rest.
+        let object = SimObject::new(&placed, &name, &params)?;
+        let (world, object_pose) = at_rest(&placed, &object, &params)?;
         let plan_params = PlanParams { num_grasps: 10, chains: 24, ..PlanParams::default() };
         let plan = plan_object(&world, Some(0.0), &hand, &plan_params, scene_seed)?;
-        let object = SimObject::new(&world, &name, &params)?;
-        let scene = Scene::new(&object);
+        let scene = Scene { object_pose, ..Scene::new(&object) };
         let grasps: Vec<Execution> = plan
             .file
             .grasps

@@ -188,6 +188,10 @@ struct Row {
 }
 
 /// Runs `sim`.
+/// Motion of the object settling alone above which `sim` warns that the mesh does not rest as
+/// it stands (m).
+const REST_WARNING: f32 = 5e-3;
+
 pub fn run(a: SimArgs) -> Result<()> {
     let p = a.sim.params()?;
     if !(a.robust_shift.is_finite() && (0.0..=0.1).contains(&a.robust_shift)) {
@@ -207,6 +211,16 @@ pub fn run(a: SimArgs) -> Result<()> {
     let mut scene = Scene::new(&object);
     if let Some(z) = a.table_z {
         scene.table_z = z;
+    }
+    // The grasps were made for the mesh as it stands; say so when it does not rest that way.
+    let rest = shapegrasp_sim::settle(&scene, &p, 6.0)?;
+    if rest.drift > REST_WARNING {
+        tracing::warn!(
+            "{}: alone on the table the object moves {:.1} cm before it comes to rest (it tips or \
+             rolls); grasps planned for the mesh as it stands may fail for that reason alone",
+            a.mesh.display(),
+            100.0 * rest.drift
+        );
     }
     let t = Instant::now();
     let trials = shapegrasp_sim::simulate_all(&hand, &scene, &grasps, &p)?;
@@ -252,7 +266,7 @@ pub fn run(a: SimArgs) -> Result<()> {
     let report = serde_json::json!({
         "summary": summary,
         "object": {"mesh": a.mesh.display().to_string(), "mass": object.mass.mass(), "pieces": object.pieces,
-                   "fill": object.fill, "prepare_s": prepare_s},
+                   "fill": object.fill, "prepare_s": prepare_s, "rest_drift": rest.drift, "at_rest": rest.at_rest},
         "params": p,
         "grasps": rows,
         "seconds": sim_s,
