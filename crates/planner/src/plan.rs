@@ -125,6 +125,13 @@ pub struct PlanParams {
     /// Further rounds of `chains` chains while fewer than `num_grasps` distinct grasps are
     /// found (default 3; 0: one round only).
     pub extra_rounds: usize,
+    /// How far the palm travels along the approach before the fingers close, in the execution
+    /// plan of docs/GRASPS.md (0.05 m): a kept grasp's open hand must be free of the object
+    /// and the table at every centimetre of that path. 0: not checked.
+    pub approach_distance: f32,
+    /// Penetration into the object or the table the open hand may have on its approach path
+    /// (0.002 m, the simulator's `start_tolerance`).
+    pub approach_tolerance: f32,
 }
 
 impl Default for PlanParams {
@@ -152,6 +159,8 @@ impl Default for PlanParams {
             robustness: Some(RobustnessParams::default()),
             close: CloseParams::default(),
             extra_rounds: 3,
+            approach_distance: 0.05,
+            approach_tolerance: 2e-3,
         }
     }
 }
@@ -177,6 +186,8 @@ impl PlanParams {
             self.level_tilt,
             self.narrow_share,
             self.adaptive_share,
+            self.approach_distance,
+            self.approach_tolerance,
         ]
         .iter()
         .all(|x| x.is_finite() && *x >= 0.0);
@@ -969,7 +980,7 @@ impl<'a> Planner<'a> {
                 pose_distance(&p.palm_pose, &closed.palm_pose, self.params.rotation_weight)
                     >= self.params.min_pose_distance
             });
-            if far {
+            if far && self.approach_is_free(closed) {
                 picked.push((closed.clone(), s.posture));
                 if picked.len() == self.params.num_grasps {
                     break;
@@ -977,6 +988,28 @@ impl<'a> Planner<'a> {
             }
         }
         picked
+    }
+
+    /// Whether the open hand (`closed.q_start`) is free of the object and the table, within
+    /// `approach_tolerance`, at every centimetre of the approach path from `approach_distance`
+    /// back along the approach to the palm pose: a robot executing the grasp (docs/GRASPS.md)
+    /// starts there and moves the open hand in. A start in the table or a path through the
+    /// object fails in execution however well the closed hand holds; the closing itself only
+    /// guarantees the last pose.
+    pub fn approach_is_free(&self, closed: &ClosedGrasp) -> bool {
+        let d = self.params.approach_distance;
+        if d <= 0.0 {
+            return true;
+        }
+        let dir = self.hand.approach_world(&closed.palm_pose);
+        let n = (d / 0.01).ceil().max(1.0) as usize;
+        (1..=n).all(|k| {
+            let back = d * k as f32 / n as f32;
+            let pose = Pose::from_parts(closed.palm_pose.translation - dir * back, closed.palm_pose.rotation);
+            self.penetration_at(&closed.q_start, &pose).is_ok_and(|p| {
+                p.object <= self.params.approach_tolerance && p.table <= self.params.approach_tolerance
+            })
+        })
     }
 
     /// The grasps as the project's JSON format.

@@ -301,3 +301,28 @@ fn extra_rounds_search_on_only_while_grasps_are_missing() {
     assert_eq!((s1.extra_chains, s4.extra_chains), (0, 24), "{s4:?}");
     assert!(s4.evaluations > s1.evaluations && g4.len() > g1.len(), "{} vs {}", g4.len(), g1.len());
 }
+
+/// The execution plan's approach: the open hand of a side grasp of a can travels in free space;
+/// the same hand turned to come up from under the table would start in it.
+#[test]
+fn a_kept_grasp_has_a_free_approach_path() {
+    let hand = dlr();
+    let mesh = primitives::cylinder(0.033, 0.16, 48);
+    let b = mesh.aabb().unwrap();
+    let mesh = mesh.transformed(&Mat4::from_translation(Vec3::new(0.0, 0.0, -b.min.z)));
+    let params = PlanParams { robustness: None, ..PlanParams::default() };
+    let planner = Planner::new(&hand, &mesh, Some(0.0), params.clone()).unwrap();
+    let pose = hand.pose_facing(Vec3::new(0.0, 0.0, 0.11), Vec3::NEG_X, 0.0, 0.0);
+    let closed = planner.close_at(&pose).unwrap().expect("the hand can be freed");
+    assert!(planner.approach_is_free(&closed));
+    // Approaching upwards from 5 cm under the palm pose: the start is under the table.
+    let mut up = closed.clone();
+    up.palm_pose = hand.pose_facing(Vec3::new(0.0, 0.0, 0.03), Vec3::Z, 0.0, 0.0);
+    let start = up.palm_pose.translation - hand.approach_world(&up.palm_pose) * 0.05;
+    assert!(start.z < -0.01, "{start:?}");
+    assert!(!planner.approach_is_free(&up));
+    // Not checked when the distance is 0.
+    let unchecked =
+        Planner::new(&hand, &mesh, Some(0.0), PlanParams { approach_distance: 0.0, ..params }).unwrap();
+    assert!(unchecked.approach_is_free(&up));
+}
