@@ -15,11 +15,17 @@ fn tri_gripper() -> Hand {
     Hand::load(&dir).expect("test hand loads")
 }
 
+/// A sphere of radius 3.5 cm resting on the table z = 0.
+fn sphere_on_table() -> Mesh {
+    let mut mesh = primitives::icosphere(0.035, 3);
+    mesh.transform(&Mat4::from_translation(Vec3::new(0.0, 0.0, 0.035)));
+    mesh
+}
+
 #[test]
 fn plans_distinct_force_closure_grasps_on_a_sphere_deterministically() {
     let hand = tri_gripper();
-    let mut mesh = primitives::icosphere(0.035, 3);
-    mesh.transform(&Mat4::from_translation(Vec3::new(0.0, 0.0, 0.035)));
+    let mesh = sphere_on_table();
     let params = PlanParams { num_grasps: 4, chains: 8, ..PlanParams::default() };
     let planner = Planner::new(&hand, &mesh, Some(0.0), params.clone()).unwrap();
     let (grasps, stats) = planner.plan(7).unwrap();
@@ -286,8 +292,7 @@ fn level_parameters_are_validated() {
 #[test]
 fn extra_rounds_search_on_only_while_grasps_are_missing() {
     let hand = tri_gripper();
-    let mut mesh = primitives::icosphere(0.035, 3);
-    mesh.transform(&Mat4::from_translation(Vec3::new(0.0, 0.0, 0.035)));
+    let mesh = sphere_on_table();
     // Enough distinct grasps after the first round: no extra chains.
     let few = PlanParams { num_grasps: 1, chains: 8, ..PlanParams::default() };
     let (grasps, stats) = Planner::new(&hand, &mesh, Some(0.0), few).unwrap().plan(7).unwrap();
