@@ -31,6 +31,8 @@
 //! Chains and final checks run in parallel (rayon); chain `i` draws from
 //! `rng::stream(seed, i)`, so results do not depend on the thread count.
 
+use std::cell::OnceCell;
+
 use rand::RngExt;
 use rayon::prelude::*;
 use shapegrasp_geometry::Mesh;
@@ -355,6 +357,9 @@ struct State {
     posture: usize,
     score: f64,
     closed: Option<ClosedGrasp>,
+    /// [`Planner::approach_is_free`] of `closed`, worked out once when a selection first asks
+    /// (the extra rounds select again from all states found so far).
+    approach_free: OnceCell<bool>,
 }
 
 /// The planner for one hand, one object and one table.
@@ -586,10 +591,10 @@ impl<'a> Planner<'a> {
     ) -> Result<State> {
         let scene = self.scene(Vec3::ZERO);
         let Some(closed) = self.close(&scene, &pose, posture)? else {
-            return Ok(State { pose, posture, score: -1.0, closed: None });
+            return Ok(State { pose, posture, score: -1.0, closed: None, approach_free: OnceCell::new() });
         };
         if !self.admissible(&closed) {
-            return Ok(State { pose, posture, score: -1.0, closed: None });
+            return Ok(State { pose, posture, score: -1.0, closed: None, approach_free: OnceCell::new() });
         }
         let touching = closed.finger_contact.iter().filter(|&&t| t).count();
         let nf = closed.finger_contact.len().max(1);
@@ -607,7 +612,7 @@ impl<'a> Planner<'a> {
                 score = q.epsilon;
             }
         }
-        Ok(State { pose, posture, score, closed: Some(closed) })
+        Ok(State { pose, posture, score, closed: Some(closed), approach_free: OnceCell::new() })
     }
 
     /// A candidate palm pose (see the module docs). With a table, up to 16 draws are made until
@@ -980,7 +985,7 @@ impl<'a> Planner<'a> {
                 pose_distance(&p.palm_pose, &closed.palm_pose, self.params.rotation_weight)
                     >= self.params.min_pose_distance
             });
-            if far && self.approach_is_free(closed) {
+            if far && *s.approach_free.get_or_init(|| self.approach_is_free(closed)) {
                 picked.push((closed.clone(), s.posture));
                 if picked.len() == self.params.num_grasps {
                     break;

@@ -91,6 +91,13 @@ fn fingertip_on_edge_grasp_of_a_thin_box_is_devalued() {
     assert_eq!((g.quality, g.robust), (g.epsilon, None));
 }
 
+/// A can (48-gon cylinder) of `radius` and `height` standing on the table z = 0.
+fn can_on_table(radius: f32, height: f32) -> Mesh {
+    let mesh = primitives::cylinder(radius, height, 48);
+    let b = mesh.aabb().unwrap();
+    mesh.transformed(&Mat4::from_translation(Vec3::new(0.0, 0.0, -b.min.z)))
+}
+
 fn dlr() -> Hand {
     Hand::load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../hands/dlr_hand2")).unwrap()
 }
@@ -101,9 +108,7 @@ fn dlr() -> Hand {
 #[test]
 fn dlr_plans_force_closure_grasps_of_a_can_on_the_table() {
     let hand = dlr();
-    let mesh = primitives::cylinder(0.033, 0.10, 48);
-    let b = mesh.aabb().unwrap();
-    let mesh = mesh.transformed(&Mat4::from_translation(Vec3::new(0.0, 0.0, -b.min.z)));
+    let mesh = can_on_table(0.033, 0.10);
     let params = PlanParams { num_grasps: 3, chains: 8, robustness: None, ..PlanParams::default() };
     let planner = Planner::new(&hand, &mesh, Some(0.0), params).unwrap();
     let (grasps, stats) = planner.plan(1).unwrap();
@@ -122,9 +127,7 @@ fn dlr_plans_force_closure_grasps_of_a_can_on_the_table() {
 #[test]
 fn robustness_rules_follow_the_touching_fingers() {
     let hand = dlr();
-    let mesh = primitives::cylinder(0.033, 0.10, 48);
-    let b = mesh.aabb().unwrap();
-    let mesh = mesh.transformed(&Mat4::from_translation(Vec3::new(0.0, 0.0, -b.min.z)));
+    let mesh = can_on_table(0.033, 0.10);
     let params = PlanParams { num_grasps: 4, chains: 8, ..PlanParams::default() };
     let planner = Planner::new(&hand, &mesh, Some(0.0), params).unwrap();
     let (grasps, _) = planner.plan(1).unwrap();
@@ -198,9 +201,7 @@ fn needs_posture(
 #[test]
 fn zero_shift_recloses_to_the_same_grasp() {
     let hand = dlr();
-    let mesh = primitives::cylinder(0.033, 0.10, 48);
-    let b = mesh.aabb().unwrap();
-    let mesh = mesh.transformed(&Mat4::from_translation(Vec3::new(0.0, 0.0, -b.min.z)));
+    let mesh = can_on_table(0.033, 0.10);
     let params = PlanParams { num_grasps: 4, chains: 8, robustness: None, ..PlanParams::default() };
     let planner = Planner::new(&hand, &mesh, Some(0.0), params).unwrap();
     let (grasps, _) = planner.plan(2).unwrap();
@@ -312,9 +313,7 @@ fn extra_rounds_search_on_only_while_grasps_are_missing() {
 #[test]
 fn a_kept_grasp_has_a_free_approach_path() {
     let hand = dlr();
-    let mesh = primitives::cylinder(0.033, 0.16, 48);
-    let b = mesh.aabb().unwrap();
-    let mesh = mesh.transformed(&Mat4::from_translation(Vec3::new(0.0, 0.0, -b.min.z)));
+    let mesh = can_on_table(0.033, 0.16);
     let params = PlanParams { robustness: None, ..PlanParams::default() };
     let planner = Planner::new(&hand, &mesh, Some(0.0), params.clone()).unwrap();
     let pose = hand.pose_facing(Vec3::new(0.0, 0.0, 0.11), Vec3::NEG_X, 0.0, 0.0);

@@ -226,10 +226,10 @@ pub fn at_rest(placed: &Mesh, object: &SimObject, params: &SimParams) -> Result<
             object.name
         );
     }
-    let rested = placed.transformed(&pose_matrix(&rest.pose));
-    let centre = resting_pose(&rested, 0.0)?.w_axis.truncate();
-    let pose = Pose::from_parts(rest.pose.translation + centre, rest.pose.rotation);
-    Ok((placed.transformed(&pose_matrix(&pose)), pose))
+    let mut world = placed.transformed(&pose_matrix(&rest.pose));
+    let back = resting_pose(&world, 0.0)?;
+    world.transform(&back);
+    Ok((world, Pose::from_parts(rest.pose.translation + back.w_axis.truncate(), rest.pose.rotation)))
 }
 
 /// `mesh` turned by `angle` about the vertical through its bounding-box centre.
