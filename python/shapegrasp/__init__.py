@@ -142,6 +142,7 @@ class Pipeline:
         pool: int = 50,
         seed: int = 0,
         sim_check: int = 0,
+        mass: Optional[float] = None,
     ) -> GraspResult:
         """Depth image -> ranked grasps (world frame).
 
@@ -159,13 +160,23 @@ class Pipeline:
             sim_check: with ``verify``, execute this many best verified grasps in the physics
                 simulator on the completed mesh and rank those that lift first (their
                 ``sim_success`` 1; the failed ones' 0, with quality 0); 0: no simulation.
+            mass: the object's mass in kg, when known: every grasp's grip (``squeeze``)
+                follows it; None: estimated from the completed shape's volume.
 
         Returns a :class:`GraspResult`: a list of :class:`Grasp`, best first, with
         ``.timings`` (seconds per stage), ``.hand``, and the completed mesh
         (``.vertices``, ``.faces``) and object ``.cloud``.
         """
         text, vertices, faces, cloud = self._native.grasp(
-            depth, camera, n=n, top=top, verify=verify, pool=pool, seed=seed, sim_check=sim_check
+            depth,
+            camera,
+            n=n,
+            top=top,
+            verify=verify,
+            pool=pool,
+            seed=seed,
+            sim_check=sim_check,
+            mass=mass,
         )
         result = grasps_from_json(text)
         result.vertices, result.faces, result.cloud = vertices, faces, cloud

@@ -101,6 +101,8 @@ class Grasp:
         approach: unit direction the palm travels over the last centimetres, shape (3,), or None.
         waypoints: finger configurations the closing passes through between ``pregrasp`` and
             ``joints`` (a list of joint name -> radians, in order), or None (straight line).
+        squeeze: how firmly to grip: how far (radians) the finger targets move on past
+            ``joints`` along each finger's closing direction, or None (the executor's default).
         quality: the ranking score (predicted quality, or the verified robust quality).
         epsilon: Ferrari-Canny epsilon of the contacts (0: not in force closure, or unverified).
         contacts: the contacts (empty when the grasp was not closed onto a surface).
@@ -109,8 +111,8 @@ class Grasp:
         sim_success: share of simulated lifts, or None.
 
     Executing it: palm at the pose backed off along ``-approach`` with the fingers at
-    ``pregrasp``; move along ``approach`` to the pose; close through ``waypoints`` towards
-    ``joints``; lift.
+    ``pregrasp``; move along ``approach`` to the pose; close through ``waypoints`` to
+    ``joints`` and on by ``squeeze``; lift.
     """
 
     position: np.ndarray
@@ -121,6 +123,7 @@ class Grasp:
     pregrasp: Optional[Dict[str, float]] = None
     approach: Optional[np.ndarray] = None
     waypoints: Optional[List[Dict[str, float]]] = None
+    squeeze: Optional[float] = None
     contacts: List[Contact] = field(default_factory=list)
     volume: Optional[float] = None
     robust: Optional[bool] = None
@@ -155,6 +158,7 @@ class Grasp:
             waypoints=None
             if waypoints is None
             else [_joints(w, f"waypoints[{k}]", where) for k, w in enumerate(waypoints)],
+            squeeze=None if d.get("squeeze") is None else float(d["squeeze"]),
             contacts=[
                 Contact.from_record(c, f"{where} contact {i}")
                 for i, c in enumerate(d.get("contacts") or [])
@@ -179,6 +183,8 @@ class Grasp:
             d["waypoints"] = [dict(w) for w in self.waypoints]
         d["epsilon"] = self.epsilon
         d["quality"] = self.quality
+        if self.squeeze is not None:
+            d["squeeze"] = self.squeeze
         for key in ("volume", "robust", "sim_success"):
             if getattr(self, key) is not None:
                 d[key] = getattr(self, key)

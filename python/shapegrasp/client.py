@@ -95,6 +95,7 @@ class Client:
         pool: Optional[int] = None,
         seed: Optional[int] = None,
         sim_check: Optional[int] = None,
+        mass: Optional[float] = None,
     ) -> GraspResult:
         """Depth image -> ranked grasps, computed by the service (world frame).
 
@@ -106,7 +107,15 @@ class Client:
         Returns a :class:`shapegrasp.GraspResult` with ``timings`` (no mesh or cloud: ask
         :meth:`complete` for the mesh).
         """
-        options = {"n": n, "top": top, "verify": verify, "pool": pool, "seed": seed, "sim_check": sim_check}
+        options = {
+            "n": n,
+            "top": top,
+            "verify": verify,
+            "pool": pool,
+            "seed": seed,
+            "sim_check": sim_check,
+            "mass": mass,
+        }
         _, body = self._request("POST", "/v1/grasp", self._payload(depth, camera, options))
         return grasps_from_json(body)
 

@@ -494,7 +494,7 @@ impl NativePipeline {
 
     /// Depth -> ranked grasps. Returns (the grasp file JSON text with its timings, mesh
     /// vertices (N, 3) float32, mesh faces (M, 3) uint32, object cloud (K, 3) float32).
-    #[pyo3(signature = (depth, camera, n=1000, top=10, verify=true, pool=50, seed=0, sim_check=0))]
+    #[pyo3(signature = (depth, camera, n=1000, top=10, verify=true, pool=50, seed=0, sim_check=0, mass=None))]
     #[allow(clippy::too_many_arguments)]
     fn grasp<'py>(
         &self,
@@ -507,6 +507,7 @@ impl NativePipeline {
         pool: i64,
         seed: i64,
         sim_check: i64,
+        mass: Option<f64>,
     ) -> PyResult<GraspResult<'py>> {
         let camera = camera.inner;
         let depth = depth_image(depth, &camera)?;
@@ -516,7 +517,8 @@ impl NativePipeline {
         let (json, mesh, cloud) = compute(py, || {
             let mut p = self.lock();
             let o = p.options_mut();
-            (o.n, o.top, o.verify, o.pool, o.seed, o.sim_check) = (n, top, verify, pool, seed, sim_check);
+            (o.n, o.top, o.verify, o.pool, o.seed, o.sim_check, o.mass) =
+                (n, top, verify, pool, seed, sim_check, mass);
             let run = p.grasp(&depth, &camera)?;
             let json = serde_json::to_string(&run.grasps)
                 .map_err(|e| Error::invalid(format!("writing the grasp JSON: {e}")))?;

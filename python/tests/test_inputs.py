@@ -178,6 +178,7 @@ RECORD = {
     "joints": {"j1": 0.5},
     "pregrasp": {"j1": 0.1},
     "approach": [0.0, 0.0, -1.0],
+    "squeeze": 0.15,
     "epsilon": 0.2,
     "quality": 0.06,
     "robust": False,
@@ -193,6 +194,7 @@ def test_a_grasp_record_reads_and_writes_back():
     np.testing.assert_allclose(g.quaternion_wxyz, [math.cos(math.pi / 4), 0, 0, math.sin(math.pi / 4)])
     np.testing.assert_allclose(g.matrix[:3, 3], RECORD["position"])
     assert g.contacts[0].link == "tip" and g.robust is False and g.volume is None
+    assert g.squeeze == 0.15
     minimal = {k: RECORD[k] for k in ("position", "orientation", "joints", "epsilon", "quality")}
     m = shapegrasp.Grasp.from_record(minimal)
     assert m.pregrasp is None and m.approach is None and m.contacts == []

@@ -131,9 +131,22 @@ def test_sim_check_ranks_the_grasps_that_lift_first(pipeline, scene):
     assert all(g.quality == 0 for g in simulated if g.sim_success == 0.0)
     q = [g.quality for g in r]
     assert q == sorted(q, reverse=True)
+    # Every grasp carries its grip, from the completed mug's estimated mass (the default rule's
+    # range, 0.1 to 0.3 rad).
+    assert all(g.squeeze is not None and 0.1 <= g.squeeze <= 0.3 for g in r)
     # Verified grasps carry the planner closing's waypoints, keyed by the grasp's joints.
     for g in r:
         for w in g.waypoints or []:
             assert set(w) == set(g.joints)
     with pytest.raises(ValueError, match="sim_check"):
         pipeline.grasp(scene.depth, scene.camera, n=50, top=2, verify=False, sim_check=2)
+
+
+def test_a_known_mass_sets_the_grip(pipeline, scene):
+    """mass=0.4 kg (at or above the firm grip's 0.2 kg): every grasp squeezes 0.3 rad."""
+    r = pipeline.grasp(scene.depth, scene.camera, n=50, top=3, verify=False, seed=0, mass=0.4)
+    assert len(r) == 3 and all(g.squeeze == pytest.approx(0.3) for g in r)
+    light = pipeline.grasp(scene.depth, scene.camera, n=50, top=3, verify=False, seed=0, mass=0.05)
+    assert all(g.squeeze == pytest.approx(0.1) for g in light)
+    with pytest.raises(ValueError, match="mass"):
+        pipeline.grasp(scene.depth, scene.camera, n=50, top=2, verify=False, mass=-1.0)

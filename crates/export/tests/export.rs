@@ -24,6 +24,7 @@ fn record(hand: &Hand, position: Vec3, rotation: Quat, quality: f64) -> GraspRec
         pregrasp: None,
         approach: None,
         waypoints: None,
+        squeeze: None,
         epsilon: quality,
         quality,
         volume: None,

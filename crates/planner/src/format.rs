@@ -5,7 +5,7 @@
 //!   "position": [x, y, z], "orientation": [qx, qy, qz, qw],
 //!   "joints": {"urdf_joint_name": radians},
 //!   "pregrasp": {"urdf_joint_name": radians}, "approach": [ax, ay, az],
-//!   "waypoints": [{"urdf_joint_name": radians}],
+//!   "waypoints": [{"urdf_joint_name": radians}], "squeeze": 0.15,
 //!   "epsilon": 0.12, "quality": 0.12, "volume": 0.003, "robust": true,
 //!   "contacts": [{"point": [x, y, z], "normal": [nx, ny, nz], "link": "name", "central": true}]}]}
 //! ```
@@ -19,9 +19,9 @@
 //! travels over the last centimetres, `waypoints` the finger configurations the closing passes
 //! through on its way to `joints`. Executing a grasp: palm at `position`/`orientation` backed
 //! off along `-approach`, fingers at `pregrasp`; move along `approach` to the pose; drive the
-//! fingers through `waypoints` towards `joints` and beyond (squeeze); lift. Both are optional on read, so files
-//! written before they existed still load (readers then use the hand's main pre-grasp posture
-//! and its approach axis).
+//! fingers through `waypoints` towards `joints` and on by `squeeze` (the grip); lift. All are
+//! optional on read, so files written before they existed still load (readers then use the
+//! hand's main pre-grasp posture, its approach axis and their own grip).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -29,6 +29,10 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{PlannerError, Result};
+
+/// The largest `squeeze` a grasp file may ask for (rad): beyond it a finger would be driven
+/// far through the object it holds.
+pub const MAX_SQUEEZE: f32 = 1.0;
 
 /// A grasp file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -71,6 +75,14 @@ pub struct GraspRecord {
     /// height above the table, needs them.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub waypoints: Option<Vec<BTreeMap<String, f32>>>,
+    /// How firmly to grip (optional): how far past `joints` the fingers are driven once they
+    /// have closed, in radians of each finger's fastest joint along its closing direction.
+    /// Position-controlled fingers press with about stiffness x this, up to their effort
+    /// limits. The planner chooses it from the object's estimated mass (docs/GRASPS.md):
+    /// light, small objects want a gentle grip that does not squirt them out of a pinch,
+    /// heavy ones a firm grip. Absent: the executor's default.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub squeeze: Option<f32>,
     /// Ferrari-Canny epsilon of the contacts (0 without force closure).
     pub epsilon: f64,
     /// Robust quality: epsilon, times the devaluation factor when the pose-uncertainty check
@@ -119,6 +131,7 @@ impl GraspFile {
                 && g.joints.values().all(|x| x.is_finite())
                 && g.pregrasp.iter().flat_map(|p| p.values()).all(|x| x.is_finite())
                 && g.approach.iter().flatten().all(|x| x.is_finite())
+                && g.squeeze.is_none_or(f32::is_finite)
                 && g.waypoints.iter().flatten().flat_map(|w| w.values()).all(|x| x.is_finite())
                 && g.epsilon.is_finite()
                 && g.quality.is_finite()
@@ -137,6 +150,12 @@ impl GraspFile {
                 return Err(PlannerError::invalid(
                     source,
                     format!("grasp {i}: sim_success is not in [0, 1]"),
+                ));
+            }
+            if g.squeeze.is_some_and(|s| !(0.0..=MAX_SQUEEZE).contains(&s)) {
+                return Err(PlannerError::invalid(
+                    source,
+                    format!("grasp {i}: squeeze is not in [0, {MAX_SQUEEZE}] rad"),
                 ));
             }
             if let Some(a) = g.approach {
@@ -199,6 +218,7 @@ mod tests {
                 pregrasp: Some([("j1".to_string(), 0.1f32)].into_iter().collect()),
                 approach: Some([0.0, 0.0, -1.0]),
                 waypoints: Some(vec![[("j1".to_string(), 0.3f32)].into_iter().collect()]),
+                squeeze: Some(0.15),
                 epsilon: 0.2,
                 quality: 0.06,
                 volume: Some(1e-3),
@@ -228,6 +248,7 @@ mod tests {
         let old = GraspFile::read(&p).unwrap();
         assert_eq!(old.grasps[0].volume, None);
         assert_eq!((old.grasps[0].pregrasp.as_ref(), old.grasps[0].approach), (None, None));
+        assert_eq!(old.grasps[0].squeeze, None);
         std::fs::write(&p, "{\"hand\": 1").unwrap();
         let e = GraspFile::read(&p).unwrap_err().to_string();
         assert!(e.contains("g.json") && e.contains("malformed"), "{e}");
@@ -240,6 +261,9 @@ mod tests {
         let mut bad = sample();
         bad.grasps[0].pregrasp.as_mut().unwrap().insert("j1".into(), f32::NAN);
         assert!(bad.validate("x").unwrap_err().to_string().contains("non-finite"));
+        let mut bad = sample();
+        bad.grasps[0].squeeze = Some(-0.1);
+        assert!(bad.validate("x").unwrap_err().to_string().contains("squeeze"));
         let mut bad = sample();
         bad.frame = "object".into();
         assert!(bad.validate("x").is_err());

@@ -9,6 +9,7 @@
 //! - [`verify`]: verification of proposed grasps (e.g. the grasp network's): penetration,
 //!   fingers closed from the proposed pose, epsilon, robustness; screening of a pool.
 //! - [`mod@format`]: the grasp JSON format (docs/GRASPS.md).
+//! - [`grip`]: how firmly a grasp grips (its `squeeze`), from the object's estimated mass.
 //!
 //! Units are metres and newtons (forces are unit-normal-force primitives); frames are the
 //! object's mesh frame unless a function says otherwise.
@@ -16,6 +17,7 @@
 
 pub mod error;
 pub mod format;
+pub mod grip;
 pub mod hull;
 pub mod object;
 pub mod plan;

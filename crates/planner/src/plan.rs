@@ -43,6 +43,7 @@ use shapegrasp_hand::{CloseParams, ClosedGrasp, ClosingMode, Hand, Object, Scene
 
 use crate::error::{PlannerError, Result};
 use crate::format::{ContactRecord, GraspFile, GraspRecord};
+use crate::grip::Grip;
 use crate::object::MassProperties;
 use crate::quality::{Contact, Friction, Quality, QualityEvaluator};
 
@@ -134,6 +135,9 @@ pub struct PlanParams {
     /// Penetration into the object or the table the open hand may have on its approach path
     /// (0.002 m, the simulator's `start_tolerance`).
     pub approach_tolerance: f32,
+    /// The grip written into each grasp's execution plan (`squeeze`, from the object's
+    /// estimated mass); `None`: no squeeze written (the executor's default).
+    pub grip: Option<Grip>,
 }
 
 impl Default for PlanParams {
@@ -163,6 +167,7 @@ impl Default for PlanParams {
             extra_rounds: 3,
             approach_distance: 0.05,
             approach_tolerance: 2e-3,
+            grip: Some(Grip::default()),
         }
     }
 }
@@ -198,6 +203,9 @@ impl PlanParams {
         }
         if self.narrow_share > 1.0 || self.adaptive_share > 1.0 {
             return bad("narrow_share and adaptive_share must be in [0, 1]");
+        }
+        if let Some(g) = &self.grip {
+            g.validate()?;
         }
         if let Some(r) = &self.robustness
             && !(r.shift.is_finite() && r.max_joint_change > 0.0 && (0.0..=1.0).contains(&r.factor))
@@ -1019,6 +1027,7 @@ impl<'a> Planner<'a> {
 
     /// The grasps as the project's JSON format.
     pub fn to_file(&self, grasps: &[PlannedGrasp]) -> GraspFile {
+        let squeeze = self.params.grip.as_ref().and_then(|g| g.squeeze(self.mass.volume));
         GraspFile {
             timings: None,
             hand: self.hand.name.clone(),
@@ -1040,6 +1049,7 @@ impl<'a> Planner<'a> {
                                 .map(|q| self.hand.joint_map(q).into_iter().collect())
                                 .collect()
                         }),
+                        squeeze,
                         epsilon: g.epsilon,
                         quality: g.quality,
                         volume: Some(g.volume),

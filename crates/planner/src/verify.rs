@@ -39,6 +39,18 @@ pub struct Verified {
     /// Whether the closed hand stays within the planner's penetration limit (1 mm into the
     /// object and the table), as the planner requires of its own grasps.
     pub admissible: bool,
+    /// Whether the re-closed grasp's open hand is free of the object and the table along its
+    /// whole approach path ([`Planner::approach_is_free`]), as the planner requires of its own
+    /// grasps: a robot executing it starts 5 cm back and moves the open hand in.
+    pub path_free: bool,
+}
+
+impl Verified {
+    /// Whether the re-closed grasp meets the planner's own requirements: within its penetration
+    /// limit and with a free approach path.
+    pub fn executable(&self) -> bool {
+        self.admissible && self.path_free
+    }
 }
 
 /// Indices of the hand's postures named in `known` (a grasp model's `GraspMeta::postures`: the
@@ -81,8 +93,10 @@ pub fn screen(
     known: Option<&[String]>,
 ) -> Result<Vec<usize>> {
     let v = verify_on(planner, hand, predicted, None, known)?;
+    // Grasps the verification would score 0 (not executable) rank after all others.
+    let key = |i: usize| if v[i].0.executable() { v[i].0.epsilon } else { 0.0 };
     let mut order: Vec<usize> = (0..predicted.len()).collect();
-    order.sort_by(|&x, &y| v[y].0.epsilon.total_cmp(&v[x].0.epsilon));
+    order.sort_by(|&x, &y| key(y).total_cmp(&key(x)));
     order.truncate(keep);
     Ok(order)
 }
@@ -112,10 +126,11 @@ pub fn verify_on(
                 let posture = nearest_posture_among(hand, &q, &known);
                 let open = planner.penetration_at(&planner.preshape_posture(&pose, posture), &pose)?;
                 let approach_free = open.object.max(open.table) <= 2e-3;
-                let mut admissible = false;
+                let (mut admissible, mut path_free) = (false, false);
                 let (epsilon, quality, record) = match planner.close_at_posture(&pose, posture)? {
                     Some(closed) => {
                         admissible = planner.admissible(&closed);
+                        path_free = planner.approach_is_free(&closed);
                         let mut pg = planner.score_posture(closed, posture, eval)?;
                         if let Some(rp) = robust {
                             let failed = planner.robustness_failures(&pg.closed, rp)?;
@@ -141,6 +156,7 @@ pub fn verify_on(
                         approach_free,
                         posture,
                         admissible,
+                        path_free,
                     },
                     record,
                 ))
@@ -195,6 +211,30 @@ mod tests {
         assert_eq!(screen(&planner, &hand, &grasps, 1, None).unwrap(), vec![1]);
         // The written record is collision-free on the mesh it was closed on.
         assert!(record_collision_free(&hand, &planner, rec).unwrap());
+    }
+
+    /// A grasp whose open hand would come up through the table on its approach is not
+    /// executable, however well it closes, and screening ranks it after one that is.
+    #[test]
+    fn a_grasp_approached_through_the_table_is_not_executable() {
+        let hand = dlr_hand();
+        let mut can = shapegrasp_geometry::primitives::cylinder(0.035, 0.14, 48);
+        can.transform(&shapegrasp_geometry::math::Mat4::from_translation(Vec3::new(0.0, 0.0, 0.07)));
+        let planner = screening_planner(&hand, &can, Some(0.0)).unwrap();
+        let side = hand.pose_facing(Vec3::new(0.0, 0.0, 0.08), Vec3::NEG_X, 0.0, 0.0);
+        // From the side and below, rising at 14 degrees: the closed hand clears the table, but
+        // 5 cm back along the approach its fingers are in it.
+        let rising = Vec3::new(-1.0, 0.0, 0.25).normalize();
+        let low = hand.pose_facing(Vec3::new(0.0, 0.0, 0.10), rising, 0.0, 0.0);
+        let grasps: Vec<Candidate> = vec![(low, &hand.pregrasp), (side, &hand.pregrasp)];
+        let v = verify_on(&planner, &hand, &grasps, None, None).unwrap();
+        let (from_below, from_side) = (&v[0].0, &v[1].0);
+        assert!(from_below.admissible && from_below.epsilon > 0.0, "{from_below:?}");
+        assert!(!from_below.path_free && !from_below.executable(), "{from_below:?}");
+        assert!(from_side.executable() && from_side.epsilon > 0.0, "{from_side:?}");
+        // By epsilon alone screening would keep the grasp from below.
+        assert!(from_below.epsilon > from_side.epsilon, "{from_below:?} {from_side:?}");
+        assert_eq!(screen(&planner, &hand, &grasps, 2, None).unwrap(), vec![1, 0]);
     }
 
     fn nearest_known_posture(hand: &Hand, q: &[f32], known: Option<&[String]>) -> usize {

@@ -57,6 +57,16 @@ fn plans_distinct_force_closure_grasps_on_a_sphere_deterministically() {
         file.grasps[0].joints.len(),
         hand.joints.iter().filter(|j| j.kind != shapegrasp_hand::JointKind::Fixed).count()
     );
+    // The grip from the estimated mass: 0.18 l at 500 kg/m^3 is 90 g, 21 % of the way from the
+    // light grip's 60 g (0.1 rad) to the firm grip's 200 g (0.3 rad).
+    let sphere_mass = 500.0 * 4.0 / 3.0 * std::f32::consts::PI * 0.035f32.powi(3);
+    let want = 0.1 + 0.2 * (sphere_mass - 0.06) / 0.14;
+    for g in &file.grasps {
+        let s = g.squeeze.expect("a planned grasp has a grip");
+        assert!((s - want).abs() < 0.005, "squeeze {s}, want {want}");
+    }
+    let gripless = Planner::new(&hand, &mesh, Some(0.0), PlanParams { grip: None, ..params }).unwrap();
+    assert!(gripless.to_file(&grasps).grasps.iter().all(|g| g.squeeze.is_none()));
 }
 
 #[test]

@@ -184,7 +184,7 @@ fn suggest(name: &str, known: &[&str]) -> String {
 }
 
 /// The options a route accepts.
-pub const GRASP_OPTIONS: [&str; 6] = ["n", "top", "verify", "pool", "seed", "sim_check"];
+pub const GRASP_OPTIONS: [&str; 7] = ["n", "top", "verify", "pool", "seed", "sim_check", "mass"];
 /// The options of `/v1/complete`.
 pub const COMPLETE_OPTIONS: [&str; 1] = ["seed"];
 
@@ -236,6 +236,13 @@ pub fn apply_options(
     if let Some(k) = whole("sim_check", 0, limits.max_sim_check as u64)? {
         o.sim_check = k as usize;
     }
+    match options.get("mass") {
+        None | Some(Value::Null) => {}
+        Some(v) => match v.as_f64() {
+            Some(m) if m.is_finite() && m > 0.0 => o.mass = Some(m),
+            _ => fail!(Code::BadOptions, "option mass = {v} is not a positive number of kilograms"),
+        },
+    }
     match options.get("verify") {
         None | Some(Value::Null) => {}
         Some(Value::Bool(b)) => o.verify = *b,
@@ -264,7 +271,9 @@ mod tests {
             &l,
         )
         .unwrap();
-        assert_eq!((o.n, o.top, o.verify, o.pool, o.seed), (50, 3, true, 9, 4));
+        assert_eq!((o.n, o.top, o.verify, o.pool, o.seed, o.mass), (50, 3, true, 9, 4, None));
+        let o = apply_options(&base, &map(serde_json::json!({"mass": 0.25})), &GRASP_OPTIONS, &l).unwrap();
+        assert_eq!(o.mass, Some(0.25));
         let e = apply_options(&base, &map(serde_json::json!({"tops": 3, "colour": 1})), &GRASP_OPTIONS, &l)
             .unwrap_err();
         assert_eq!(e.code, Code::BadOptions);
@@ -282,6 +291,9 @@ mod tests {
             serde_json::json!({"top": "3"}),
             serde_json::json!({"verify": 1}),
             serde_json::json!({"n": 10_000_000}),
+            serde_json::json!({"mass": 0}),
+            serde_json::json!({"mass": -1.0}),
+            serde_json::json!({"mass": "heavy"}),
         ] {
             let e = apply_options(&base, &map(bad.clone()), &GRASP_OPTIONS, &l).unwrap_err();
             assert_eq!(e.code, Code::BadOptions, "{bad}");

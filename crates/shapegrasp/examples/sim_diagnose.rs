@@ -7,6 +7,9 @@
 //! ```sh
 //! cargo run --release --example sim_diagnose -- out/tune/objects [limit] [seed]
 //! ```
+//!
+//! Environment: `SIM_SET` (settings), `SWEEP` (settings to compare on the same plans), `ONLY`
+//! (object names), `SCALE_TO` (rescale to small objects); see the comments at each.
 
 use std::collections::BTreeMap;
 
@@ -56,8 +59,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         {
             continue;
         }
-        let mesh = load_mesh(f)?;
+        let mut mesh = load_mesh(f)?;
         let mut r = rng::stream(seed, oi as u64 * 1000);
+        // SCALE_TO="0.015,0.035": scale each mesh so that its longest side is drawn uniformly
+        // from this range (m): small objects (dice, marbles, fruit) from the procedural ones.
+        if let Ok(range) = std::env::var("SCALE_TO") {
+            let (lo, hi) = range.split_once(',').ok_or("SCALE_TO: lo,hi")?;
+            let (lo, hi): (f32, f32) = (lo.parse()?, hi.parse()?);
+            let mut draw = rng::stream(seed, 1_000_000 + oi as u64);
+            let side = lo + (hi - lo) * draw.random::<f32>();
+            let ext = mesh.aabb().map(|b| b.extent().max_element()).ok_or("empty mesh")?;
+            mesh.transform(&shapegrasp_geometry::math::Mat4::from_scale(
+                shapegrasp_geometry::math::Vec3::splat(side / ext),
+            ));
+        }
         let angle = r.random::<f32>() * std::f32::consts::TAU;
         let scene_seed: u64 = r.random();
         let rotated = turned(&mesh, angle)?;
@@ -75,6 +90,28 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .enumerate()
             .map(|(i, g)| Execution::from_record(&hand, g, i))
             .collect::<Result<_, _>>()?;
+        // SWEEP="squeeze=0.1;squeeze=0.3": also every grasp under each of these settings, one
+        // compact line per grasp and setting (plan, decomposition and rest pose shared).
+        if let Ok(sweep) = std::env::var("SWEEP") {
+            for set in sweep.split(';').filter(|s| !s.is_empty()) {
+                let mut v = serde_json::to_value(&params)?;
+                for kv in set.split(',') {
+                    let (k, x) = kv.split_once('=').ok_or("SWEEP: key=value")?;
+                    v[k] = serde_json::from_str(x)?;
+                }
+                let sp: SimParams = serde_json::from_value(v)?;
+                for (i, t) in simulate_all(&hand, &scene, &grasps, &sp)?.iter().enumerate() {
+                    println!(
+                        "sweep {name} {:.4} {:.5} {i} {} {set} {:?} {:.3}",
+                        object.mass.mass(),
+                        world.aabb().map(|b| b.extent().min_element()).unwrap_or_default(),
+                        hand.postures[plan.grasps[i].posture].name,
+                        t.outcome,
+                        t.lift
+                    );
+                }
+            }
+        }
         let trials = simulate_all(&hand, &scene, &grasps, &params)?;
         scenes += 1;
         let ext = world.aabb().map(|b| b.extent()).unwrap_or_default();

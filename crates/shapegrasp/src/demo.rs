@@ -314,6 +314,7 @@ pub fn run(o: &DemoOptions) -> Result<Demo> {
         verify: true,
         pool: o.pool,
         sim_check: 0,
+        mass: None,
         resolution,
         seed: o.seed,
     };

@@ -59,6 +59,9 @@ pub struct PipelineOptions {
     /// verified quality x 1 or 0, `sim_success` = 1 or 0; the others keep their order after
     /// them); 0: no simulation.
     pub sim_check: usize,
+    /// The object's mass when it is known (kg): every grasp's grip (`squeeze`,
+    /// docs/GRASPS.md) follows it; `None`: estimated from the completed shape's volume.
+    pub mass: Option<f64>,
     /// Seed of pose sampling and the table RANSAC.
     pub seed: u64,
 }
@@ -74,6 +77,7 @@ impl Default for PipelineOptions {
             verify: false,
             pool: 0,
             sim_check: 0,
+            mass: None,
             seed: 0,
         }
     }
@@ -91,6 +95,11 @@ impl PipelineOptions {
         }
         if self.sim_check > 0 && !self.verify {
             bail!("sim_check = {} needs verify: only verified grasps are simulated", self.sim_check);
+        }
+        if let Some(m) = self.mass
+            && !(m.is_finite() && m > 0.0)
+        {
+            bail!("mass = {m}: the object's mass must be a positive number of kilograms");
         }
         Ok(())
     }
@@ -355,8 +364,15 @@ impl GraspPipeline {
         predicted.truncate(opts.top);
         let meta = self.predictor.meta();
         let postures = shapegrasp_planner::verify::known_postures(hand, known);
+        // The grip from the known mass or the completed shape's volume, as the planner chooses
+        // it; set on every record once they are final (verified ones come from the screening
+        // planner, which does not know the mass).
+        let grip = shapegrasp_planner::grip::Grip { mass: opts.mass, ..Default::default() };
+        let volume = shapegrasp_planner::object::MassProperties::of_mesh(&c.mesh, "completed mesh")
+            .map_or(0.0, |m| m.volume);
+        let squeeze = grip.squeeze(volume);
         let mut records: Vec<GraspRecord> =
-            predicted.iter().map(|g| record_of(hand, meta, g, table_z, &postures)).collect();
+            predicted.iter().map(|g| record_of(hand, meta, g, table_z, &postures, squeeze)).collect();
         let mut verified = Vec::new();
         if let Some(planner) = &planner {
             let t = Instant::now();
@@ -370,7 +386,14 @@ impl GraspPipeline {
             // quality (the file is sorted best first).
             for (rec, (ver, closed)) in records.iter_mut().zip(&v) {
                 match closed {
-                    Some(cl) if ver.admissible => *rec = cl.clone(),
+                    Some(cl) if ver.admissible => {
+                        *rec = cl.clone();
+                        // Its open hand would hit the completed shape or the table on the
+                        // approach: kept (it is a real closing) but ranked last.
+                        if !ver.path_free {
+                            rec.quality = 0.0;
+                        }
+                    }
                     _ => (rec.epsilon, rec.quality) = (0.0, 0.0),
                 }
             }
@@ -380,6 +403,9 @@ impl GraspPipeline {
             predicted = order.iter().map(|&i| predicted[i].clone()).collect();
             verified = order.iter().map(|&i| v[i].0.clone()).collect();
             timings.verify_s = Some(t.elapsed().as_secs_f64());
+        }
+        for r in &mut records {
+            r.squeeze = squeeze;
         }
         if opts.sim_check > 0 {
             let t = Instant::now();
@@ -447,13 +473,14 @@ pub fn poses(predicted: &[PredictedGrasp]) -> Vec<Pose> {
 /// contacts until verified). Joints the model does not predict keep the hand's pre-grasp value.
 /// Its execution plan: the pre-grasp posture among `known` nearest the predicted joints,
 /// pre-shaped over the table (`table_z`) as the planner would close from it, and the hand's
-/// approach axis at the predicted pose.
+/// approach axis at the predicted pose; its grip `squeeze` (see [`shapegrasp_planner::grip`]).
 pub fn record_of(
     hand: &Hand,
     meta: &GraspMeta,
     g: &PredictedGrasp,
     table_z: Option<f32>,
     known: &[usize],
+    squeeze: Option<f32>,
 ) -> GraspRecord {
     let mut q = hand.pregrasp.clone();
     for (name, v) in meta.joint_names.iter().zip(&g.joints) {
@@ -473,6 +500,7 @@ pub fn record_of(
         pregrasp: Some(hand.joint_map(&open).into_iter().collect()),
         approach: Some(hand.approach_world(&pose).normalize().to_array()),
         waypoints: None,
+        squeeze,
         epsilon: 0.0,
         quality: g.quality as f64,
         volume: None,

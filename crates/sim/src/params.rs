@@ -44,8 +44,11 @@ pub struct SimParams {
     /// Effort limit of joints whose URDF gives none (N m, default 5).
     pub default_effort: f32,
     /// How far beyond the grasp's `joints` the fingers are driven, along each finger's closing
-    /// direction (rad of its fastest joint, default 0.3): the squeeze that makes the grip press.
+    /// direction (rad of its fastest joint, default 0.3): the squeeze that makes the grip press,
+    /// for grasps whose execution plan gives none.
     pub squeeze: f32,
+    /// Use [`SimParams::squeeze`] even for grasps that give their own (default off).
+    pub force_squeeze: bool,
     /// Time the object settles alone on the table before the hand comes (s, default 0.5).
     pub settle_time: f32,
     /// Distance the palm starts backed off along `-approach` (m, default 0.05).
@@ -102,6 +105,7 @@ impl Default for SimParams {
             damping: 0.5,
             default_effort: 5.0,
             squeeze: 0.3,
+            force_squeeze: false,
             settle_time: 0.5,
             approach_distance: 0.05,
             approach_time: 0.3,

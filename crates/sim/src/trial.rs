@@ -28,6 +28,8 @@ pub struct Execution {
     /// Configurations the closing passes through between `pregrasp` and `joints` (one value
     /// per dof each; empty: the straight joint line).
     pub waypoints: Vec<Vec<f32>>,
+    /// How far past `joints` the fingers are driven (rad; `None`: [`SimParams::squeeze`]).
+    pub squeeze: Option<f32>,
 }
 
 impl Execution {
@@ -81,7 +83,11 @@ impl Execution {
         if !(pose.translation.is_finite() && finite) {
             return Err(bad("a non-finite number".into()));
         }
-        Ok(Self { pose, joints, pregrasp, approach: approach.normalize(), waypoints })
+        let squeeze = record.squeeze;
+        if squeeze.is_some_and(|s| !(0.0..=shapegrasp_planner::format::MAX_SQUEEZE).contains(&s)) {
+            return Err(bad("squeeze is not in [0, 1] rad".into()));
+        }
+        Ok(Self { pose, joints, pregrasp, approach: approach.normalize(), waypoints, squeeze })
     }
 
     /// The same grasp with the palm moved by `offset` (world): an object shifted by `-offset`.
@@ -514,7 +520,11 @@ pub fn simulate(hand: &Hand, scene: &Scene, grasp: &Execution, p: &SimParams) ->
         );
     }
     // Close towards the grasp's joints through its waypoints, then squeeze beyond them.
-    let squeeze = squeezed(hand, &grasp.joints, p.squeeze);
+    let amount = match grasp.squeeze {
+        Some(s) if !p.force_squeeze => s,
+        _ => p.squeeze,
+    };
+    let squeeze = squeezed(hand, &grasp.joints, amount);
     let path = JointPath::new(&pregrasp, &grasp.waypoints, &grasp.joints);
     let n = p.steps(p.close_time);
     for i in 1..=n {

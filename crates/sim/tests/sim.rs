@@ -38,6 +38,7 @@ fn power_grasp(hand: &Hand, mesh: &Mesh) -> Execution {
         pregrasp: closed.q_start.clone(),
         approach: hand.approach_world(&closed.palm_pose),
         waypoints: closed.path.clone(),
+        squeeze: None,
     }
 }
 
@@ -65,17 +66,30 @@ fn a_power_grasp_of_a_can_lifts_it_and_the_same_grasp_away_drops_it() {
     assert_eq!(t.contacts, 0);
     // With nothing in the way the fingers reach their targets (the grasp's joints moved on by
     // the squeeze, clamped to the limits).
-    let mut want = grasp.joints.clone();
-    for f in &hand.fingers {
-        let vmax = f.closing.iter().map(|&(_, v)| v.abs()).fold(0.0f32, f32::max);
-        for &(d, v) in &f.closing {
-            want[d] += p.squeeze * v / vmax;
+    let reaches = |t: &shapegrasp_sim::Trial, squeeze: f32| {
+        let mut want = grasp.joints.clone();
+        for f in &hand.fingers {
+            let vmax = f.closing.iter().map(|&(_, v)| v.abs()).fold(0.0f32, f32::max);
+            for &(d, v) in &f.closing {
+                want[d] += squeeze * v / vmax;
+            }
         }
-    }
-    hand.clamp(&mut want);
-    for (d, (got, w)) in t.closed.iter().zip(&want).enumerate() {
-        assert!((got - w).abs() < 0.05, "dof {} reached {got}, target {w}", hand.dofs[d].name);
-    }
+        hand.clamp(&mut want);
+        for (d, (got, w)) in t.closed.iter().zip(&want).enumerate() {
+            assert!(
+                (got - w).abs() < 0.05,
+                "dof {} reached {got}, target {w} (squeeze {squeeze})",
+                hand.dofs[d].name
+            );
+        }
+    };
+    reaches(&t, p.squeeze);
+    // A grasp's own squeeze (its execution plan's grip) replaces the default, and
+    // `force_squeeze` restores the default.
+    let gentle = Execution { squeeze: Some(0.1), ..away.clone() };
+    reaches(&simulate(&hand, &scene, &gentle, &p).unwrap(), 0.1);
+    let forced = SimParams { force_squeeze: true, ..p.clone() };
+    reaches(&simulate(&hand, &scene, &gentle, &forced).unwrap(), p.squeeze);
 }
 
 #[test]
@@ -175,7 +189,14 @@ fn a_thousand_random_grasps_neither_panic_nor_produce_nan() {
             let pose: Pose = hand.pose_facing(target, dir, draw(-3.2, 3.2), draw(-0.02, 0.08));
             let mut q = |_: usize| -> Vec<f32> { hand.dofs.iter().map(|d| draw(d.lower, d.upper)).collect() };
             let (joints, pregrasp) = (q(0), q(1));
-            Execution { pose, joints, pregrasp, approach: hand.approach_world(&pose), waypoints: Vec::new() }
+            Execution {
+                pose,
+                joints,
+                pregrasp,
+                approach: hand.approach_world(&pose),
+                waypoints: Vec::new(),
+                squeeze: None,
+            }
         })
         .collect();
     let trials = shapegrasp_sim::simulate_all(&hand, &scene, &grasps, &p).unwrap();

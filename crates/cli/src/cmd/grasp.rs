@@ -166,6 +166,10 @@ pub struct GraspArgs {
     /// 0: no simulation. Needs --verify.
     #[arg(long, default_value_t = 0, requires = "verify")]
     sim_check: usize,
+    /// The object's mass (kg), when known: every grasp's grip (`squeeze`, docs/GRASPS.md)
+    /// follows it instead of the mass estimated from the completed shape at 500 kg/m^3.
+    #[arg(long, value_parser = crate::args::positive_f64)]
+    mass: Option<f64>,
     /// Mesh extraction resolution.
     #[arg(long, default_value_t = 64, value_parser = resolution)]
     resolution: usize,
@@ -201,6 +205,7 @@ pub fn run_grasp(a: GraspArgs) -> Result<()> {
         verify: a.verify,
         pool: a.pool,
         sim_check: a.sim_check,
+        mass: a.mass,
         resolution: a.resolution,
         seed: a.seed,
     })?;

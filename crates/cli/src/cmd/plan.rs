@@ -8,6 +8,7 @@ use clap::Args;
 use shapegrasp::assets;
 use shapegrasp::eval::sim::rank_by_simulation;
 use shapegrasp_geometry::io::load_mesh;
+use shapegrasp_planner::grip::Grip;
 use shapegrasp_planner::plan::{PlanParams, Planner, RobustnessParams};
 use shapegrasp_planner::quality::Friction;
 
@@ -64,6 +65,13 @@ pub struct PlanArgs {
     /// Object shift of --sim-robust (metres).
     #[arg(long, default_value_t = 0.02)]
     sim_shift: f32,
+    /// The object's mass (kg), when known: the grip (`squeeze` of each grasp, docs/GRASPS.md)
+    /// follows it instead of the mass estimated from the mesh volume at 500 kg/m^3.
+    #[arg(long, value_parser = positive_f64)]
+    mass: Option<f64>,
+    /// Write no `squeeze` (the executor then grips with its own default).
+    #[arg(long, conflicts_with = "mass")]
+    no_grip: bool,
     /// Output grasp JSON (docs/GRASPS.md).
     #[arg(long)]
     out: PathBuf,
@@ -91,6 +99,7 @@ pub fn run(a: PlanArgs) -> Result<()> {
             max_joint_change: a.max_joint_change.to_radians(),
             factor: a.devaluation,
         }),
+        grip: (!a.no_grip).then(|| Grip { mass: a.mass, ..Grip::default() }),
         ..PlanParams::default()
     };
     let planner =

@@ -47,9 +47,12 @@ pub struct SimFlags {
     #[arg(long = "sim-default-effort", default_value_t = SimParams::default().default_effort)]
     pub default_effort: f32,
     /// How far beyond the grasp's joints the fingers are driven (rad of each finger's fastest
-    /// closing joint).
+    /// closing joint), for grasps whose file gives no `squeeze` of their own.
     #[arg(long = "sim-squeeze", default_value_t = SimParams::default().squeeze)]
     pub squeeze: f32,
+    /// Use --sim-squeeze for every grasp, also those whose file gives a `squeeze`.
+    #[arg(long = "sim-force-squeeze")]
+    pub force_squeeze: bool,
     /// Time step (s).
     #[arg(long = "sim-dt", default_value_t = SimParams::default().dt)]
     pub dt: f32,
@@ -125,6 +128,7 @@ impl SimFlags {
             damping: self.damping,
             default_effort: self.default_effort,
             squeeze: self.squeeze,
+            force_squeeze: self.force_squeeze,
             settle_time: self.settle_time,
             approach_distance: self.approach_distance,
             approach_time: self.approach_time,
