@@ -83,9 +83,10 @@ impl Execution {
         if !(pose.translation.is_finite() && finite) {
             return Err(bad("a non-finite number".into()));
         }
+        use shapegrasp_planner::format::MAX_SQUEEZE;
         let squeeze = record.squeeze;
-        if squeeze.is_some_and(|s| !(0.0..=shapegrasp_planner::format::MAX_SQUEEZE).contains(&s)) {
-            return Err(bad("squeeze is not in [0, 1] rad".into()));
+        if squeeze.is_some_and(|s| !(0.0..=MAX_SQUEEZE).contains(&s)) {
+            return Err(bad(format!("squeeze is not in [0, {MAX_SQUEEZE}] rad")));
         }
         Ok(Self { pose, joints, pregrasp, approach: approach.normalize(), waypoints, squeeze })
     }
