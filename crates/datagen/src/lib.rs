@@ -82,6 +82,44 @@ pub struct Config {
     pub watertight: WatertightOptions,
     /// How meshes of a collection get their real size.
     pub mesh_size: MeshSize,
+    /// How the object is put on the table.
+    pub rest: Rest,
+}
+
+/// How `data make` puts an object on the table before it renders the views.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Rest {
+    /// As it comes to rest in the simulator (crate `shapegrasp-sim`: dropped by its lowest point
+    /// onto the table and settled for up to [`REST_LIMIT`] s): the pose a real object lies in,
+    /// and the one `eval grasp --sim` plans and grasps on. A hammer lies on its side, an
+    /// ellipsoid on its long axis, a cone on its base or its flank.
+    #[default]
+    Physics,
+    /// As the mesh comes, translated down to the table by its lowest point (layouts made
+    /// before session 13; `data make --rest lowest-point`).
+    LowestPoint,
+}
+
+/// Longest simulated time an object may take to come to rest in [`Rest::Physics`] (s); one
+/// still moving then is used as it lies, with a warning.
+pub const REST_LIMIT: f32 = 6.0;
+
+/// `mesh` (metres) as it lies at rest on the table z = 0 ([`Rest::Physics`]), centred on the
+/// vertical axis, with the rigid transform that took it there.
+fn rest_on_table(mesh: &Mesh, id: &str) -> Result<(Mesh, Mat4)> {
+    let lowest = resting_pose(mesh, 0.0)?;
+    let placed = mesh.transformed(&lowest);
+    let params = shapegrasp_sim::SimParams::default();
+    let sim = |e: shapegrasp_sim::SimError| DatagenError::object(id, format!("settling on the table: {e}"));
+    let object = shapegrasp_sim::SimObject::new(&placed, id, &params).map_err(sim)?;
+    let (world, pose, rest) =
+        shapegrasp_sim::rest_on_table(&placed, &object, &params, REST_LIMIT).map_err(sim)?;
+    if rest.at_rest {
+        tracing::debug!(object = %id, "at rest after {:.2} s, moved {:.4} m", rest.time, rest.drift);
+    } else {
+        tracing::warn!(object = %id, "still moving after {REST_LIMIT} s on the table; used as it lies then");
+    }
+    Ok((world, Mat4::from_rotation_translation(pose.rotation, pose.translation) * lowest))
 }
 
 /// How a collection's meshes get their real size (procedural objects are made at real size).
@@ -154,6 +192,7 @@ impl Config {
             mesh_options: MeshOptions::default(),
             watertight: WatertightOptions::default(),
             mesh_size: MeshSize::Auto,
+            rest: Rest::Physics,
         }
     }
 
@@ -468,6 +507,7 @@ impl Manifest {
             ("mesh_options".to_string(), debug(&config.mesh_options)),
             ("watertight".to_string(), debug(&config.watertight)),
             ("mesh_size".to_string(), debug(&config.mesh_size)),
+            ("rest".to_string(), debug(&config.rest)),
         ]);
         Self::for_job(DATA_MAKE_JOB, FORMAT_VERSION, options)
     }
@@ -736,6 +776,8 @@ pub struct StageTimes {
     pub load: f64,
     /// Closedness check, watertight conversion (when not closed), normalising.
     pub watertight: f64,
+    /// Settling the object on the table in the simulator ([`Rest::Physics`]).
+    pub rest: f64,
     /// Writing `mesh.ply`.
     pub mesh_write: f64,
     /// Drawing and labelling the query sets and surface samples.
@@ -759,6 +801,7 @@ impl StageTimes {
     pub fn total(&self) -> f64 {
         self.load
             + self.watertight
+            + self.rest
             + self.mesh_write
             + self.queries
             + self.npz_write
@@ -770,10 +813,11 @@ impl StageTimes {
     }
 
     /// `(name, seconds)` of each stage, in pipeline order.
-    pub fn stages(&self) -> [(&'static str, f64); 10] {
+    pub fn stages(&self) -> [(&'static str, f64); 11] {
         [
             ("load", self.load),
             ("watertight+normalise", self.watertight),
+            ("rest on the table", self.rest),
             ("mesh.ply", self.mesh_write),
             ("queries", self.queries),
             ("npz write", self.npz_write),
@@ -832,7 +876,7 @@ pub fn make_object_timed(
 ) -> Result<(usize, StageTimes)> {
     let mut times = StageTimes::default();
     let mut clock = Clock::start(clock);
-    let (mut mesh, source, source_from_file, seed, size_source) = load_object(job, config)?;
+    let (mut mesh, source, mut source_from_file, seed, size_source) = load_object(job, config)?;
     // Per-axis scale of file units (the transform is a rotation times a diagonal scale).
     let scale = Vec3::new(
         source_from_file.x_axis.truncate().length(),
@@ -864,6 +908,16 @@ pub fn make_object_timed(
             format!("{source}: enclosed volume {volume} is not positive"),
         ));
     }
+    clock.lap(&mut times.watertight);
+    if config.rest == Rest::Physics {
+        // The settled mesh becomes the source: normalisation, views and the labels of `data
+        // grasps` (which read it back through `source_from_file` and the normalisation) all see
+        // the object as it lies.
+        let (rested, world_from_source) = rest_on_table(&mesh, &job.id)?;
+        mesh = rested;
+        source_from_file = world_from_source * source_from_file;
+    }
+    clock.lap(&mut times.rest);
     let norm = mesh.normalization()?;
     let mut normalized = mesh.clone();
     normalized.normalize()?;

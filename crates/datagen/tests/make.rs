@@ -345,8 +345,9 @@ fn shapenet_models_are_turned_z_up() {
     let f = size.z;
     assert!((0.15..=0.30).contains(&f), "{size}");
     assert!((size - Vec3::new(0.3, 0.4, 1.0) * f).abs().max_element() < 1e-5, "{size}");
+    // (A direction: the source frame is the object at rest on the table, a translation away.)
     let m = shapegrasp_datagen::from_rows(&meta.source_from_file);
-    assert!((m.transform_point3(Vec3::Y) - Vec3::Z * f).length() < 1e-5);
+    assert!((m.transform_vector3(Vec3::Y) - Vec3::Z * f).length() < 1e-5);
     assert!((Vec3::from_array(meta.scale) - Vec3::splat(f)).abs().max_element() < 1e-5);
 }
 
@@ -445,4 +446,54 @@ fn manifests_name_their_job_and_locks_take_any_ids() {
     let other_shard = ShardLock::acquire_ids(&out, ["c"]).unwrap();
     drop((lock, other_shard));
     assert!(!out.join(PARTIAL_DIR).exists());
+}
+
+#[test]
+fn objects_are_rendered_as_they_come_to_rest_on_the_table() {
+    use shapegrasp_datagen::Rest;
+    use shapegrasp_geometry::math::Mat4;
+    // An ellipsoid (semi-axes 3, 3, 8 cm) standing nearly on its tip (tilted by 10 degrees; a
+    // perfectly upright one balances forever in a solver without noise) topples and lies on
+    // its long side.
+    let tmp = tempfile::tempdir().unwrap();
+    let mut mesh = primitives::icosphere(1.0, 3);
+    mesh.transform(
+        &(Mat4::from_rotation_x(10f32.to_radians()) * Mat4::from_scale(Vec3::new(0.03, 0.03, 0.08))),
+    );
+    let path = tmp.path().join("egg.ply");
+    shapegrasp_geometry::io::save_mesh(&path, &mesh).unwrap();
+    let entry = MeshEntry { path, category: "eggs".into(), id: "e0".into(), scale: Vec3::ONE };
+    let job = shapegrasp_datagen::Job {
+        index: 0,
+        id: "eggs_e0".into(),
+        category: "eggs".into(),
+        source: Source::File(entry),
+    };
+    let mut cfg = tiny(3);
+    cfg.views = 1;
+    let lying = tmp.path().join("physics");
+    make_object(&job, &lying, &cfg).unwrap();
+    let standing = tmp.path().join("lowest");
+    let mut lowest = cfg.clone();
+    lowest.rest = Rest::LowestPoint;
+    make_object(&job, &standing, &lowest).unwrap();
+    let (c, s) = (10f32.to_radians().cos(), 10f32.to_radians().sin());
+    let tilted = 2.0 * ((0.08 * c).powi(2) + (0.03 * s).powi(2)).sqrt();
+    for (out, want_height) in [(&lying, 0.06), (&standing, tilted)] {
+        let dir = out.join(&job.id);
+        let meta = read_meta(&dir).unwrap();
+        // The view's world: the mesh on the table (z = 0) at the height it lies or stands.
+        let mesh = load_mesh(&dir.join("mesh.ply")).unwrap();
+        let info = read_view_info(&view_dir(&dir, 0)).unwrap();
+        let world = mesh.transformed(&shapegrasp_datagen::from_rows(&info.world_from_normalized));
+        let b = world.aabb().unwrap();
+        assert!(b.min.z.abs() < 1e-4, "{}: {b:?}", out.display());
+        assert!((b.extent().z - want_height).abs() < 0.004, "{}: {b:?}", out.display());
+        assert!((meta.size_m[2] - want_height).abs() < 0.004, "{}: {:?}", out.display(), meta.size_m);
+    }
+    // The rest is part of the dataset's options: a resume with the other is refused.
+    let jobs = [job.clone()];
+    run(&jobs, &jobs, &lying, &cfg, &no_progress).unwrap();
+    let refused = run(&jobs, &jobs, &lying, &lowest, &no_progress).unwrap_err().to_string();
+    assert!(refused.contains("rest"), "{refused}");
 }

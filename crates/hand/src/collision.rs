@@ -105,6 +105,16 @@ impl Object {
         Some((if inside { -d } else { d }, proj.point, n))
     }
 
+    /// The unit normal of the mesh face closest to `p` when that face is within `max_dist`
+    /// (object frame; `None` when nothing is, or the face is degenerate).
+    pub fn face_normal_within(&self, p: Vec3, max_dist: f32) -> Option<Vec3> {
+        let (_, (tri, _)) =
+            self.trimesh.project_local_point_and_get_location_with_max_dist(p, false, max_dist)?;
+        let t = self.trimesh.triangle(tri);
+        let n = (t.b - t.a).cross(t.c - t.a).normalize_or_zero();
+        (n != Vec3::ZERO).then_some(n)
+    }
+
     /// Whether `p` (object frame) is inside the object (an unbounded search, but free outside
     /// the bounding box).
     pub fn contains(&self, p: Vec3) -> bool {

@@ -21,12 +21,20 @@
 //!    penetrates the object or the table deeper than `max_penetration` are rejected.
 //! 3. **Selection**: all force-closure states of all chains, best first, greedily kept when their
 //!    pose distance ([`pose_distance`]) to every kept one is at least `min_pose_distance`; at
-//!    most `num_grasps`.
-//! 4. **Scoring**: epsilon and wrench-space volume with the full friction model, then the
-//!    robustness check ([`RobustnessParams`]): shift the object by `+-shift` along each world
-//!    axis, re-close from the grasp's palm pose (backing off as needed) and require every joint
-//!    to stay within `max_joint_change` and every finger that touched to touch again at a central
-//!    contact point; a failure multiplies the quality by `factor`.
+//!    most `num_grasps x rerank_pool`.
+//! 4. **Scoring**: epsilon, wrench-space volume and lift capacity ([`Quality::lift`]) with the
+//!    full friction model, then the robustness check ([`RobustnessParams`]): shift the object by
+//!    `+-shift` along each world axis, re-close from the grasp's palm pose (backing off as
+//!    needed) and require every joint to stay within `max_joint_change` and every finger that
+//!    touched to touch again at a central contact point; a failure multiplies the quality by
+//!    `factor`. The quality before that factor is the lift capacity ([`RankBy::Lift`], the
+//!    default) or epsilon ([`RankBy::Epsilon`]); the best `num_grasps` are kept.
+//!
+//! Why lift capacity ranks: on 154 procedural tuning objects executed in the simulator (docs/
+//! RESULTS.md, session 13), the share of grasps that lift rose steadily with it (41 % below 0.1,
+//! 85 % at 0.2-0.3, 94 % from 0.4) while epsilon, the robustness check and the sharpness of the
+//! surface under the contacts barely separated holding from dropping grasps. Epsilon is what
+//! the search climbs (it has to reach force closure first) and stays in every record.
 //!
 //! Chains and final checks run in parallel (rayon); chain `i` draws from
 //! `rng::stream(seed, i)`, so results do not depend on the thread count.
@@ -138,6 +146,23 @@ pub struct PlanParams {
     /// The grip written into each grasp's execution plan (`squeeze`, from the object's
     /// estimated mass); `None`: no squeeze written (the executor's default).
     pub grip: Option<Grip>,
+    /// What orders the scored grasps (the quality before the robustness factor).
+    pub rank_by: RankBy,
+    /// Distinct grasps selected and scored per grasp kept (default 2): the search's order
+    /// (epsilon) is not the final one, so the final order picks from a larger set.
+    pub rerank_pool: usize,
+}
+
+/// What a planned grasp's quality is, before the robustness devaluation.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RankBy {
+    /// The lift capacity of the grasp wrench space ([`Quality::lift`]): how well the grasp
+    /// carries the object's weight (see the module docs for why this is the default).
+    #[default]
+    Lift,
+    /// Ferrari-Canny epsilon, the paper's quality.
+    Epsilon,
 }
 
 impl Default for PlanParams {
@@ -168,6 +193,8 @@ impl Default for PlanParams {
             approach_distance: 0.05,
             approach_tolerance: 2e-3,
             grip: Some(Grip::default()),
+            rank_by: RankBy::default(),
+            rerank_pool: 2,
         }
     }
 }
@@ -177,8 +204,8 @@ impl PlanParams {
         self.friction.validate()?;
         Friction { mu: self.friction.mu, edges: self.search_edges }.validate()?;
         let bad = |m: &str| Err(PlannerError::invalid("plan parameters", m.to_string()));
-        if self.num_grasps == 0 || self.chains == 0 {
-            return bad("num_grasps and chains must be positive");
+        if self.num_grasps == 0 || self.chains == 0 || self.rerank_pool == 0 {
+            return bad("num_grasps, chains and rerank_pool must be positive");
         }
         let all_finite = [
             self.step_translation,
@@ -225,7 +252,11 @@ pub struct PlannedGrasp {
     pub epsilon: f64,
     /// Grasp wrench space volume.
     pub volume: f64,
-    /// Robust quality (epsilon, devalued when the check failed).
+    /// Lift capacity of the grasp wrench space ([`Quality::lift`]).
+    pub lift: f64,
+
+    /// Robust quality: [`PlanParams::rank_by`] (lift capacity or epsilon), devalued by the
+    /// robustness factor when the check failed.
     pub quality: f64,
     /// Whether the robustness check passed (`None` when it was skipped).
     pub robust: Option<bool>,
@@ -369,6 +400,12 @@ struct State {
     /// (the extra rounds select again from all states found so far).
     approach_free: OnceCell<bool>,
 }
+
+/// Distance from a contact at which [`Planner::contact_sharpness`] looks at the surface (m):
+/// about the radius of a DLR fingertip.
+pub const SHARPNESS_RADIUS: f32 = 0.006;
+/// Directions around a contact that [`Planner::contact_sharpness`] looks in.
+pub const SHARPNESS_SAMPLES: usize = 8;
 
 /// The planner for one hand, one object and one table.
 pub struct Planner<'a> {
@@ -870,6 +907,38 @@ impl<'a> Planner<'a> {
         Ok(out)
     }
 
+    /// How sharp the surface is under a contact at `point` with outward normal `normal`: the
+    /// largest angle (radians) between `normal` and the face normals of the surface a finger
+    /// radius ([`SHARPNESS_RADIUS`]) away from the contact in its tangent plane. 0 on a flat
+    /// patch; pi/2 at the edge of a box; atan(6 / (r + 6)) on a cylinder of r mm radius. A
+    /// diagnostic (`examples/sim_diagnose` prints the largest of a grasp's contacts): the
+    /// hypothesis that fingertips roll off sharp contacts did not hold on the procedural tuning
+    /// objects (grasps on sharp contacts lifted as often as the others, docs/RESULTS.md), so the
+    /// ranking does not use it.
+    pub fn contact_sharpness(&self, point: Vec3, normal: Vec3) -> f32 {
+        let t1 = normal.any_orthonormal_vector();
+        let t2 = normal.cross(t1);
+        let mut worst = 0.0f32;
+        for k in 0..SHARPNESS_SAMPLES {
+            let a = std::f32::consts::TAU * k as f32 / SHARPNESS_SAMPLES as f32;
+            // Pushed out along the normal by the radius, so that the projection reaches round
+            // a convex edge onto the next face instead of back onto the contact's own.
+            let p = point + SHARPNESS_RADIUS * (a.cos() * t1 + a.sin() * t2 + normal);
+            if let Some(n) = self.object.face_normal_within(p, 4.0 * SHARPNESS_RADIUS) {
+                worst = worst.max(n.dot(normal).clamp(-1.0, 1.0).acos());
+            }
+        }
+        worst
+    }
+
+    /// The quality of a grasp before the robustness factor ([`PlanParams::rank_by`]).
+    pub fn base_quality(&self, epsilon: f64, lift: f64) -> f64 {
+        match self.params.rank_by {
+            RankBy::Lift => lift,
+            RankBy::Epsilon => epsilon,
+        }
+    }
+
     /// Scores a closed grasp with the full friction model and the robustness check.
     pub fn score(&self, closed: ClosedGrasp, eval: &mut QualityEvaluator) -> Result<PlannedGrasp> {
         self.score_posture(closed, 0, eval)
@@ -896,11 +965,13 @@ impl<'a> Planner<'a> {
             (Some(false), Some(rp)) => rp.factor,
             _ => 1.0,
         };
+        let quality = self.base_quality(q.epsilon, q.lift) * factor;
         Ok(PlannedGrasp {
             closed,
             epsilon: q.epsilon,
             volume: q.volume,
-            quality: q.epsilon * factor,
+            lift: q.lift,
+            quality,
             robust,
             failed_shifts,
             posture,
@@ -976,12 +1047,14 @@ impl<'a> Planner<'a> {
                 |eval, (c, p)| self.score_posture(c, p, eval),
             )
             .collect::<Result<_>>()?;
+        // Stable: equal qualities keep the search's order.
         grasps.sort_by(|a, b| b.quality.total_cmp(&a.quality));
+        grasps.truncate(self.params.num_grasps);
         Ok((grasps, stats))
     }
 
     /// The best force-closure states of `states`, greedily kept when their palm poses are at
-    /// least `min_pose_distance` from every one kept before, up to `num_grasps`.
+    /// least `min_pose_distance` from every one kept before, up to `num_grasps x rerank_pool`.
     fn select(&self, states: &[State]) -> Vec<(ClosedGrasp, usize)> {
         let mut order: Vec<&State> = states.iter().collect();
         // Stable sort: ties keep chain order, so the result is deterministic.
@@ -995,7 +1068,7 @@ impl<'a> Planner<'a> {
             });
             if far && *s.approach_free.get_or_init(|| self.approach_is_free(closed)) {
                 picked.push((closed.clone(), s.posture));
-                if picked.len() == self.params.num_grasps {
+                if picked.len() == self.params.num_grasps * self.params.rerank_pool {
                     break;
                 }
             }

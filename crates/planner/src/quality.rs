@@ -70,6 +70,11 @@ pub struct Quality {
     pub epsilon: f64,
     /// 6-D volume of the grasp wrench space (0 when it is not full-dimensional).
     pub volume: f64,
+    /// Lift capacity: the largest pure upward force (world +z, no torque about the centre of
+    /// mass) in the grasp wrench space, in the same units as `epsilon` (at least `epsilon`);
+    /// how well the grasp carries the object's weight, which a lift asks of it first. 0 without
+    /// force closure.
+    pub lift: f64,
 }
 
 impl Quality {
@@ -127,7 +132,17 @@ pub fn wrench_space_quality(builder: &mut HullBuilder<6>, wrenches: &[Wrench]) -
         HullShape::Full(hull) => {
             let depth = hull.depth(&[0.0; 6]);
             let epsilon = if depth > hull.tolerance() { depth } else { 0.0 };
-            Ok(Quality { epsilon, volume: hull.volume() })
+            // Ray from the origin along +z: the first facet it leaves through.
+            let lift = if epsilon > 0.0 {
+                hull.facets()
+                    .iter()
+                    .filter(|f| f.normal[2] > 1e-12)
+                    .map(|f| f.offset / f.normal[2])
+                    .fold(f64::INFINITY, f64::min)
+            } else {
+                0.0
+            };
+            Ok(Quality { epsilon, volume: hull.volume(), lift: if lift.is_finite() { lift } else { 0.0 } })
         }
     }
 }
@@ -258,7 +273,7 @@ mod tests {
         assert!(w.iter().all(|x| x[3].abs() < 1e-12));
         assert!(matches!(HullBuilder::new().build(&w).unwrap(), HullShape::Flat { rank: 5 }));
         let q = grasp_quality(&c, &obj, Friction::default()).unwrap();
-        assert_eq!(q, Quality { epsilon: 0.0, volume: 0.0 });
+        assert_eq!(q, Quality { epsilon: 0.0, volume: 0.0, lift: 0.0 });
     }
 
     #[test]
@@ -440,6 +455,33 @@ mod tests {
         assert!(q.epsilon > 0.0, "{q:?}");
         // Joggling may move facets by up to ~1e-5 of the wrench scale.
         assert!((brute - q.epsilon).abs() < 1e-5, "brute force {brute}, hull {q:?}");
+    }
+
+    #[test]
+    fn lift_capacity_is_friction_for_side_contacts_and_one_with_support_from_below() {
+        // Four contacts on two opposite faces of a cube: the upward force per unit normal force
+        // is the friction, mu (cone edges up to pi/8 off vertical: at least mu cos(pi/8)).
+        let m = primitives::cuboid(Vec3::splat(0.1));
+        let obj = MassProperties::of_mesh(&m, "cube").unwrap();
+        let mut c = vec![
+            Contact { point: Vec3::new(0.05, 0.02, 0.02), normal: Vec3::X },
+            Contact { point: Vec3::new(0.05, -0.02, -0.02), normal: Vec3::X },
+            Contact { point: Vec3::new(-0.05, 0.02, -0.02), normal: Vec3::NEG_X },
+            Contact { point: Vec3::new(-0.05, -0.02, 0.02), normal: Vec3::NEG_X },
+        ];
+        let f = Friction::default();
+        let q = grasp_quality(&c, &obj, f).unwrap();
+        assert!(q.force_closure(), "{q:?}");
+        let lo = f.mu * (std::f64::consts::PI / f.edges as f64).cos();
+        assert!(q.lift >= lo - 1e-9 && q.lift <= f.mu + 1e-9, "{q:?}");
+        assert!(q.lift >= q.epsilon);
+        // A contact under the centre of mass carries the weight with its full normal force.
+        c.push(Contact { point: Vec3::new(0.0, 0.0, -0.05), normal: Vec3::NEG_Z });
+        let q = grasp_quality(&c, &obj, f).unwrap();
+        assert!((q.lift - 1.0).abs() < 1e-6, "{q:?}");
+        // Without force closure there is no lift capacity.
+        let q = grasp_quality(&c[..2], &obj, f).unwrap();
+        assert_eq!(q.lift, 0.0);
     }
 
     /// `n` random contacts on the sphere or on the faces of a box, thumb-like ones opposite the

@@ -23,7 +23,8 @@ pub type Candidate<'a> = (Pose, &'a [f32]);
 pub struct Verified {
     /// Epsilon of the re-closed hand (0 without force closure).
     pub epsilon: f64,
-    /// Robust quality (epsilon, devalued when the +-2 cm check fails).
+    /// Robust quality (the planner's [`crate::plan::RankBy`] quality, devalued when the +-2 cm
+    /// check fails).
     pub quality: f64,
     /// Whether the predicted configuration is free of the object and the table (penetration
     /// at most 2 mm).
@@ -137,9 +138,8 @@ pub fn verify_on(
                             let ok = !failed.iter().any(|&f| f);
                             pg.robust = Some(ok);
                             pg.failed_shifts = failed;
-                            if !ok {
-                                pg.quality = pg.epsilon * rp.factor;
-                            }
+                            let base = planner.base_quality(pg.epsilon, pg.lift);
+                            pg.quality = if ok { base } else { base * rp.factor };
                         }
                         let rec = planner.to_file(std::slice::from_ref(&pg)).grasps.pop();
                         (pg.epsilon, pg.quality, rec)

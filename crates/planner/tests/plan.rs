@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use shapegrasp_geometry::math::{Mat4, Vec3};
 use shapegrasp_geometry::{Mesh, primitives};
 use shapegrasp_hand::Hand;
-use shapegrasp_planner::plan::{PlanParams, PlannedGrasp, Planner, pose_distance};
+use shapegrasp_planner::plan::{PlanParams, PlannedGrasp, Planner, RankBy, pose_distance};
 use shapegrasp_planner::quality::{Friction, QualityEvaluator};
 
 fn tri_gripper() -> Hand {
@@ -29,11 +29,15 @@ fn plans_distinct_force_closure_grasps_on_a_sphere_deterministically() {
     let params = PlanParams { num_grasps: 4, chains: 8, ..PlanParams::default() };
     let planner = Planner::new(&hand, &mesh, Some(0.0), params.clone()).unwrap();
     let (grasps, stats) = planner.plan(7).unwrap();
-    assert!(grasps.len() >= 2, "{stats:?}");
+    assert!(grasps.len() >= 2 && grasps.len() <= 4, "{stats:?}");
+    // Twice as many were scored as kept (`rerank_pool`).
+    assert!(stats.checked > grasps.len() && stats.checked <= 8, "{stats:?}");
     for (i, g) in grasps.iter().enumerate() {
         assert!(g.epsilon > 0.0, "grasp {i} not in force closure");
         assert!(g.closed.penetration.object <= 1e-3 && g.closed.penetration.table <= 1e-3);
-        assert!(g.quality == g.epsilon || (g.quality - 0.3 * g.epsilon).abs() < 1e-12);
+        // Ranked by lift capacity, at least epsilon (the ball of radius epsilon is inside).
+        assert!(g.lift >= g.epsilon - 1e-12, "grasp {i}: lift {} < epsilon {}", g.lift, g.epsilon);
+        assert!(g.quality == g.lift || (g.quality - 0.3 * g.lift).abs() < 1e-12);
         if i > 0 {
             assert!(grasps[i - 1].quality >= g.quality, "not sorted");
         }
@@ -91,14 +95,25 @@ fn fingertip_on_edge_grasp_of_a_thin_box_is_devalued() {
     assert!(!deep.failed_shifts[5], "deep grasp survives the downward shift: {:?}", deep.failed_shifts);
     assert!(edge.failed_shifts[5], "edge grasp loses the box when it shifts down: {:?}", edge.failed_shifts);
     assert_eq!(edge.robust, Some(false));
-    assert!((edge.quality - 0.3 * edge.epsilon).abs() < 1e-12);
+    assert!((edge.quality - 0.3 * edge.lift).abs() < 1e-12);
     // Without the check the same grasp keeps its epsilon.
     let unchecked =
         Planner::new(&hand, &mesh, Some(0.0), PlanParams { robustness: None, ..PlanParams::default() })
             .unwrap();
     let closed = unchecked.close_at(&hand.pose_facing(top, Vec3::NEG_Z, 0.0, 0.01)).unwrap().unwrap();
     let g = unchecked.score(closed, &mut eval).unwrap();
-    assert_eq!((g.quality, g.robust), (g.epsilon, None));
+    assert_eq!((g.quality, g.robust), (g.lift, None));
+    // Ranked by epsilon, the paper's quality, the same grasp is devalued from its epsilon.
+    let by_epsilon = Planner::new(
+        &hand,
+        &mesh,
+        Some(0.0),
+        PlanParams { rank_by: RankBy::Epsilon, ..PlanParams::default() },
+    )
+    .unwrap();
+    let closed = by_epsilon.close_at(&hand.pose_facing(top, Vec3::NEG_Z, 0.0, 0.01)).unwrap().unwrap();
+    let g = by_epsilon.score(closed, &mut eval).unwrap();
+    assert!((g.quality - 0.3 * g.epsilon).abs() < 1e-12, "{} vs {}", g.quality, g.epsilon);
 }
 
 /// A can (48-gon cylinder) of `radius` and `height` standing on the table z = 0.
@@ -248,7 +263,7 @@ fn dlr_fingertip_pinch_on_a_thin_box_is_devalued() {
             assert!(name.ends_with("distal") || name.ends_with("medial"), "{name}");
         }
         assert_eq!(g.robust, Some(false));
-        assert!((g.quality - 0.3 * g.epsilon).abs() < 1e-12);
+        assert!((g.quality - 0.3 * g.lift).abs() < 1e-12);
         let checks = planner.robustness_checks(&g.closed, &rp).unwrap();
         // A horizontal shift after which a finger that held the box closes past it.
         let swept_past = checks[..4].iter().any(|c| c.lost_fingers.iter().any(|&f| !c.touching[f]));
@@ -339,4 +354,24 @@ fn a_kept_grasp_has_a_free_approach_path() {
     let unchecked =
         Planner::new(&hand, &mesh, Some(0.0), PlanParams { approach_distance: 0.0, ..params }).unwrap();
     assert!(unchecked.approach_is_free(&up));
+}
+
+#[test]
+fn contact_sharpness_is_zero_on_a_face_right_at_an_edge_and_the_tangent_angle_on_a_cylinder() {
+    let hand = tri_gripper();
+    // A 10 cm cube on the table: mid-face 0, 2 mm from an edge the next face at 90 degrees.
+    let mut cube = primitives::cuboid(Vec3::splat(0.10));
+    cube.transform(&Mat4::from_translation(Vec3::new(0.0, 0.0, 0.05)));
+    let planner = Planner::new(&hand, &cube, Some(0.0), PlanParams::default()).unwrap();
+    let mid = planner.contact_sharpness(Vec3::new(0.05, 0.0, 0.05), Vec3::X);
+    assert!(mid < 1e-3, "mid-face {mid}");
+    let edge = planner.contact_sharpness(Vec3::new(0.05, 0.0, 0.098), Vec3::X);
+    assert!((edge - std::f32::consts::FRAC_PI_2).abs() < 1e-3, "near the top edge {edge}");
+    // A can of 9 mm radius: the widest tangent offset (6 mm round the side) sees the surface
+    // turned by atan(6 / (9 + 6)); a 48-gon's faces are within 7.5 degrees of that.
+    let can = can_on_table(0.009, 0.1);
+    let planner = Planner::new(&hand, &can, Some(0.0), PlanParams::default()).unwrap();
+    let side = planner.contact_sharpness(Vec3::new(0.009, 0.0, 0.05), Vec3::X);
+    let want = (6.0f32 / 15.0).atan();
+    assert!((side - want).abs() < 0.14, "cylinder side {side}, want {want}");
 }

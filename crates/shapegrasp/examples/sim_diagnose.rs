@@ -9,7 +9,8 @@
 //! ```
 //!
 //! Environment: `SIM_SET` (settings), `SWEEP` (settings to compare on the same plans), `ONLY`
-//! (object names), `SCALE_TO` (rescale to small objects); see the comments at each.
+//! (object names), `SCALE_TO` (rescale to small objects), `NUM_GRASPS` (grasps planned and
+//! executed, 10), `RANK` and `POOL` (the planner's ranking); see the comments at each.
 
 use std::collections::BTreeMap;
 
@@ -18,7 +19,7 @@ use shapegrasp::assets::load_hand;
 use shapegrasp::eval::sim::{at_rest, turned};
 use shapegrasp_geometry::io::load_mesh;
 use shapegrasp_geometry::rng;
-use shapegrasp_planner::plan::{PlanParams, plan_object};
+use shapegrasp_planner::plan::{PlanParams, Planner, plan_object};
 use shapegrasp_sensor::views::resting_pose;
 use shapegrasp_sim::{Execution, Scene, SimObject, SimParams, simulate_all};
 
@@ -80,8 +81,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         // As `eval grasp --sim`: planned on and grasped where the object comes to rest.
         let object = SimObject::new(&placed, &name, &params)?;
         let (world, object_pose) = at_rest(&placed, &object, &params)?;
-        let plan_params = PlanParams { num_grasps: 10, chains: 24, ..PlanParams::default() };
+        let num_grasps = std::env::var("NUM_GRASPS").map_or(Ok(10), |s| s.parse())?;
+        // RANK=epsilon, POOL=1: the planner's ranking before session 13 (the ablation).
+        let rank_by = match std::env::var("RANK").as_deref() {
+            Ok("epsilon") => shapegrasp_planner::plan::RankBy::Epsilon,
+            _ => shapegrasp_planner::plan::RankBy::Lift,
+        };
+        let rerank_pool = std::env::var("POOL").map_or(Ok(2), |s| s.parse())?;
+        let plan_params =
+            PlanParams { num_grasps, rank_by, rerank_pool, chains: 24, ..PlanParams::default() };
         let plan = plan_object(&world, Some(0.0), &hand, &plan_params, scene_seed)?;
+        let planner = Planner::new(&hand, &world, Some(0.0), plan_params.clone())?;
+        let sharpness = |g: &shapegrasp_planner::plan::PlannedGrasp| {
+            g.closed.contacts.iter().map(|c| planner.contact_sharpness(c.point, c.normal)).fold(0.0, f32::max)
+        };
         let scene = Scene { object_pose, ..Scene::new(&object) };
         let grasps: Vec<Execution> = plan
             .file
@@ -136,10 +149,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let target: Vec<String> = g.closed.q.iter().map(|v| format!("{v:.2}")).collect();
             let closed: Vec<String> = t.closed.iter().map(|v| format!("{v:.2}")).collect();
             println!(
-                "  #{i} {posture:9} eps {:.3} q {:.3} fingers {} {:?} lift {:.3} slip {:.3} moved {:.3} contacts {} \
+                "  #{i} {posture:9} eps {:.3} q {:.3} lift_q {:.3} sharp {:.2} fingers {} {:?} lift {:.3} slip {:.3} moved {:.3} contacts {} \
                  startpen {:.4} backoff {:.3}\n      target [{}]\n      closed [{}]",
                 g.epsilon,
                 g.quality,
+                g.lift,
+                sharpness(g),
                 g.closed.finger_contact.iter().filter(|&&c| c).count(),
                 t.outcome,
                 t.lift,

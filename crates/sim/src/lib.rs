@@ -46,7 +46,7 @@ use shapegrasp_hand::Hand;
 pub use error::{Result, SimError};
 pub use object::SimObject;
 pub use params::SimParams;
-pub use trial::{Execution, Outcome, Scene, Settled, Trial, settle, simulate};
+pub use trial::{Execution, Outcome, Scene, Settled, Trial, rest_on_table, settle, simulate};
 
 /// The paper's object shifts of the pose-uncertainty check: +-`shift` along x, y and z.
 pub fn shifts(shift: f32) -> [Vec3; 6] {

@@ -5,7 +5,8 @@ use std::time::Instant;
 
 use rapier3d::prelude::{ColliderBuilder, ColliderHandle, PhysicsWorld, RigidBodyBuilder, RigidBodyHandle};
 use serde::{Deserialize, Serialize};
-use shapegrasp_geometry::math::{Pose, Vec3};
+use shapegrasp_geometry::Mesh;
+use shapegrasp_geometry::math::{Mat4, Pose, Vec3};
 use shapegrasp_hand::Hand;
 use shapegrasp_planner::format::GraspRecord;
 
@@ -274,6 +275,31 @@ pub fn settle(scene: &Scene, p: &SimParams, max_time: f32) -> Result<Settled> {
     let pose = *st.world.bodies[st.object].position();
     let drift = (pose * local_com - com0).length();
     Ok(Settled { pose, time: steps as f32 * p.dt, at_rest, drift })
+}
+
+/// `placed` (a mesh standing on the table z = 0 by its lowest point, `object` prepared from it)
+/// as it lies once at rest ([`settle`] for up to `max_time` s), moved back onto the vertical
+/// axis through the world origin and down onto the table (the rest pose may have rolled away or
+/// sunk by the contact tolerance): the mesh in the world, the pose of `placed`'s frame that
+/// gives it (for [`Scene::object_pose`]), and the settling record (`at_rest` false when it was
+/// still moving at `max_time`: the caller decides whether that is acceptable).
+pub fn rest_on_table(
+    placed: &Mesh,
+    object: &SimObject,
+    params: &SimParams,
+    max_time: f32,
+) -> Result<(Mesh, Pose, Settled)> {
+    let rest = settle(&Scene::new(object), params, max_time)?;
+    let mut world =
+        placed.transformed(&Mat4::from_rotation_translation(rest.pose.rotation, rest.pose.translation));
+    let b = world.aabb().ok_or_else(|| SimError::Object {
+        name: object.name.clone(),
+        message: "the mesh has no vertices".into(),
+    })?;
+    let back = Vec3::new(-b.center().x, -b.center().y, -b.min.z);
+    world.transform(&Mat4::from_translation(back));
+    let pose = Pose::from_parts(rest.pose.translation + back, rest.pose.rotation);
+    Ok((world, pose, rest))
 }
 
 fn stage(scene: &Scene, p: &SimParams) -> Stage {

@@ -10,7 +10,7 @@ use std::time::Instant;
 use anyhow::{Result, bail};
 use clap::{Args, Subcommand};
 use shapegrasp::data::{LabelOptions, label_dataset};
-use shapegrasp::datagen::{Config, Outcome, collection_jobs, procedural_jobs, run, shard};
+use shapegrasp::datagen::{Config, Outcome, Rest, collection_jobs, procedural_jobs, run, shard};
 
 use crate::args::{KeepGoing, ShardArgs, failure_policy, job_policy, positive};
 
@@ -54,6 +54,21 @@ pub struct MakeArgs {
     /// Small settings (few query points and views, 160x120 camera), for tests and previews.
     #[arg(long)]
     small: bool,
+    /// How each object is put on the table: `physics`, as it comes to rest in the simulator
+    /// (a hammer on its side, a cone on its base or its flank; the pose `eval grasp --sim`
+    /// grasps in), or `lowest-point`, as the mesh comes, lowered onto the table (datasets made
+    /// before this option).
+    #[arg(long, value_enum, default_value_t = RestArg::Physics)]
+    rest: RestArg,
+}
+
+/// The values of `data make --rest`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+enum RestArg {
+    /// Settled in the simulator.
+    Physics,
+    /// Lowered by the lowest point.
+    LowestPoint,
 }
 
 /// Arguments of `data grasps`.
@@ -80,6 +95,10 @@ fn make(a: MakeArgs) -> Result<()> {
         config.views = v;
     }
     config.scale_aug = a.scale_aug;
+    config.rest = match a.rest {
+        RestArg::Physics => Rest::Physics,
+        RestArg::LowestPoint => Rest::LowestPoint,
+    };
     let all = match (&a.procedural, &a.meshes) {
         (Some(n), None) => procedural_jobs(*n, a.seed),
         (None, Some(dir)) => collection_jobs(dir)?,

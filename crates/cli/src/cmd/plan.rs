@@ -9,7 +9,7 @@ use shapegrasp::assets;
 use shapegrasp::eval::sim::rank_by_simulation;
 use shapegrasp_geometry::io::load_mesh;
 use shapegrasp_planner::grip::Grip;
-use shapegrasp_planner::plan::{PlanParams, Planner, RobustnessParams};
+use shapegrasp_planner::plan::{PlanParams, Planner, RankBy, RobustnessParams};
 use shapegrasp_planner::quality::Friction;
 
 use crate::args::{HandArgs, finite, fraction, non_negative, positive, positive_f64};
@@ -57,6 +57,16 @@ pub struct PlanArgs {
     /// Quality factor of grasps that fail the robustness check.
     #[arg(long, default_value_t = 0.3, value_parser = fraction)]
     devaluation: f64,
+    /// What orders the grasps (before the robustness devaluation): `lift`, the grasp's lift
+    /// capacity (the largest upward force its contacts can apply with no torque, per unit normal
+    /// force: how well it carries the object's weight; measured to rank what holds in physics
+    /// better, docs/RESULTS.md), or `epsilon`, the paper's Ferrari-Canny quality.
+    #[arg(long, value_enum, default_value_t = RankArg::Lift)]
+    rank_by: RankArg,
+    /// Distinct grasps the search hands to the final scoring per grasp written: the final order
+    /// (--rank-by) picks the --n best of --n x this many.
+    #[arg(long, default_value_t = 2, value_parser = positive)]
+    rerank_pool: usize,
     /// Rank by simulated robustness: execute every planned grasp in the simulator on the mesh,
     /// unshifted and under the six object shifts of --sim-shift, and set its quality to
     /// epsilon x the share of those trials that lift the object (written as `sim_success`).
@@ -77,6 +87,24 @@ pub struct PlanArgs {
     out: PathBuf,
     #[command(flatten)]
     sim: crate::cmd::sim::SimFlags,
+}
+
+/// The values of `plan --rank-by`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+enum RankArg {
+    /// Lift capacity of the grasp wrench space.
+    Lift,
+    /// Ferrari-Canny epsilon.
+    Epsilon,
+}
+
+impl From<RankArg> for RankBy {
+    fn from(r: RankArg) -> Self {
+        match r {
+            RankArg::Lift => RankBy::Lift,
+            RankArg::Epsilon => RankBy::Epsilon,
+        }
+    }
 }
 
 /// Runs `plan`.
@@ -100,6 +128,8 @@ pub fn run(a: PlanArgs) -> Result<()> {
             factor: a.devaluation,
         }),
         grip: (!a.no_grip).then(|| Grip { mass: a.mass, ..Grip::default() }),
+        rank_by: a.rank_by.into(),
+        rerank_pool: a.rerank_pool,
         ..PlanParams::default()
     };
     let planner =

@@ -19,13 +19,14 @@ use shapegrasp_geometry::io::load_mesh;
 use shapegrasp_geometry::math::{Mat4, Pose};
 use shapegrasp_geometry::{Mesh, rng};
 use shapegrasp_hand::Hand;
-use shapegrasp_hand::mesh::pose_matrix;
 use shapegrasp_planner::format::GraspFile;
 use shapegrasp_planner::plan::{PlanParams, plan_object};
 use shapegrasp_sensor::Camera;
 use shapegrasp_sensor::kinect::SensorMode;
 use shapegrasp_sensor::views::{ViewSampling, bounding_radius, hemisphere_views, resting_pose};
-use shapegrasp_sim::{Execution, Outcome, Scene, SimObject, SimParams, robustness, settle, simulate_all};
+use shapegrasp_sim::{
+    Execution, Outcome, Scene, SimObject, SimParams, rest_on_table, robustness, simulate_all,
+};
 
 use crate::complete::{object_cloud, simulate_on_table};
 use crate::error::{Context, Result, bail};
@@ -207,12 +208,12 @@ fn objects(o: &SimEvalOptions) -> Result<Vec<ObjectSource>> {
 pub const SETTLE_LIMIT: f32 = 6.0;
 
 /// `placed` (standing on the table z = 0 by its lowest point; `object` prepared from it) as it
-/// lies once at rest ([`settle`]), moved back onto the vertical axis and the table (the rest pose
+/// lies once at rest ([`rest_on_table`]), moved back onto the vertical axis and the table (the rest pose
 /// may have rolled away or sunk by the contact tolerance): the mesh in the world and the pose
 /// of `placed`'s frame that gives it, for [`Scene::object_pose`]. An object that never comes to
 /// rest within [`SETTLE_LIMIT`] is used where it is then, with a warning.
 pub fn at_rest(placed: &Mesh, object: &SimObject, params: &SimParams) -> Result<(Mesh, Pose)> {
-    let rest = settle(&Scene::new(object), params, SETTLE_LIMIT)?;
+    let (world, pose, rest) = rest_on_table(placed, object, params, SETTLE_LIMIT)?;
     tracing::debug!(
         "{}: at rest after {:.2} s, moved {:.4} m{}",
         object.name,
@@ -226,10 +227,7 @@ pub fn at_rest(placed: &Mesh, object: &SimObject, params: &SimParams) -> Result<
             object.name
         );
     }
-    let mut world = placed.transformed(&pose_matrix(&rest.pose));
-    let back = resting_pose(&world, 0.0)?;
-    world.transform(&back);
-    Ok((world, Pose::from_parts(rest.pose.translation + back.w_axis.truncate(), rest.pose.rotation)))
+    Ok((world, pose))
 }
 
 /// `mesh` turned by `angle` about the vertical through its bounding-box centre.
