@@ -32,7 +32,7 @@
 //!
 //! Why lift capacity ranks: on 154 procedural tuning objects executed in the simulator (docs/
 //! RESULTS.md, session 13), the share of grasps that lift rose steadily with it (41 % below 0.1,
-//! 85 % at 0.2-0.3, 94 % from 0.4) while epsilon, the robustness check and the sharpness of the
+//! 85 % at 0.2-0.3, 95 % from 0.4) while epsilon, the robustness check and the sharpness of the
 //! surface under the contacts barely separated holding from dropping grasps. Epsilon is what
 //! the search climbs (it has to reach force closure first) and stays in every record.
 //!
