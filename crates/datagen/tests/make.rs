@@ -245,6 +245,23 @@ fn procedural_object_is_deterministic() {
 }
 
 /// A box of the given size (file units) as a collection entry of `category`.
+/// Job `index` of the mesh file at `path`, as a collection lists it (`<category>_<id>`).
+fn file_job(
+    index: usize,
+    path: std::path::PathBuf,
+    category: &str,
+    id: &str,
+    scale: Vec3,
+) -> shapegrasp_datagen::Job {
+    let entry = MeshEntry { path, category: category.into(), id: id.into(), scale };
+    shapegrasp_datagen::Job {
+        index,
+        id: format!("{category}_{id}"),
+        category: category.into(),
+        source: Source::File(entry),
+    }
+}
+
 fn sized_box_job(
     dir: &Path,
     index: usize,
@@ -255,13 +272,7 @@ fn sized_box_job(
     let mesh = primitives::cuboid(size);
     let path = dir.join(format!("sized{index}.ply"));
     shapegrasp_geometry::io::save_mesh(&path, &mesh).unwrap();
-    let entry = MeshEntry { path, category: category.into(), id: format!("s{index}"), scale };
-    shapegrasp_datagen::Job {
-        index,
-        id: format!("{category}_s{index}"),
-        category: category.into(),
-        source: Source::File(entry),
-    }
+    file_job(index, path, category, &format!("s{index}"), scale)
 }
 
 #[test]
@@ -328,13 +339,7 @@ fn shapenet_models_are_turned_z_up() {
     let mesh = primitives::cuboid(Vec3::new(0.3, 1.0, 0.4));
     shapegrasp_geometry::io::save_mesh(&path, &mesh).unwrap();
     assert!(shapegrasp_datagen::is_shapenet_model(&path));
-    let entry = MeshEntry { path, category: "02876657".into(), id: "abc123".into(), scale: Vec3::ONE };
-    let job = shapegrasp_datagen::Job {
-        index: 0,
-        id: "02876657_abc123".into(),
-        category: "02876657".into(),
-        source: Source::File(entry),
-    };
+    let job = file_job(0, path, "02876657", "abc123", Vec3::ONE);
     let out = tmp.path().join("data");
     let mut cfg = tiny(2);
     cfg.views = 1;
@@ -462,13 +467,7 @@ fn objects_are_rendered_as_they_come_to_rest_on_the_table() {
     );
     let path = tmp.path().join("egg.ply");
     shapegrasp_geometry::io::save_mesh(&path, &mesh).unwrap();
-    let entry = MeshEntry { path, category: "eggs".into(), id: "e0".into(), scale: Vec3::ONE };
-    let job = shapegrasp_datagen::Job {
-        index: 0,
-        id: "eggs_e0".into(),
-        category: "eggs".into(),
-        source: Source::File(entry),
-    };
+    let job = file_job(0, path, "eggs", "e0", Vec3::ONE);
     let mut cfg = tiny(3);
     cfg.views = 1;
     let lying = tmp.path().join("physics");

@@ -19,7 +19,7 @@ use shapegrasp::assets::load_hand;
 use shapegrasp::eval::sim::{at_rest, turned};
 use shapegrasp_geometry::io::load_mesh;
 use shapegrasp_geometry::rng;
-use shapegrasp_planner::plan::{PlanParams, Planner, plan_object};
+use shapegrasp_planner::plan::{PlanParams, Planner};
 use shapegrasp_sensor::views::resting_pose;
 use shapegrasp_sim::{Execution, Scene, SimObject, SimParams, simulate_all};
 
@@ -90,14 +90,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let rerank_pool = std::env::var("POOL").map_or(Ok(2), |s| s.parse())?;
         let plan_params =
             PlanParams { num_grasps, rank_by, rerank_pool, chains: 24, ..PlanParams::default() };
-        let plan = plan_object(&world, Some(0.0), &hand, &plan_params, scene_seed)?;
-        let planner = Planner::new(&hand, &world, Some(0.0), plan_params.clone())?;
+        // One planner for the plan and the sharpness of its contacts (as `plan_object` does).
+        let planner = Planner::new(&hand, &world, Some(0.0), plan_params)?;
+        let (planned, _) = planner.plan(scene_seed)?;
+        let file = planner.to_file(&planned);
         let sharpness = |g: &shapegrasp_planner::plan::PlannedGrasp| {
             g.closed.contacts.iter().map(|c| planner.contact_sharpness(c.point, c.normal)).fold(0.0, f32::max)
         };
         let scene = Scene { object_pose, ..Scene::new(&object) };
-        let grasps: Vec<Execution> = plan
-            .file
+        let grasps: Vec<Execution> = file
             .grasps
             .iter()
             .enumerate()
@@ -118,7 +119,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         "sweep {name} {:.4} {:.5} {i} {} {set} {:?} {:.3}",
                         object.mass.mass(),
                         world.aabb().map(|b| b.extent().min_element()).unwrap_or_default(),
-                        hand.postures[plan.grasps[i].posture].name,
+                        hand.postures[planned[i].posture].name,
                         t.outcome,
                         t.lift
                     );
@@ -136,7 +137,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             object.mass.mass(),
             trials.len()
         );
-        for (i, (g, t)) in plan.grasps.iter().zip(&trials).enumerate() {
+        for (i, (g, t)) in planned.iter().zip(&trials).enumerate() {
             let posture = hand.postures[g.posture].name.clone();
             let e = by_posture.entry(posture.clone()).or_default();
             if i == 0 {
