@@ -143,6 +143,7 @@ class Pipeline:
         seed: int = 0,
         sim_check: int = 0,
         mass: Optional[float] = None,
+        close: int = 10,
     ) -> GraspResult:
         """Depth image -> ranked grasps (world frame).
 
@@ -152,8 +153,9 @@ class Pipeline:
             n: hand poses sampled from the network's first stage.
             top: grasps returned (best first).
             verify: close the fingers of each kept grasp onto the completed mesh and score it
-                there (epsilon, robust quality, contacts); without it, quality is the
-                network's prediction and epsilon is 0.
+                there (epsilon, robust quality, contacts), and re-rank; without it, quality is
+                the network's prediction and each grasp's fingers are closed onto the completed
+                mesh from its pre-grasp posture (the ``close`` best), in the network's order.
             pool: with ``verify``, screen this many best predictions on the completed mesh
                 first and keep the ``top`` best of them (0 or <= top: no screening).
             seed: seed of pose sampling and the table RANSAC (same seed, same grasps).
@@ -162,6 +164,9 @@ class Pipeline:
                 ``sim_success`` 1; the failed ones' 0, with quality 0); 0: no simulation.
             mass: the object's mass in kg, when known: every grasp's grip (``squeeze``)
                 follows it; None: estimated from the completed shape's volume.
+            close: without ``verify``, close the fingers of this many best grasps onto the
+                completed mesh; 0: the network's regressed joints as they come (they usually
+                reach into the object).
 
         Returns a :class:`GraspResult`: a list of :class:`Grasp`, best first, with
         ``.timings`` (seconds per stage), ``.hand``, and the completed mesh
@@ -177,6 +182,7 @@ class Pipeline:
             seed=seed,
             sim_check=sim_check,
             mass=mass,
+            close=close,
         )
         result = grasps_from_json(text)
         result.vertices, result.faces, result.cloud = vertices, faces, cloud

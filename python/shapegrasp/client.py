@@ -96,6 +96,7 @@ class Client:
         seed: Optional[int] = None,
         sim_check: Optional[int] = None,
         mass: Optional[float] = None,
+        close: Optional[int] = None,
     ) -> GraspResult:
         """Depth image -> ranked grasps, computed by the service (world frame).
 
@@ -115,6 +116,7 @@ class Client:
             "seed": seed,
             "sim_check": sim_check,
             "mass": mass,
+            "close": close,
         }
         _, body = self._request("POST", "/v1/grasp", self._payload(depth, camera, options))
         return grasps_from_json(body)

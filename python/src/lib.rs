@@ -494,7 +494,7 @@ impl NativePipeline {
 
     /// Depth -> ranked grasps. Returns (the grasp file JSON text with its timings, mesh
     /// vertices (N, 3) float32, mesh faces (M, 3) uint32, object cloud (K, 3) float32).
-    #[pyo3(signature = (depth, camera, n=1000, top=10, verify=true, pool=50, seed=0, sim_check=0, mass=None))]
+    #[pyo3(signature = (depth, camera, n=1000, top=10, verify=true, pool=50, seed=0, sim_check=0, mass=None, close=10))]
     #[allow(clippy::too_many_arguments)]
     fn grasp<'py>(
         &self,
@@ -508,17 +508,19 @@ impl NativePipeline {
         seed: i64,
         sim_check: i64,
         mass: Option<f64>,
+        close: i64,
     ) -> PyResult<GraspResult<'py>> {
         let camera = camera.inner;
         let depth = depth_image(depth, &camera)?;
         let (n, top, pool, seed) =
             (count("n", n)?, count("top", top)?, count("pool", pool)?, non_negative("seed", seed)?);
         let sim_check = count("sim_check", sim_check)?;
+        let close = count("close", close)?;
         let (json, mesh, cloud) = compute(py, || {
             let mut p = self.lock();
             let o = p.options_mut();
-            (o.n, o.top, o.verify, o.pool, o.seed, o.sim_check, o.mass) =
-                (n, top, verify, pool, seed, sim_check, mass);
+            (o.n, o.top, o.verify, o.pool, o.seed, o.sim_check, o.mass, o.close) =
+                (n, top, verify, pool, seed, sim_check, mass, close);
             let run = p.grasp(&depth, &camera)?;
             let json = serde_json::to_string(&run.grasps)
                 .map_err(|e| Error::invalid(format!("writing the grasp JSON: {e}")))?;

@@ -63,9 +63,15 @@ def test_a_seed_changes_the_sampled_poses(pipeline, scene, demo_grasps):
     other = pipeline.grasp(scene.depth, scene.camera, n=100, top=5, verify=False, seed=1)
     unverified = pipeline.grasp(scene.depth, scene.camera, n=100, top=5, verify=False, seed=0)
     assert not np.allclose(other[0].position, unverified[0].position)
-    # Without verification: predicted quality, no epsilon, no contacts.
-    assert all(g.epsilon == 0 and not g.contacts for g in unverified)
+    # Without verification: predicted quality, no epsilon; the fingers of the best grasps are
+    # closed onto the completed mesh (contacts, close_s), unless close=0.
+    assert all(g.epsilon == 0 for g in unverified)
+    assert any(g.contacts for g in unverified) and "close_s" in unverified.timings
     assert "verify_s" not in unverified.timings
+    raw = pipeline.grasp(scene.depth, scene.camera, n=100, top=5, verify=False, seed=0, close=0)
+    assert all(g.epsilon == 0 and not g.contacts for g in raw)
+    assert "close_s" not in raw.timings
+    assert sorted(g.quality for g in raw) == pytest.approx(sorted(g.quality for g in unverified))
 
 
 def test_completion_lies_within_the_object(pipeline, scene):

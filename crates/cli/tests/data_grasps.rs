@@ -5,6 +5,7 @@ use std::path::Path;
 use std::process::Command;
 
 use shapegrasp_planner::format::GraspFile;
+use shapegrasp_planner::plan::RobustnessParams;
 
 fn shapegrasp() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_shapegrasp"));
@@ -97,8 +98,8 @@ fn bad_dataset_is_one_error_line() {
 
 /// `data grasps --sim`: physics-checked labels. Every grasp carries the share of its seven
 /// simulated trials (unshifted and the six +-2 cm shifts) that lifted the object, its quality is
-/// epsilon times that share, the file is sorted by it, and the option is part of the manifest
-/// (a resume without `--sim` is refused).
+/// the planner's (lift capacity x the robustness factor) times that share, the file is sorted by
+/// it, and the option is part of the manifest (a resume without `--sim` is refused).
 #[test]
 fn sim_labels_carry_the_share_of_trials_that_lift() {
     let dir = tempfile::tempdir().unwrap();
@@ -125,11 +126,12 @@ fn sim_labels_carry_the_share_of_trials_that_lift() {
             let share = r.sim_success.expect("every grasp simulated");
             let trials = share * 7.0;
             assert!((trials - trials.round()).abs() < 1e-9 && (0.0..=1.0).contains(&share), "{f:?}: {share}");
+            let lift = r.lift.expect("planner grasps carry their lift capacity");
+            let factor = if r.robust == Some(true) { 1.0 } else { RobustnessParams::default().factor };
             assert!(
-                (r.quality - r.epsilon * share).abs() < 1e-12,
-                "{f:?}: {} vs {} x {share}",
+                (r.quality - lift * factor * share).abs() < 1e-12,
+                "{f:?}: {} vs {lift} x {factor} x {share}",
                 r.quality,
-                r.epsilon
             );
             seen += 1;
         }

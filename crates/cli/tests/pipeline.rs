@@ -411,3 +411,56 @@ fn grasp_sim_check_ranks_the_grasps_that_lift_first() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("--verify"));
     assert!(!out.join("bad.json").exists());
 }
+
+/// `grasp` without --verify closes each written grasp's fingers onto the completed mesh from
+/// its pre-grasp posture (issue 15: joints that do not reach into the object): the closed
+/// grasps come first, keep the network's predicted quality and order, carry contacts and an
+/// open hand that starts free, and their joints penetrate the completed mesh by at most the
+/// planner's 1 mm; `--close 0` writes the regressed joints as before (no contacts).
+#[test]
+fn grasp_closes_the_networks_fingers_onto_the_completion() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    ok(shapegrasp().args(["-q", "demo", "--small", "--out", out.to_str().unwrap()]));
+    let f = |n: &str| out.join(n).to_str().unwrap().to_string();
+    let run = |extra: &[&str], to: &str| {
+        let mut a: Vec<String> = ["-q", "grasp", "--depth", &f("depth.png"), "--camera", &f("camera.json")]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        a.extend(["--n", "100", "--top", "8", "--resolution", "32", "--seed", "3"].map(String::from));
+        a.extend(["--out".to_string(), f(to), "--mesh-out".to_string(), f(&format!("{to}.ply"))]);
+        a.extend(extra.iter().map(|s| s.to_string()));
+        ok(shapegrasp().args(a));
+        GraspFile::read(&out.join(to)).unwrap()
+    };
+    let raw = run(&["--close", "0"], "raw.json");
+    let closed = run(&["--close", "8"], "closed.json");
+    assert_eq!(raw.grasps.len(), closed.grasps.len());
+    assert!(raw.grasps.iter().all(|g| g.contacts.is_empty() && g.waypoints.is_none()));
+    assert!(!raw.timings.as_ref().unwrap().contains_key("close_s"));
+    assert!(closed.timings.as_ref().unwrap()["close_s"] >= 0.0);
+    // The same predictions: the qualities are the network's, the closed ones first.
+    let mut q_raw: Vec<f64> = raw.grasps.iter().map(|g| g.quality).collect();
+    let mut q_closed: Vec<f64> = closed.grasps.iter().map(|g| g.quality).collect();
+    q_raw.sort_by(f64::total_cmp);
+    q_closed.sort_by(f64::total_cmp);
+    assert_eq!(q_raw, q_closed);
+    let n_closed = closed.grasps.iter().take_while(|g| !g.contacts.is_empty()).count();
+    assert!(n_closed >= 1, "some of the network's grasps close onto the completed mug");
+    assert!(closed.grasps[n_closed..].iter().all(|g| g.contacts.is_empty()));
+    assert!(closed.grasps[..n_closed].windows(2).all(|w| w[0].quality >= w[1].quality));
+    let mesh = shapegrasp_geometry::io::load_mesh(&out.join("closed.json.ply")).unwrap();
+    let hand = shapegrasp_hand::Hand::load(&repo().join("hands/dlr_hand2")).unwrap();
+    // The demo's table is the plane z = 0.
+    let planner = Planner::new(&hand, &mesh, Some(0.0), PlanParams::default()).unwrap();
+    for g in &closed.grasps[..n_closed] {
+        let pose = shapegrasp_planner::verify::record_pose(g);
+        let q = hand.config_from_map(&g.joints).unwrap();
+        let pen = planner.penetration_at(&q, &pose).unwrap();
+        assert!(pen.object <= 1e-3 + 1e-5, "closed joints {} m inside the completed mesh", pen.object);
+        let open = hand.config_from_map(g.pregrasp.as_ref().unwrap()).unwrap();
+        let pen = planner.penetration_at(&open, &pose).unwrap();
+        assert!(pen.object <= 2e-3, "the open hand starts {} m inside the completed mesh", pen.object);
+    }
+}

@@ -28,6 +28,7 @@ fn record(hand: &Hand, position: Vec3, rotation: Quat, quality: f64) -> GraspRec
         epsilon: quality,
         quality,
         volume: None,
+        lift: None,
         robust: None,
         sim_success: None,
         contacts: Vec::new(),

@@ -85,12 +85,17 @@ pub struct GraspRecord {
     pub squeeze: Option<f32>,
     /// Ferrari-Canny epsilon of the contacts (0 without force closure).
     pub epsilon: f64,
-    /// Robust quality: epsilon, times the devaluation factor when the pose-uncertainty check
-    /// failed.
+    /// The ranking quality, best first: the planner's base quality (lift capacity by default,
+    /// epsilon with `--rank-by epsilon`) times the devaluation factor when the pose-uncertainty
+    /// check failed; times `sim_success` when the writer simulated the grasp (docs/GRASPS.md).
     pub quality: f64,
     /// Grasp wrench space volume (optional).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub volume: Option<f64>,
+    /// Lift capacity of the contacts (optional): the largest pure upward force in the grasp
+    /// wrench space, in units of the summed contact normal forces (0 without force closure).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lift: Option<f64>,
     /// Whether the pose-uncertainty check passed (optional).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub robust: Option<bool>,
@@ -222,6 +227,7 @@ mod tests {
                 epsilon: 0.2,
                 quality: 0.06,
                 volume: Some(1e-3),
+                lift: Some(0.3),
                 robust: Some(false),
                 sim_success: Some(0.5),
                 contacts: vec![ContactRecord {

@@ -1126,6 +1126,7 @@ impl<'a> Planner<'a> {
                         epsilon: g.epsilon,
                         quality: g.quality,
                         volume: Some(g.volume),
+                        lift: Some(g.lift),
                         robust: g.robust,
                         sim_success: None,
                         contacts: g

@@ -165,6 +165,49 @@ pub fn verify_on(
         .collect()
 }
 
+/// The fingers of `grasps` closed by `planner` from the pre-grasp posture (among `known`)
+/// nearest each one's joints, at its palm pose (backed off first where the open hand is inside
+/// the object), without scoring: for each, the record of the closing when it is executable
+/// (within the planner's penetration limit, with a free approach path), its `epsilon`, `lift`
+/// and `quality` 0 (unscored), else `None`. What `grasp` writes without `--verify`: about a
+/// fifth of [`verify_on`]'s cost without robustness, which also computes the wrench space.
+pub fn close_on(
+    planner: &Planner,
+    hand: &Hand,
+    grasps: &[Candidate],
+    known: Option<&[String]>,
+) -> Result<Vec<Option<GraspRecord>>> {
+    use rayon::prelude::*;
+    let known = known_postures(hand, known);
+    grasps
+        .par_iter()
+        .map(|&(pose, joints)| -> Result<Option<GraspRecord>> {
+            let mut q = joints.to_vec();
+            hand.clamp(&mut q);
+            let posture = nearest_posture_among(hand, &q, &known);
+            let Some(closed) = planner.close_at_posture(&pose, posture)? else { return Ok(None) };
+            if !(planner.admissible(&closed) && planner.approach_is_free(&closed)) {
+                return Ok(None);
+            }
+            let pg = crate::plan::PlannedGrasp {
+                closed,
+                epsilon: 0.0,
+                volume: 0.0,
+                lift: 0.0,
+                quality: 0.0,
+                robust: None,
+                failed_shifts: Vec::new(),
+                posture,
+            };
+            let mut rec = planner.to_file(std::slice::from_ref(&pg)).grasps.pop();
+            if let Some(r) = rec.as_mut() {
+                (r.volume, r.lift) = (None, None);
+            }
+            Ok(rec)
+        })
+        .collect()
+}
+
 /// Whether a grasp record (its joints at its pose) penetrates the mesh of `planner` and its
 /// table by at most 2 mm: how the `grasp --verify` output (fingers closed onto the completed
 /// mesh) fares against the TRUE mesh.

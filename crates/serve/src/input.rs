@@ -184,7 +184,7 @@ fn suggest(name: &str, known: &[&str]) -> String {
 }
 
 /// The options a route accepts.
-pub const GRASP_OPTIONS: [&str; 7] = ["n", "top", "verify", "pool", "seed", "sim_check", "mass"];
+pub const GRASP_OPTIONS: [&str; 8] = ["n", "top", "verify", "close", "pool", "seed", "sim_check", "mass"];
 /// The options of `/v1/complete`.
 pub const COMPLETE_OPTIONS: [&str; 1] = ["seed"];
 
@@ -233,6 +233,9 @@ pub fn apply_options(
     if let Some(s) = whole("seed", 0, u64::MAX)? {
         o.seed = s;
     }
+    if let Some(k) = whole("close", 0, limits.max_top as u64)? {
+        o.close = k as usize;
+    }
     if let Some(k) = whole("sim_check", 0, limits.max_sim_check as u64)? {
         o.sim_check = k as usize;
     }
@@ -272,6 +275,12 @@ mod tests {
         )
         .unwrap();
         assert_eq!((o.n, o.top, o.verify, o.pool, o.seed, o.mass), (50, 3, true, 9, 4, None));
+        assert_eq!(o.close, 10, "the 10 best closed onto the completion unless asked otherwise");
+        let raw = apply_options(&base, &map(serde_json::json!({"close": 0})), &GRASP_OPTIONS, &l).unwrap();
+        assert_eq!(raw.close, 0);
+        let bad = apply_options(&base, &map(serde_json::json!({"close": true})), &GRASP_OPTIONS, &l);
+        let e = bad.unwrap_err();
+        assert!(e.code == Code::BadOptions && e.message.contains("option close = true"), "{}", e.message);
         let o = apply_options(&base, &map(serde_json::json!({"mass": 0.25})), &GRASP_OPTIONS, &l).unwrap();
         assert_eq!(o.mass, Some(0.25));
         let e = apply_options(&base, &map(serde_json::json!({"tops": 3, "colour": 1})), &GRASP_OPTIONS, &l)

@@ -10,7 +10,7 @@
 //!
 //! Environment: `SIM_SET` (settings), `SWEEP` (settings to compare on the same plans), `ONLY`
 //! (object names), `SCALE_TO` (rescale to small objects), `NUM_GRASPS` (grasps planned and
-//! executed, 10), `RANK` and `POOL` (the planner's ranking); see the comments at each.
+//! executed, 10), `RANK` and `POOL` (the planner's ranking), `CONTACTS` (print the planner's contacts), `HAND` (another hand); see the comments at each.
 
 use std::collections::BTreeMap;
 
@@ -33,7 +33,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let dir = args.get(1).ok_or("usage: sim_diagnose DIR [limit] [seed]")?;
     let limit: usize = args.get(2).map_or(Ok(usize::MAX), |s| s.parse())?;
     let seed: u64 = args.get(3).map_or(Ok(0), |s| s.parse())?;
-    let hand = load_hand(None)?;
+    // HAND=dir: another hand (a URDF folder with its sidecar) than the shipped DLR hand.
+    let hand_dir = std::env::var("HAND").ok().map(std::path::PathBuf::from);
+    let hand = load_hand(hand_dir.as_deref())?;
     // SIM_SET="squeeze=0.1,friction=0.8": settings other than the defaults.
     let mut params = serde_json::to_value(SimParams::default())?;
     if let Ok(set) = std::env::var("SIM_SET") {
@@ -92,6 +94,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             PlanParams { num_grasps, rank_by, rerank_pool, chains: 24, ..PlanParams::default() };
         // One planner for the plan and the sharpness of its contacts (as `plan_object` does).
         let planner = Planner::new(&hand, &world, Some(0.0), plan_params)?;
+        let planner_object = shapegrasp_hand::Object::new(&world)?;
         let (planned, _) = planner.plan(scene_seed)?;
         let file = planner.to_file(&planned);
         let sharpness = |g: &shapegrasp_planner::plan::PlannedGrasp| {
@@ -167,6 +170,38 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 target.join(" "),
                 closed.join(" "),
             );
+            // CONTACTS=1: the planner's contacts of each grasp (link, point, normal, gap).
+            if std::env::var("CONTACTS").is_ok() {
+                // Lowest point of each link above the table, open (start) and closed.
+                let tz = shapegrasp_hand::collision::Scene::new(&planner_object).with_table(0.0);
+                let open = hand.forward(&g.closed.q_start, &g.closed.palm_pose)?;
+                let shut = hand.forward(&g.closed.q, &g.closed.palm_pose)?;
+                let heights: Vec<String> = (0..hand.links.len())
+                    .filter(|&l| !hand.links[l].shapes.is_empty())
+                    .map(|l| {
+                        format!(
+                            "{} {:.1}/{:.1}",
+                            hand.links[l].name,
+                            hand.link_table_gap(l, &open[l], &tz) * 1e3,
+                            hand.link_table_gap(l, &shut[l], &tz) * 1e3
+                        )
+                    })
+                    .collect();
+                println!("      heights mm (open/closed): {}", heights.join(", "));
+                for c in &g.closed.contacts {
+                    println!(
+                        "      contact {:14} p [{:.4} {:.4} {:.4}] n [{:.2} {:.2} {:.2}] gap {:.4}",
+                        hand.links[c.link].name,
+                        c.point.x,
+                        c.point.y,
+                        c.point.z,
+                        c.normal.x,
+                        c.normal.y,
+                        c.normal.z,
+                        c.gap
+                    );
+                }
+            }
         }
     }
     println!("top-1: {top1}/{scenes}");

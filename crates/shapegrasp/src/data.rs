@@ -281,7 +281,8 @@ pub struct LabelOptions {
     pub seed: u64,
     /// Physics-checked labels: execute every planner grasp in the simulator (docs/SIM.md,
     /// default settings) unshifted and under the six +-2 cm object shifts; `sim_success` = the
-    /// share of the seven trials that lift, `quality` = epsilon x that share, grasps re-sorted.
+    /// share of the seven trials that lift, `quality` = the planner's quality x that share, grasps
+    /// re-sorted.
     /// Grasps that never lift stay in the file with quality 0 (negatives for the quality head).
     /// About 2 s per grasp on 2 cores.
     #[cfg_attr(feature = "clap", arg(long))]
@@ -446,9 +447,14 @@ pub struct GdataOptions {
     pub views: usize,
     /// Planner labels made by `data grasps` (one `<id>.json` per object, in the dataset's world
     /// frame): used instead of planning again, so that inputs from a new completion model are
-    /// cheap to remake. Objects without a file are planned.
+    /// cheap to remake. Objects without a file are planned (unless --labelled-only).
     #[cfg_attr(feature = "clap", arg(long, value_name = "GRASPS"))]
     pub labels: Option<PathBuf>,
+    /// With --labels: use only the objects that have a label file there (e.g. while a `data
+    /// grasps --sim` run is still labelling the dataset), so that physics-checked labels are not
+    /// mixed with fresh analytic ones. A resume may then take the objects labelled since.
+    #[cfg_attr(feature = "clap", arg(long, requires = "labels"))]
+    pub labelled_only: bool,
     /// Grasps the planner keeps per object.
     #[cfg_attr(feature = "clap", arg(long, default_value_t = 10, value_parser = crate::args::positive))]
     pub grasps: usize,
@@ -522,9 +528,17 @@ pub fn make_gdata(o: &GdataOptions, progress: Progress) -> Result<JobSummary> {
     };
     let n = o.limit.map_or(ds.objects.len(), |l| l.min(ds.objects.len()));
     let params = PlanParams { num_grasps: o.grasps, chains: o.chains, ..PlanParams::default() };
-    let mine: Vec<usize> = (0..n).filter(|&i| o.shard.owns(i)).collect();
-    // `limit` and the shard choose objects, they do not change an object's examples (its seed
-    // is its index in the dataset): not recorded, so that a resume may take more objects.
+    let labelled = |i: usize| match (&o.labels, o.labelled_only) {
+        (Some(dir), true) => dir.join(format!("{}.json", ds.objects[i].id)).is_file(),
+        _ => true,
+    };
+    if o.labelled_only && o.labels.is_none() {
+        bail!("labelled_only needs labels: the folder of `data grasps` files to choose objects by");
+    }
+    let mine: Vec<usize> = (0..n).filter(|&i| o.shard.owns(i) && labelled(i)).collect();
+    // `limit`, `labelled_only` and the shard choose objects, they do not change an object's
+    // examples (its seed is its index in the dataset): not recorded, so that a resume may take
+    // more objects.
     let sampler_sha256 = match &o.sampler {
         Some(p) => {
             shapegrasp_completion::store::file_sha256(&p.join(shapegrasp_grasp_net::predict::STAGE1_FILE))?

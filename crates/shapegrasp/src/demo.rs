@@ -312,6 +312,7 @@ pub fn run(o: &DemoOptions) -> Result<Demo> {
         n,
         top: o.top.max(1),
         verify: true,
+        close: 0,
         pool: o.pool,
         sim_check: 0,
         mass: None,

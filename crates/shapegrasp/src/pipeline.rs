@@ -51,6 +51,17 @@ pub struct PipelineOptions {
     pub top: usize,
     /// Verify the kept grasps on the completed mesh and write the fingers closed there.
     pub verify: bool,
+    /// Without `verify`: close the fingers of this many best kept grasps onto the completed
+    /// mesh from each one's pre-grasp posture at the predicted palm pose (backing the palm off
+    /// first where the open hand would be inside the shape), and write that closing (pose,
+    /// `pregrasp`, `waypoints`, `joints`, contacts) instead of the regressed joints, which
+    /// usually reach into the object. The network's order and predicted quality are kept: the
+    /// closed grasps first, then the kept grasps beyond this many (regressed joints), then those
+    /// of the closed ones whose open hand cannot be freed, that close deeper than the planner's
+    /// 1 mm limit or whose approach path is blocked (as predicted). Default 10 (about 6 ms per
+    /// grasp on 2 cores after the completed shape's distance grid); 0: the regressed joints as
+    /// they come (`grasp --close 0`). An empty completion leaves the predictions as they are.
+    pub close: usize,
     /// With `verify`: screen this many best predictions on the completed mesh first (epsilon
     /// of the closed fingers) and keep the `top` best of them; 0 or <= `top`: no screening.
     pub pool: usize,
@@ -75,6 +86,7 @@ impl Default for PipelineOptions {
             n: 1000,
             top: 100,
             verify: false,
+            close: 10,
             pool: 0,
             sim_check: 0,
             mass: None,
@@ -121,8 +133,10 @@ pub struct Timings {
     pub grid_s: Option<f64>,
     /// Both stages of the grasp network.
     pub grasp_network_s: Option<f64>,
-    /// The planner on the completed mesh (distance grid).
+    /// The planner on the completed mesh (distance grid), for `verify` or `close`.
     pub verify_setup_s: Option<f64>,
+    /// Closing the kept grasps' fingers onto the completed mesh ([`PipelineOptions::close`]).
+    pub close_s: Option<f64>,
     /// Screening the pool.
     pub screen_s: Option<f64>,
     /// Verifying the kept grasps.
@@ -137,13 +151,17 @@ impl Timings {
         self.cloud_s + self.encode_s + self.mesh_s
     }
 
-    /// Depth image -> mesh + ranked grasps (without verification and model loading).
+    /// Depth image -> mesh + ranked grasps, with the default closing of the fingers onto the
+    /// completed mesh when it ran (its planner set-up included), without verification and model
+    /// loading.
     pub fn depth_to_grasps_s(&self) -> f64 {
+        let close = self.close_s.map_or(0.0, |c| c + self.verify_setup_s.unwrap_or(0.0));
         self.cloud_s
             + self.encode_s
             + self.grasp_network_s.unwrap_or(0.0)
             + self.grid_s.unwrap_or(0.0)
             + self.mesh_s
+            + close
     }
 
     /// The stages that ran by key (`cloud_s`, ..., `depth_to_grasps_s`), as the grasp JSON
@@ -162,6 +180,7 @@ impl Timings {
         put("grid_s", self.grid_s);
         put("grasp_network_s", self.grasp_network_s);
         put("verify_setup_s", self.verify_setup_s);
+        put("close_s", self.close_s);
         put("screen_s", self.screen_s);
         put("verify_s", self.verify_s);
         put("sim_check_s", self.sim_check_s);
@@ -346,7 +365,7 @@ impl GraspPipeline {
                  verify the grasps on (run without verification, or with another completion model)",
             ));
         }
-        let planner = if opts.verify {
+        let planner = if opts.verify || (opts.close > 0 && !c.is_empty()) {
             let t = Instant::now();
             let p = screening_planner(hand, &c.mesh, table_z)?;
             timings.verify_setup_s = Some(t.elapsed().as_secs_f64());
@@ -354,7 +373,7 @@ impl GraspPipeline {
         } else {
             None
         };
-        if let Some(planner) = planner.as_ref().filter(|_| opts.pool > opts.top) {
+        if let Some(planner) = planner.as_ref().filter(|_| opts.verify && opts.pool > opts.top) {
             let t = Instant::now();
             predicted.truncate(opts.pool);
             let kept = screen(planner, hand, &candidates(&predicted), opts.top, known)?;
@@ -374,7 +393,14 @@ impl GraspPipeline {
         let mut records: Vec<GraspRecord> =
             predicted.iter().map(|g| record_of(hand, meta, g, table_z, &postures, squeeze)).collect();
         let mut verified = Vec::new();
-        if let Some(planner) = &planner {
+        if let Some(planner) = planner.as_ref().filter(|_| !opts.verify) {
+            let t = Instant::now();
+            let order = close_onto(planner, hand, &predicted, &mut records, opts.close, known)?;
+            records = order.iter().map(|&i| records[i].clone()).collect();
+            predicted = order.iter().map(|&i| predicted[i].clone()).collect();
+            timings.close_s = Some(t.elapsed().as_secs_f64());
+        }
+        if let Some(planner) = planner.as_ref().filter(|_| opts.verify) {
             let t = Instant::now();
             let v =
                 verify_on(planner, hand, &candidates(&predicted), Some(&RobustnessParams::default()), known)?;
@@ -419,6 +445,39 @@ impl GraspPipeline {
             GraspFile { hand: hand.name.clone(), frame: "world".into(), grasps: records, timings: None };
         Ok(GraspRun { completion: c, predicted, grasps, verified, timings })
     }
+}
+
+/// The network's grasps with their fingers closed by `planner` (on the completed mesh) from the
+/// pre-grasp posture nearest each prediction, at its palm pose ([`PipelineOptions::close`]):
+/// each record of an executable closing takes its pose, `pregrasp`, `waypoints`, `joints` and
+/// contacts (unscored: epsilon 0, as before), and keeps the predicted quality; only the first
+/// `k` are closed. Returns the order: the closed ones, then those beyond `k` (as predicted),
+/// then the failed closings (no free start, too deep, blocked approach; left as predicted),
+/// each group in predicted order.
+fn close_onto(
+    planner: &shapegrasp_planner::plan::Planner,
+    hand: &Hand,
+    predicted: &[PredictedGrasp],
+    records: &mut [GraspRecord],
+    k: usize,
+    known: Option<&[String]>,
+) -> Result<Vec<usize>> {
+    let k = k.min(records.len());
+    let v = shapegrasp_planner::verify::close_on(planner, hand, &candidates(&predicted[..k]), known)?;
+    // 0: closed, 1: not tried, 2: failed.
+    let mut group = vec![1u8; records.len()];
+    for (i, (rec, closed)) in records.iter_mut().zip(v).enumerate() {
+        group[i] = 2;
+        if let Some(mut cl) = closed {
+            cl.quality = rec.quality;
+            cl.squeeze = rec.squeeze;
+            *rec = cl;
+            group[i] = 0;
+        }
+    }
+    let mut order: Vec<usize> = (0..records.len()).collect();
+    order.sort_by_key(|&i| group[i]);
+    Ok(order)
 }
 
 /// Executes the `k` best of `records` (verified, sorted best first) in the simulator on `mesh`
@@ -504,6 +563,7 @@ pub fn record_of(
         epsilon: 0.0,
         quality: g.quality as f64,
         volume: None,
+        lift: None,
         robust: None,
         sim_success: None,
         contacts: Vec::new(),

@@ -151,6 +151,16 @@ pub struct GraspArgs {
     /// An empty completion is an error then.
     #[arg(long)]
     verify: bool,
+    /// Without --verify: close the fingers of this many best grasps onto the completed mesh
+    /// from each one's pre-grasp posture at the predicted palm pose (the palm backed off first
+    /// where the open hand would be inside the shape), so that their `joints` touch the surface
+    /// instead of reaching into it as the regressed ones usually do. The network's order and
+    /// quality are kept; grasps that cannot be closed so (no free start, closing deeper than
+    /// 1 mm, approach blocked) follow all others with their regressed joints. About 6 ms per
+    /// grasp on 2 cores, after the completed shape's distance grid (0.05-0.15 s). 0: the
+    /// regressed joints as they come.
+    #[arg(long, default_value_t = 10)]
+    close: usize,
     /// With --verify: first screen this many best predictions on the completed mesh (fingers
     /// closed, epsilon, no robustness check) and verify the --top best of them (0 or <= --top:
     /// verify the --top best predictions only). With the shipped models 50 raises the
@@ -203,6 +213,7 @@ pub fn run_grasp(a: GraspArgs) -> Result<()> {
         n: a.n,
         top: a.top,
         verify: a.verify,
+        close: a.close,
         pool: a.pool,
         sim_check: a.sim_check,
         mass: a.mass,

@@ -68,8 +68,8 @@ pub struct PlanArgs {
     #[arg(long, default_value_t = 2, value_parser = positive)]
     rerank_pool: usize,
     /// Rank by simulated robustness: execute every planned grasp in the simulator on the mesh,
-    /// unshifted and under the six object shifts of --sim-shift, and set its quality to
-    /// epsilon x the share of those trials that lift the object (written as `sim_success`).
+    /// unshifted and under the six object shifts of --sim-shift, and multiply its quality
+    /// (--rank-by) by the share of those trials that lift the object (written as `sim_success`).
     #[arg(long)]
     sim_robust: bool,
     /// Object shift of --sim-robust (metres).

@@ -131,6 +131,9 @@ pub fn evaluate(pipeline: &GraspPipeline, o: &GraspEvalOptions, progress: Progre
         n: o.n,
         top: o.top.max(o.pool),
         verify: false,
+        // The predictions as the network makes them: this evaluation closes and checks them
+        // itself (on the true mesh and, for the pool, on the completed one).
+        close: 0,
         pool: 0,
         resolution: o.resolution,
         seed: o.seed,

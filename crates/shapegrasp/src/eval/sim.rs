@@ -38,8 +38,11 @@ use crate::{GraspPipeline, PipelineOptions};
 #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum System {
-    /// The grasp network alone, ranked by its predicted quality (the paper's mode).
+    /// The grasp network alone, ranked by its predicted quality (the paper's mode), its fingers
+    /// closed onto the completed mesh (`grasp`'s default, [`PipelineOptions::close`]).
     Network,
+    /// `grasp --close 0`: the network alone with its regressed joints as they come.
+    NetworkRaw,
     /// `grasp --verify`: the 10 best predictions closed onto the completed mesh and re-ranked.
     Verify,
     /// `grasp --verify --pool 50`: 50 predictions screened on the completed mesh first.
@@ -50,8 +53,8 @@ pub enum System {
     VerifySim,
     /// `plan` on the true mesh: the label source, an upper bound of what the networks learn.
     Plan,
-    /// `plan --sim-robust` on the true mesh: the planner's grasps re-ranked by epsilon x the
-    /// share of simulated trials under the six +-2 cm shifts that lift.
+    /// `plan --sim-robust` on the true mesh: the planner's grasps re-ranked by their quality x
+    /// the share of simulated trials under the six +-2 cm shifts that lift.
     PlanSim,
 }
 
@@ -60,6 +63,7 @@ impl System {
     pub fn name(self) -> &'static str {
         match self {
             System::Network => "network",
+            System::NetworkRaw => "network --close 0",
             System::Verify => "verify",
             System::VerifyPool => "verify-pool",
             System::VerifySim => "verify-pool --sim-check",
@@ -153,8 +157,9 @@ pub fn executions(hand: &Hand, file: &GraspFile, top: usize) -> Result<Vec<Execu
 
 /// Re-ranks `file`'s grasps (planned on `mesh`, world frame, table at `table_z`) by simulated
 /// robustness: each grasp executed unshifted and under the six object shifts of `shift`;
-/// `sim_success` = the share that lifts, `quality` = epsilon x that share (stable order among
-/// equals, so ties keep the planner's ranking).
+/// `sim_success` = the share that lifts, `quality` = the planner's quality x that share (lift
+/// capacity x robustness factor by default: see docs/GRASPS.md, "Physics-checked labels", for
+/// the ablation behind it); stable order among equals, so ties keep the planner's ranking.
 pub fn rank_by_simulation(
     hand: &Hand,
     mesh: &Mesh,
@@ -173,7 +178,7 @@ pub fn rank_by_simulation(
         let e = Execution::from_record(hand, g, i)?;
         let r = robustness(hand, &scene, &e, params, shift)?;
         g.sim_success = Some(r.share);
-        g.quality = g.epsilon * r.share;
+        g.quality *= r.share;
     }
     file.grasps.sort_by(|a, b| b.quality.total_cmp(&a.quality));
     Ok(())
@@ -335,7 +340,8 @@ pub fn evaluate(pipeline: &GraspPipeline, o: &SimEvalOptions, progress: Progress
                             let opts = PipelineOptions {
                                 n: o.n,
                                 top: o.top,
-                                verify: system != System::Network,
+                                verify: !matches!(system, System::Network | System::NetworkRaw),
+                                close: if system == System::NetworkRaw { 0 } else { o.top },
                                 pool: if matches!(system, System::VerifyPool | System::VerifySim) {
                                     o.pool
                                 } else {
