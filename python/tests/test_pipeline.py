@@ -71,7 +71,8 @@ def test_a_seed_changes_the_sampled_poses(pipeline, scene, demo_grasps):
     raw = pipeline.grasp(scene.depth, scene.camera, n=100, top=5, verify=False, seed=0, close=0)
     assert all(g.epsilon == 0 and not g.contacts for g in raw)
     assert "close_s" not in raw.timings
-    assert sorted(g.quality for g in raw) == pytest.approx(sorted(g.quality for g in unverified))
+    # The closed grasps keep the network's predicted quality (failed closings score 0).
+    assert all(any(g.quality == pytest.approx(r.quality) for r in raw) for g in unverified if g.contacts)
 
 
 def test_completion_lies_within_the_object(pipeline, scene):

@@ -440,16 +440,18 @@ fn grasp_closes_the_networks_fingers_onto_the_completion() {
     assert!(raw.grasps.iter().all(|g| g.contacts.is_empty() && g.waypoints.is_none()));
     assert!(!raw.timings.as_ref().unwrap().contains_key("close_s"));
     assert!(closed.timings.as_ref().unwrap()["close_s"] >= 0.0);
-    // The same predictions: the qualities are the network's, the closed ones first.
-    let mut q_raw: Vec<f64> = raw.grasps.iter().map(|g| g.quality).collect();
-    let mut q_closed: Vec<f64> = closed.grasps.iter().map(|g| g.quality).collect();
-    q_raw.sort_by(f64::total_cmp);
-    q_closed.sort_by(f64::total_cmp);
-    assert_eq!(q_raw, q_closed);
+    // The same predictions: the closed ones first with the network's qualities, in its order;
+    // the failed closings after them with quality 0 and their regressed joints.
     let n_closed = closed.grasps.iter().take_while(|g| !g.contacts.is_empty()).count();
     assert!(n_closed >= 1, "some of the network's grasps close onto the completed mug");
-    assert!(closed.grasps[n_closed..].iter().all(|g| g.contacts.is_empty()));
-    assert!(closed.grasps[..n_closed].windows(2).all(|w| w[0].quality >= w[1].quality));
+    for g in &closed.grasps[..n_closed] {
+        assert!(raw.grasps.iter().any(|r| r.quality == g.quality), "{} is a predicted quality", g.quality);
+    }
+    for g in &closed.grasps[n_closed..] {
+        assert!(g.contacts.is_empty() && g.quality == 0.0);
+        assert!(raw.grasps.iter().any(|r| r.position == g.position && r.joints == g.joints));
+    }
+    assert!(closed.grasps.windows(2).all(|w| w[0].quality >= w[1].quality));
     let mesh = shapegrasp_geometry::io::load_mesh(&out.join("closed.json.ply")).unwrap();
     let hand = shapegrasp_hand::Hand::load(&repo().join("hands/dlr_hand2")).unwrap();
     // The demo's table is the plane z = 0.

@@ -58,7 +58,7 @@ pub struct PipelineOptions {
     /// usually reach into the object. The network's order and predicted quality are kept: the
     /// closed grasps first, then the kept grasps beyond this many (regressed joints), then those
     /// of the closed ones whose open hand cannot be freed, that close deeper than the planner's
-    /// 1 mm limit or whose approach path is blocked (as predicted). Default 10 (about 6 ms per
+    /// 1 mm limit or whose approach path is blocked (as predicted, with quality 0). Default 10 (about 6 ms per
     /// grasp on 2 cores after the completed shape's distance grid); 0: the regressed joints as
     /// they come (`grasp --close 0`). An empty completion leaves the predictions as they are.
     pub close: usize,
@@ -452,8 +452,8 @@ impl GraspPipeline {
 /// each record of an executable closing takes its pose, `pregrasp`, `waypoints`, `joints` and
 /// contacts (unscored: epsilon 0, as before), and keeps the predicted quality; only the first
 /// `k` are closed. Returns the order: the closed ones, then those beyond `k` (as predicted),
-/// then the failed closings (no free start, too deep, blocked approach; left as predicted),
-/// each group in predicted order.
+/// then the failed closings (no free start, too deep, blocked approach; left as predicted with
+/// quality 0), each group in predicted order.
 fn close_onto(
     planner: &shapegrasp_planner::plan::Planner,
     hand: &Hand,
@@ -474,6 +474,12 @@ fn close_onto(
             *rec = cl;
             group[i] = 0;
         }
+    }
+    // Failed closings score 0 (as a failed verification), or the lowest predicted quality when
+    // that is below 0, so that the file stays sorted best first.
+    let floor = records.iter().map(|r| r.quality).fold(0.0f64, f64::min);
+    for (rec, _) in records.iter_mut().zip(&group).filter(|(_, g)| **g == 2) {
+        rec.quality = floor;
     }
     let mut order: Vec<usize> = (0..records.len()).collect();
     order.sort_by_key(|&i| group[i]);
