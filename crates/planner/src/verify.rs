@@ -167,15 +167,17 @@ pub fn verify_on(
 
 /// The fingers of `grasps` closed by `planner` from the pre-grasp posture (among `known`)
 /// nearest each one's joints, at its palm pose (backed off first where the open hand is inside
-/// the object), without scoring: for each, the record of the closing when it is executable
-/// (within the planner's penetration limit, with a free approach path), its `epsilon`, `lift`
-/// and `quality` 0 (unscored), else `None`. What `grasp` writes without `--verify`: about a
+/// the object, by at most `max_backoff` metres: a proposal that needs more is not near a grasp),
+/// without scoring: for each, the record of the closing when it touches the object with at
+/// least two fingers and is executable (within the planner's penetration limit, with a
+/// free approach path), its `epsilon`, `lift` and `quality` 0 (unscored), else `None`. What `grasp` writes without `--verify`: about a
 /// fifth of [`verify_on`]'s cost without robustness, which also computes the wrench space.
 pub fn close_on(
     planner: &Planner,
     hand: &Hand,
     grasps: &[Candidate],
     known: Option<&[String]>,
+    max_backoff: f32,
 ) -> Result<Vec<Option<GraspRecord>>> {
     use rayon::prelude::*;
     let known = known_postures(hand, known);
@@ -186,7 +188,13 @@ pub fn close_on(
             hand.clamp(&mut q);
             let posture = nearest_posture_among(hand, &q, &known);
             let Some(closed) = planner.close_at_posture(&pose, posture)? else { return Ok(None) };
-            if !(planner.admissible(&closed) && planner.approach_is_free(&closed)) {
+            // A closing that touches with fewer than two fingers (e.g. backed off into the air)
+            // cannot hold anything: not a grasp, whatever the network predicted for it.
+            let touching = closed.finger_contact.iter().filter(|&&c| c).count();
+            if touching < 2
+                || closed.backoff > max_backoff
+                || !(planner.admissible(&closed) && planner.approach_is_free(&closed))
+            {
                 return Ok(None);
             }
             let pg = crate::plan::PlannedGrasp {

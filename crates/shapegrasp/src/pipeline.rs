@@ -57,8 +57,9 @@ pub struct PipelineOptions {
     /// `pregrasp`, `waypoints`, `joints`, contacts) instead of the regressed joints, which
     /// usually reach into the object. The network's order and predicted quality are kept: the
     /// closed grasps first, then the kept grasps beyond this many (regressed joints), then those
-    /// of the closed ones whose open hand cannot be freed, that close deeper than the planner's
-    /// 1 mm limit or whose approach path is blocked (as predicted, with quality 0). Default 10 (about 6 ms per
+    /// of the closed ones whose open hand cannot be freed within 3 cm, that touch with fewer than two
+    /// fingers, close deeper than the planner's 1 mm limit or whose approach path is blocked
+    /// (as predicted, with quality 0). Default 10 (about 6 ms per
     /// grasp on 2 cores after the completed shape's distance grid); 0: the regressed joints as
     /// they come (`grasp --close 0`). An empty completion leaves the predictions as they are.
     pub close: usize,
@@ -447,12 +448,18 @@ impl GraspPipeline {
     }
 }
 
+/// Longest back-off of the palm along its approach that [`PipelineOptions::close`] accepts (m):
+/// the network's pose is meant to be at the object, so a prediction whose open hand is more than
+/// 3 cm inside the completed shape is a bad one, not one to move out of the way.
+pub const CLOSE_MAX_BACKOFF: f32 = 0.03;
+
 /// The network's grasps with their fingers closed by `planner` (on the completed mesh) from the
 /// pre-grasp posture nearest each prediction, at its palm pose ([`PipelineOptions::close`]):
 /// each record of an executable closing takes its pose, `pregrasp`, `waypoints`, `joints` and
 /// contacts (unscored: epsilon 0, as before), and keeps the predicted quality; only the first
 /// `k` are closed. Returns the order: the closed ones, then those beyond `k` (as predicted),
-/// then the failed closings (no free start, too deep, blocked approach; left as predicted with
+/// then the failed closings (no free start within [`CLOSE_MAX_BACKOFF`], fewer than two fingers
+/// touching, too deep, blocked approach; left as predicted with
 /// quality 0), each group in predicted order.
 fn close_onto(
     planner: &shapegrasp_planner::plan::Planner,
@@ -463,7 +470,13 @@ fn close_onto(
     known: Option<&[String]>,
 ) -> Result<Vec<usize>> {
     let k = k.min(records.len());
-    let v = shapegrasp_planner::verify::close_on(planner, hand, &candidates(&predicted[..k]), known)?;
+    let v = shapegrasp_planner::verify::close_on(
+        planner,
+        hand,
+        &candidates(&predicted[..k]),
+        known,
+        CLOSE_MAX_BACKOFF,
+    )?;
     // 0: closed, 1: not tried, 2: failed.
     let mut group = vec![1u8; records.len()];
     for (i, (rec, closed)) in records.iter_mut().zip(v).enumerate() {
