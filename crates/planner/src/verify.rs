@@ -170,8 +170,9 @@ pub fn verify_on(
 /// the object, by at most `max_backoff` metres: a proposal that needs more is not near a grasp),
 /// without scoring: for each, the record of the closing when it touches the object with at
 /// least two fingers and is executable (within the planner's penetration limit, with a
-/// free approach path), its `epsilon`, `lift` and `quality` 0 (unscored), else `None`. What `grasp` writes without `--verify`: about a
-/// fifth of [`verify_on`]'s cost without robustness, which also computes the wrench space.
+/// free approach path), its `epsilon`, `lift` and `quality` 0 (unscored), else `None`. What
+/// `grasp` writes without `--verify`: about 60 % of the cost of [`verify_on`] without
+/// robustness, which also computes the wrench space (100 grasps on the demo mug: 0.62 vs 1.0 s).
 pub fn close_on(
     planner: &Planner,
     hand: &Hand,

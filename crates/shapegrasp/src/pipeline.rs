@@ -59,8 +59,8 @@ pub struct PipelineOptions {
     /// closed grasps first, then the kept grasps beyond this many (regressed joints), then those
     /// of the closed ones whose open hand cannot be freed within 3 cm, that touch with fewer than two
     /// fingers, close deeper than the planner's 1 mm limit or whose approach path is blocked
-    /// (as predicted, with quality 0). Default 10 (about 6 ms per
-    /// grasp on 2 cores after the completed shape's distance grid); 0: the regressed joints as
+    /// (as predicted, with quality 0). Default 10 (3-15 ms per grasp
+    /// on 2 cores, measured on the demo can and mug, after the completed shape's distance grid); 0: the regressed joints as
     /// they come (`grasp --close 0`). An empty completion leaves the predictions as they are.
     pub close: usize,
     /// With `verify`: screen this many best predictions on the completed mesh first (epsilon

@@ -157,8 +157,8 @@ pub struct GraspArgs {
     /// instead of reaching into it as the regressed ones usually do. The network's order and
     /// quality are kept; grasps that cannot be closed so (no free start within 3 cm of back-off,
     /// fewer than two fingers touching, closing deeper than 1 mm, approach blocked) follow all
-    /// others with their regressed joints and quality 0. About 6 ms per
-    /// grasp on 2 cores, after the completed shape's distance grid (0.05-0.15 s). 0: the
+    /// others with their regressed joints and quality 0. 3-15 ms per grasp
+    /// on 2 cores (demo can and mug), after the completed shape's distance grid (0.05-0.15 s). 0: the
     /// regressed joints as they come.
     #[arg(long, default_value_t = 10)]
     close: usize,
