@@ -10,7 +10,8 @@
 //!
 //! Environment: `SIM_SET` (settings), `SWEEP` (settings to compare on the same plans), `ONLY`
 //! (object names), `SCALE_TO` (rescale to small objects), `NUM_GRASPS` (grasps planned and
-//! executed, 10), `RANK` and `POOL` (the planner's ranking), `CONTACTS` (print the planner's contacts), `HAND` (another hand); see the comments at each.
+//! executed, 10), `RANK` and `POOL` (the planner's ranking), `CONTACTS` (print the planner's
+//! contacts), `HAND` (another hand); see the comments at each.
 
 use std::collections::BTreeMap;
 
@@ -94,7 +95,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             PlanParams { num_grasps, rank_by, rerank_pool, chains: 24, ..PlanParams::default() };
         // One planner for the plan and the sharpness of its contacts (as `plan_object` does).
         let planner = Planner::new(&hand, &world, Some(0.0), plan_params)?;
-        let planner_object = shapegrasp_hand::Object::new(&world)?;
+        // CONTACTS=1 only: the object for the link heights (its distance grid is not free).
+        let planner_object = if std::env::var("CONTACTS").is_ok() {
+            Some(shapegrasp_hand::Object::new(&world)?)
+        } else {
+            None
+        };
         let (planned, _) = planner.plan(scene_seed)?;
         let file = planner.to_file(&planned);
         let sharpness = |g: &shapegrasp_planner::plan::PlannedGrasp| {
@@ -171,9 +177,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 closed.join(" "),
             );
             // CONTACTS=1: the planner's contacts of each grasp (link, point, normal, gap).
-            if std::env::var("CONTACTS").is_ok() {
+            if let Some(obj) = &planner_object {
                 // Lowest point of each link above the table, open (start) and closed.
-                let tz = shapegrasp_hand::collision::Scene::new(&planner_object).with_table(0.0);
+                let tz = shapegrasp_hand::collision::Scene::new(obj).with_table(0.0);
                 let open = hand.forward(&g.closed.q_start, &g.closed.palm_pose)?;
                 let shut = hand.forward(&g.closed.q, &g.closed.palm_pose)?;
                 let heights: Vec<String> = (0..hand.links.len())

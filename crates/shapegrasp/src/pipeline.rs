@@ -57,11 +57,12 @@ pub struct PipelineOptions {
     /// `pregrasp`, `waypoints`, `joints`, contacts) instead of the regressed joints, which
     /// usually reach into the object. The network's order and predicted quality are kept: the
     /// closed grasps first, then the kept grasps beyond this many (regressed joints), then those
-    /// of the closed ones whose open hand cannot be freed within 3 cm, that touch with fewer than two
-    /// fingers, close deeper than the planner's 1 mm limit or whose approach path is blocked
-    /// (as predicted, with quality 0). Default 10 (3-15 ms per grasp
-    /// on 2 cores, measured on the demo can and mug, after the completed shape's distance grid); 0: the regressed joints as
-    /// they come (`grasp --close 0`). An empty completion leaves the predictions as they are.
+    /// of the closed ones whose open hand cannot be freed within 3 cm, that touch with fewer
+    /// than two fingers, close deeper than the planner's 1 mm limit or whose approach path is
+    /// blocked (as predicted, with quality 0). Default 10 (3-15 ms per grasp on 2 cores,
+    /// measured on the demo can and mug, after the completed shape's distance grid); 0: the
+    /// regressed joints as they come (`grasp --close 0`). An empty completion leaves the
+    /// predictions as they are.
     pub close: usize,
     /// With `verify`: screen this many best predictions on the completed mesh first (epsilon
     /// of the closed fingers) and keep the `top` best of them; 0 or <= `top`: no screening.
@@ -459,8 +460,8 @@ pub const CLOSE_MAX_BACKOFF: f32 = 0.03;
 /// contacts (unscored: epsilon 0, as before), and keeps the predicted quality; only the first
 /// `k` are closed. Returns the order: the closed ones, then those beyond `k` (as predicted),
 /// then the failed closings (no free start within [`CLOSE_MAX_BACKOFF`], fewer than two fingers
-/// touching, too deep, blocked approach; left as predicted with
-/// quality 0), each group in predicted order.
+/// touching, too deep, blocked approach; left as predicted with quality 0), each group in
+/// predicted order.
 fn close_onto(
     planner: &shapegrasp_planner::plan::Planner,
     hand: &Hand,
