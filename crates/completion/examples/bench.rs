@@ -59,38 +59,41 @@ fn main() {
             times.push(t.elapsed().as_secs_f64()); // step 0 is warm-up
         }
     }
-    report("train_step batch 8", times);
-    // Where a step's time goes (forward stages, synchronised by reading one value back).
-    let sync = |t: burn::tensor::Tensor<5>| t.sum().into_data();
-    let (mut te, mut tq, mut td, mut tl, mut tb) =
-        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    report("train_step batch 8", times.clone());
+    // Where a step's time goes: the forward stages of the training path (synchronised by
+    // reading one value back), the backward pass, and the rest of a step (AdamW, the codebook's
+    // EMA update, host transfers) as the difference to the whole step.
+    let sync5 = |t: burn::tensor::Tensor<5>| t.sum().into_data();
+    let (mut te, mut tq, mut td, mut tb) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for _ in 0..runs {
         let t = Instant::now();
         let z = net.encode_continuous(&batch.points, &batch.point_batch, 8, &ad);
-        sync(z.clone());
+        sync5(z.clone());
         te.push(t.elapsed().as_secs_f64());
         let t = Instant::now();
         let q = net.quantize(z);
-        sync(q.grid.clone());
+        sync5(q.grid.clone());
         tq.push(t.elapsed().as_secs_f64());
         let t = Instant::now();
-        let f = net.decode_features(q.grid);
-        sync(f.clone());
-        td.push(t.elapsed().as_secs_f64());
-        let t = Instant::now();
-        let logits = net.decode_logits(f, &batch.queries, &batch.query_batch);
+        let logits = net.decode_logits_from_latent(q.grid, &batch.queries, &batch.query_batch);
         let loss = logits.mean() + q.commitment;
         loss.clone().into_data();
-        tl.push(t.elapsed().as_secs_f64());
+        td.push(t.elapsed().as_secs_f64());
         let t = Instant::now();
         let _ = loss.backward();
         tb.push(t.elapsed().as_secs_f64());
     }
-    report("  forward encoder (PointNet + pooling + down convs)", te);
+    let med = |t: &[f64]| {
+        let mut t = t.to_vec();
+        t.sort_by(f64::total_cmp);
+        t[t.len() / 2]
+    };
+    let rest = med(&times) - med(&te) - med(&tq) - med(&td) - med(&tb);
+    report("  forward encoder (PointNet, sparse first conv, down convs)", te);
     report("  forward quantiser", tq);
-    report("  forward U-Net + up convs", td);
-    report("  forward trilinear + MLP", tl);
+    report("  forward decoder (U-Net, up convs, sampling at the queries, MLP)", td);
     report("  backward", tb);
+    println!("  rest of the step (AdamW, codebook EMA, host transfers): {rest:.3} s");
     let model = CompletionModel::new(cfg.clone(), net, &device);
     let n = 64;
     let grid: Vec<Vec3> = (0..n * n * n)

@@ -77,8 +77,9 @@ impl VqdifConfig {
 
     /// The `cpu` preset: small enough to train on two CPU cores (R=32, L=8, K=512, U-Net 64/128;
     /// 1.13M parameters). One training step at batch 8 (2048 points, 2048 queries per example)
-    /// measured 6.5-7.5 s on this 2-core machine at load average ~16 (8 helpers compiling), of
-    /// which ~2/3 is the backward pass; `examples/bench.rs` measures it.
+    /// takes about 0.37 s on this 2-core machine (0.60 s before the sparse first convolution and
+    /// the fused last transposed convolution); `examples/bench.rs` and `examples/layers.rs`
+    /// measure it.
     pub fn cpu() -> Self {
         Self {
             grid_resolution: 32,

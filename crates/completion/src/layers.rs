@@ -83,7 +83,7 @@ pub fn conv3d(
 }
 
 /// A ConvTranspose3d `c_in -> c_out` with kernel 2 and stride 2 (doubles the resolution).
-pub(crate) fn up_conv3d(c_in: usize, c_out: usize, rng: &mut Rng, device: &Device) -> ConvTranspose3d {
+pub fn up_conv3d(c_in: usize, c_out: usize, rng: &mut Rng, device: &Device) -> ConvTranspose3d {
     // Stride 2 with a 2^3 kernel: every output voxel sees one kernel tap per input channel.
     let bound = he_bound(c_in);
     ConvTranspose3d {

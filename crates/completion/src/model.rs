@@ -9,7 +9,7 @@ use shapegrasp_geometry::math::Vec3;
 use shapegrasp_geometry::rng;
 
 use crate::config::VqdifConfig;
-use crate::grid::{PoolPlan, TrilinearPlan, grid_to_rows, rows_to_grid};
+use crate::grid::{PoolPlan, SparseConvPlan, TrilinearPlan, grid_to_rows, rows_to_grid, sparse_conv_shape};
 use crate::layers::{ConvBlock3d, ResBlockFc, avg_pool2_3d, conv3d, linear, up_conv3d};
 use crate::vq::VectorQuantizer;
 
@@ -33,7 +33,7 @@ impl LocalPointNet {
         }
     }
 
-    /// `points`: `[P, 3]` -> per-cell features `[B * R^3, feature_dim]`.
+    /// `points`: `[P, 3]` -> features of the occupied cells `[plan.occupied, feature_dim]`.
     pub fn forward(&self, points: Tensor<2>, plan: &PoolPlan) -> Tensor<2> {
         let cells = plan.cell_tensor(&points.device());
         let mut net = self.fc_pos.forward(points);
@@ -225,10 +225,20 @@ impl Vqdif {
         let r = self.grid_resolution;
         let plan = PoolPlan::new(points, batch, batch_size, r);
         let rows = self.pointnet.forward(points_tensor(points, device), &plan);
-        let mut x = rows_to_grid(rows, batch_size, r);
-        for (i, conv) in self.downs.iter().enumerate() {
+        // The first convolution reads the occupied cells only (the same function as the dense
+        // convolution of the pooled grid, which is zero elsewhere).
+        let mut remaining: &[Conv3d] = &self.downs;
+        let mut x = match self.downs.first().and_then(|c| sparse_conv_shape(c).map(|shape| (c, shape))) {
+            Some((first, (k, s, p))) => {
+                remaining = &self.downs[1..];
+                let x = SparseConvPlan::new(&plan, batch_size, r, k, s, p).apply(first, rows);
+                if remaining.is_empty() { x } else { relu(x) }
+            }
+            None => rows_to_grid(plan.dense(rows), batch_size, r),
+        };
+        for (i, conv) in remaining.iter().enumerate() {
             x = conv.forward(x);
-            if i + 1 < self.downs.len() {
+            if i + 1 < remaining.len() {
                 x = relu(x);
             }
         }
@@ -251,14 +261,42 @@ impl Vqdif {
 
     /// Decodes a (quantised) latent grid to the feature grid `[B, F, R, R, R]`.
     pub fn decode_features(&self, latent: Tensor<5>) -> Tensor<5> {
+        let x = self.decode_trunk(latent);
+        match self.ups.last() {
+            Some(up) => up.forward(x),
+            None => x,
+        }
+    }
+
+    /// Everything of [`Self::decode_features`] but the last transposed convolution (with its
+    /// ReLU when there is one).
+    fn decode_trunk(&self, latent: Tensor<5>) -> Tensor<5> {
         let mut x = self.unet.forward(relu(self.post_quant.forward(latent)));
-        for (i, up) in self.ups.iter().enumerate() {
-            x = up.forward(x);
-            if i + 1 < self.ups.len() {
-                x = relu(x);
-            }
+        for up in self.ups.iter().rev().skip(1).rev() {
+            x = relu(up.forward(x));
         }
         x
+    }
+
+    /// Occupancy logits `[Q]` of `queries` (query `j` of example `batch[j]`) straight from a
+    /// (quantised) latent grid: the same function as [`Self::decode_features`] followed by
+    /// [`Self::decode_logits`], without building the full-resolution feature grid (the last
+    /// transposed convolution is evaluated at the sampled cells only,
+    /// [`TrilinearPlan::sample_upsampled`]). What training uses.
+    pub fn decode_logits_from_latent(
+        &self,
+        latent: Tensor<5>,
+        queries: &[Vec3],
+        batch: &[usize],
+    ) -> Tensor<1> {
+        let Some(last) = self.ups.last() else {
+            return self.decode_logits(self.decode_features(latent), queries, batch);
+        };
+        let device = latent.device();
+        let coarse = self.decode_trunk(latent);
+        let plan = TrilinearPlan::new(queries, batch, self.grid_resolution);
+        let sampled = plan.sample_upsampled(coarse, last);
+        self.implicit.forward(sampled, points_tensor(queries, &device))
     }
 
     /// The implicit decoder's weights on the host (inference without tensors).

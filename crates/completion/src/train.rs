@@ -203,8 +203,7 @@ struct Forward {
 fn forward(net: &Vqdif, cfg: &VqdifConfig, batch: &Batch, device: &Device) -> Forward {
     let z = net.encode_continuous(&batch.points, &batch.point_batch, batch.size, device);
     let q = net.quantize(z);
-    let features = net.decode_features(q.grid);
-    let logits = net.decode_logits(features, &batch.queries, &batch.query_batch);
+    let logits = net.decode_logits_from_latent(q.grid, &batch.queries, &batch.query_batch);
     let labels = Tensor::<1>::from_data(TensorData::new(batch.labels.clone(), [batch.labels.len()]), device);
     let bce = bce_with_logits(logits.clone(), labels);
     let loss = bce.clone().mean() + q.commitment.clone().mul_scalar(cfg.commitment);
@@ -290,6 +289,13 @@ pub struct EpochMetrics {
     pub lr: f64,
     /// Wall time of the epoch in seconds.
     pub time_s: f64,
+    /// Of which waiting for the next training batch (seconds: batches are read and assembled on
+    /// another thread during the previous step; 0 in runs before it was recorded).
+    #[serde(default)]
+    pub data_s: f64,
+    /// Of which the optimisation steps (forward, backward, AdamW, codebook update; seconds).
+    #[serde(default)]
+    pub step_s: f64,
 }
 
 /// Everything besides weights and optimiser needed to continue a run exactly.
@@ -512,21 +518,50 @@ pub fn train(
             }
         };
         let mut train_loss = 0.0;
-        for (s, idx) in order.chunks(tcfg.batch_size).enumerate() {
-            let step_seed = derive_seed(tcfg.seed, 1 << 40 | state.step);
-            let ex = load_examples(train, idx, step_seed)?;
-            let batch = Batch::new(&ex, cfg.max_points, step_seed);
-            let (next, r) = train_step(net, &mut optim, lr, cfg, &batch, step_seed, &ad);
-            net = next;
-            if let Some(sampler) = &mut state.sampler {
-                for (&i, &l) in idx.iter().zip(&r.example_bce) {
-                    sampler.update(i, l);
+        let (mut data_s, mut step_s) = (0.0, 0.0);
+        // The next batch is read and assembled on another thread while this one trains (one
+        // batch ahead): the step leaves part of the two cores idle (single-threaded ops), and a
+        // batch of views not yet cached costs the segmentation and the npz decoding. The seeds
+        // are those of the sequential loop, so the run is the same.
+        let chunks: Vec<&[usize]> = order.chunks(tcfg.batch_size).collect();
+        let first_step = state.step;
+        net = std::thread::scope(|scope| -> Result<Vqdif> {
+            let mut net = net;
+            let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Batch>>(1);
+            let loader_chunks = &chunks;
+            scope.spawn(move || {
+                for (s, idx) in loader_chunks.iter().enumerate() {
+                    let step_seed = derive_seed(tcfg.seed, 1 << 40 | (first_step + s as u64));
+                    let batch = load_examples(train, idx, step_seed)
+                        .map(|ex| Batch::new(&ex, cfg.max_points, step_seed));
+                    let failed = batch.is_err();
+                    if tx.send(batch).is_err() || failed {
+                        break;
+                    }
                 }
+            });
+            for (s, idx) in chunks.iter().enumerate() {
+                let t = Instant::now();
+                let batch = rx
+                    .recv()
+                    .map_err(|_| CompletionError::Input("the batch loader stopped early".into()))??;
+                data_s += t.elapsed().as_secs_f64();
+                let step_seed = derive_seed(tcfg.seed, 1 << 40 | state.step);
+                let t = Instant::now();
+                let (next, r) = train_step(net, &mut optim, lr, cfg, &batch, step_seed, &ad);
+                step_s += t.elapsed().as_secs_f64();
+                net = next;
+                if let Some(sampler) = &mut state.sampler {
+                    for (&i, &l) in idx.iter().zip(&r.example_bce) {
+                        sampler.update(i, l);
+                    }
+                }
+                train_loss += r.loss;
+                state.step += 1;
+                progress(Progress { epoch, step: s + 1, steps, loss: r.loss });
             }
-            train_loss += r.loss;
-            state.step += 1;
-            progress(Progress { epoch, step: s + 1, steps, loss: r.loss });
-        }
+            Ok(net)
+        })?;
         let (val_loss, val_iou) = validate(&net.valid(), cfg, tcfg, val, device)?;
         if state.early_stop.step(epoch, val_loss) {
             let sha = store::save_module(&net.valid(), &out.join(WEIGHTS_FILE))?;
@@ -540,6 +575,8 @@ pub fn train(
             val_iou,
             lr,
             time_s: start.elapsed().as_secs_f64(),
+            data_s,
+            step_s,
         });
         state.epoch = epoch;
         early_stopped = state.early_stop.should_stop();

@@ -4,7 +4,8 @@ use std::path::Path;
 
 use burn::prelude::*;
 use rand::RngExt;
-use shapegrasp_completion::grid::{PoolPlan, TrilinearPlan};
+use shapegrasp_completion::grid::{PoolPlan, SparseConvPlan, TrilinearPlan, rows_to_grid};
+use shapegrasp_completion::layers::{conv3d, up_conv3d};
 use shapegrasp_completion::model::bce_with_logits;
 use shapegrasp_completion::train::{self, Batch, RunOptions, SamplerKind, TrainData};
 use shapegrasp_completion::{
@@ -163,13 +164,132 @@ fn scatter_mean_pools_per_cell() {
         TensorData::new(vec![1.0f32, 10.0, 3.0, 20.0, 5.0, 7.0, 9.0, 11.0], [4, 2]),
         &dev(),
     );
-    let rows = plan.mean(feats, plan.cell_tensor(&dev())).into_data().try_into_vec_as::<f32>().unwrap();
+    let compact = plan.mean(feats, plan.cell_tensor(&dev()));
+    assert_eq!(compact.dims(), [3, 2], "three occupied cells");
+    assert_eq!(plan.occupied, vec![0, 7, 9]);
+    let rows = plan.dense(compact).into_data().try_into_vec_as::<f32>().unwrap();
     assert_eq!(rows.len(), 2 * 8 * 2);
     assert_eq!(&rows[0..2], &[2.0, 15.0]); // cell (0,0,0) of example 0: mean of two points
     assert_eq!(&rows[7 * 2..8 * 2], &[5.0, 7.0]); // cell (1,1,1)
     assert_eq!(&rows[(8 + 1) * 2..(8 + 2) * 2], &[9.0, 11.0]); // example 1, cell (0,0,1)
     let nonzero = rows.iter().filter(|&&x| x != 0.0).count();
     assert_eq!(nonzero, 6, "every other cell is empty");
+}
+
+/// Values of a tensor and the gradients of `sum(y * probe)`.
+fn values_and_grads<const D: usize>(y: Tensor<D>, probe: &Tensor<D>) -> (Vec<f32>, burn::tensor::Gradients) {
+    let values = y.clone().into_data().try_into_vec_as::<f32>().unwrap();
+    (values, (y * probe.clone()).sum().backward())
+}
+
+fn grad_of<const D: usize>(t: &Tensor<D>, grads: &burn::tensor::Gradients) -> Vec<f32> {
+    t.grad(grads).expect("a gradient").into_data().try_into_vec_as::<f32>().unwrap()
+}
+
+fn assert_close(a: &[f32], b: &[f32], tol: f32, what: &str) {
+    assert_eq!(a.len(), b.len(), "{what}: lengths");
+    let scale = b.iter().fold(1f32, |m, x| m.max(x.abs()));
+    for (i, (x, y)) in a.iter().zip(b).enumerate() {
+        assert!((x - y).abs() <= tol * scale, "{what}[{i}]: {x} vs {y}");
+    }
+}
+
+#[test]
+fn sparse_convolution_equals_the_dense_one_in_value_and_gradient() {
+    let ad = dev().autodiff();
+    let mut r = rng::seeded(11);
+    let (b, g, ci, co) = (2, 8, 3, 4);
+    // Random points plus the grid's corners and faces, where the padding matters.
+    let mut pts: Vec<Vec3> = (0..60)
+        .map(|_| Vec3::new(r.random_range(-0.5..0.5), r.random_range(-0.5..0.5), r.random_range(-0.5..0.5)))
+        .collect();
+    pts.extend([Vec3::splat(-0.49), Vec3::splat(0.49), Vec3::new(0.49, -0.49, 0.0)]);
+    let batch: Vec<usize> = (0..pts.len()).map(|i| i % b).collect();
+    let pool = PoolPlan::new(&pts, &batch, b, g);
+    let n = pool.occupied.len();
+    for (k, s, p) in [(3, 2, 1), (3, 1, 1), (1, 1, 0), (2, 2, 0), (3, 2, 0)] {
+        let conv = conv3d(ci, co, k, s, p, &mut r, &ad);
+        let rows: Vec<f32> = (0..n * ci).map(|_| r.random_range(-1.0..1.0)).collect();
+        let rows = Tensor::<2>::from_data(TensorData::new(rows, [n, ci]), &ad).require_grad();
+        let sparse_plan = SparseConvPlan::new(&pool, b, g, k, s, p);
+        let sparse = sparse_plan.apply(&conv, rows.clone());
+        let dense = conv.forward(rows_to_grid(pool.dense(rows.clone()), b, g));
+        assert_eq!(sparse.dims(), dense.dims(), "k {k} s {s} p {p}");
+        let o = sparse_plan.out_resolution;
+        let probe: Vec<f32> = (0..b * co * o * o * o).map(|_| r.random_range(-1.0..1.0)).collect();
+        let probe = Tensor::<5>::from_data(TensorData::new(probe, [b, co, o, o, o]), &ad);
+        let w = conv.weight.val();
+        let (vs, gs) = values_and_grads(sparse, &probe);
+        let (vd, gd) = values_and_grads(dense, &probe);
+        assert_close(&vs, &vd, 1e-5, &format!("values, k {k} s {s} p {p}"));
+        let what = |x: &str| format!("{x} gradient, k {k} s {s} p {p}");
+        assert_close(&grad_of(&rows, &gs), &grad_of(&rows, &gd), 1e-5, &what("input"));
+        assert_close(&grad_of(&w, &gs), &grad_of(&w, &gd), 1e-5, &what("weight"));
+    }
+}
+
+#[test]
+fn upsampled_sampling_equals_sampling_the_upsampled_grid() {
+    let ad = dev().autodiff();
+    let mut r = rng::seeded(12);
+    let (b, h, ci, co) = (2, 4, 5, 3);
+    let up = up_conv3d(ci, co, &mut r, &ad);
+    let values: Vec<f32> = (0..b * ci * h * h * h).map(|_| r.random_range(-1.0..1.0)).collect();
+    let coarse = Tensor::<5>::from_data(TensorData::new(values, [b, ci, h, h, h]), &ad).require_grad();
+    // Queries inside, on cell centres, on the border and beyond it (clamped).
+    let mut pts: Vec<Vec3> = (0..300)
+        .map(|_| Vec3::new(r.random_range(-0.6..0.6), r.random_range(-0.6..0.6), r.random_range(-0.6..0.6)))
+        .collect();
+    pts.extend([Vec3::splat(0.5), Vec3::splat(-0.5), Vec3::new(1.0 / 16.0, 0.0, -1.0 / 16.0)]);
+    let batch: Vec<usize> = (0..pts.len()).map(|i| (i / 7) % b).collect();
+    let plan = TrilinearPlan::new(&pts, &batch, 2 * h);
+    let fused = plan.sample_upsampled(coarse.clone(), &up);
+    let reference = plan.sample(up.forward(coarse.clone()));
+    assert_eq!(fused.dims(), [pts.len(), co]);
+    let probe: Vec<f32> = (0..pts.len() * co).map(|_| r.random_range(-1.0..1.0)).collect();
+    let probe = Tensor::<2>::from_data(TensorData::new(probe, [pts.len(), co]), &ad);
+    let w = up.weight.val();
+    let (vf, gf) = values_and_grads(fused, &probe);
+    let (vr, gr) = values_and_grads(reference, &probe);
+    assert_close(&vf, &vr, 1e-5, "values");
+    assert_close(&grad_of(&coarse, &gf), &grad_of(&coarse, &gr), 1e-5, "gradient of the coarse grid");
+    assert_close(&grad_of(&w, &gf), &grad_of(&w, &gr), 1e-5, "gradient of the weight");
+}
+
+#[test]
+fn training_forward_equals_the_feature_grid_path() {
+    // decode_logits_from_latent (training) against decode_features + decode_logits (inference),
+    // and the parameter gradients of both.
+    let cfg = VqdifConfig::tiny();
+    let ad = dev().autodiff();
+    let net = Vqdif::new(&cfg, 5, &ad);
+    let batch = tiny_batch(2);
+    let logits = |fused: bool| {
+        let z = net.encode_continuous(&batch.points, &batch.point_batch, 2, &ad);
+        let q = net.quantize(z);
+        if fused {
+            net.decode_logits_from_latent(q.grid, &batch.queries, &batch.query_batch)
+        } else {
+            net.decode_logits(net.decode_features(q.grid), &batch.queries, &batch.query_batch)
+        }
+    };
+    let (a, b) = (logits(true), logits(false));
+    let va = a.clone().into_data().try_into_vec_as::<f32>().unwrap();
+    let vb = b.clone().into_data().try_into_vec_as::<f32>().unwrap();
+    assert_close(&va, &vb, 1e-5, "logits");
+    let grads = |l: Tensor<1>| {
+        let g = l.sum().backward();
+        net.param_grads(&g)
+            .into_iter()
+            .filter_map(|p| p.grad.map(|(norm, _)| (p.path, norm)))
+            .collect::<Vec<_>>()
+    };
+    let (ga, gb) = (grads(a), grads(b));
+    assert_eq!(ga.len(), gb.len());
+    for ((pa, na), (pb, nb)) in ga.iter().zip(&gb) {
+        assert_eq!(pa, pb);
+        assert!((na - nb).abs() <= 1e-4 * nb.max(1.0), "{pa}: gradient norm {na} vs {nb}");
+    }
 }
 
 #[test]
