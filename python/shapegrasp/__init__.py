@@ -72,6 +72,10 @@ class Pipeline:
             been trained for ``hand``).
         resolution: final resolution of the mesh extraction (at least 8; 64 as the CLI's
             ``grasp``, 32 is about 4x faster and coarser).
+        carve_margin: carve the space the depth image proves empty, and the space below the
+            table, out of the completion (and the mesh the grasps are verified on), this many
+            metres short of the observed surface (0.002: the CLI's ``complete``); None (default,
+            as ``grasp``): the network's completion as it is.
 
     Raises FileNotFoundError naming every place looked in when a model or hand is found
     nowhere, ValueError for a bad option or a malformed model file.
@@ -83,9 +87,14 @@ class Pipeline:
         completion: PathLike = None,
         model: PathLike = None,
         resolution: int = 64,
+        carve_margin: Optional[float] = None,
     ):
         self._native = _shapegrasp._Pipeline(
-            hand=_path(hand), completion=_path(completion), model=_path(model), resolution=resolution
+            hand=_path(hand),
+            completion=_path(completion),
+            model=_path(model),
+            resolution=resolution,
+            carve_margin=carve_margin,
         )
 
     @property

@@ -422,13 +422,14 @@ impl NativePipeline {
 impl NativePipeline {
     /// Loads the models and the hand (paths or names; None: the shipped defaults).
     #[new]
-    #[pyo3(signature = (hand=None, completion=None, model=None, resolution=64))]
+    #[pyo3(signature = (hand=None, completion=None, model=None, resolution=64, carve_margin=None))]
     fn new(
         py: Python<'_>,
         hand: Option<PathBuf>,
         completion: Option<PathBuf>,
         model: Option<PathBuf>,
         resolution: i64,
+        carve_margin: Option<f32>,
     ) -> PyResult<Self> {
         let options = PipelineOptions {
             models: ModelPaths {
@@ -437,6 +438,7 @@ impl NativePipeline {
                 hand: optional_path(hand),
             },
             resolution: count("resolution", resolution)?,
+            carve_margin,
             ..PipelineOptions::default()
         };
         let pipeline = compute(py, move || GraspPipeline::new(options))?;

@@ -157,3 +157,17 @@ def test_a_known_mass_sets_the_grip(pipeline, scene):
     assert all(g.squeeze == pytest.approx(0.1) for g in light)
     with pytest.raises(ValueError, match="mass"):
         pipeline.grasp(scene.depth, scene.camera, n=50, top=2, verify=False, mass=-1.0)
+
+
+def test_carving_empties_seen_free_space_and_bad_margins_are_refused(pipeline, scene):
+    plain = pipeline.complete(scene.depth, scene.camera, grid_resolution=24)
+    carved = shapegrasp.Pipeline(resolution=32, carve_margin=0.002).complete(
+        scene.depth, scene.camera, grid_resolution=24
+    )
+    # Carving only ever removes occupancy, and here it removes some (the network's completion
+    # reaches into space the camera sees as empty).
+    assert np.all(carved.occupancy <= plain.occupancy + 1e-6)
+    assert (carved.occupancy > 0.5).sum() < (plain.occupancy > 0.5).sum()
+    for bad in (-0.01, float("nan"), 5.0):
+        with pytest.raises(ValueError, match="carve margin"):
+            shapegrasp.Pipeline(resolution=32, carve_margin=bad)

@@ -17,6 +17,37 @@ pub struct HandArgs {
     pub hand: Option<PathBuf>,
 }
 
+/// Carving the space the depth image proves empty out of the completion.
+#[derive(Args, Debug, Clone)]
+pub struct CarveArgs {
+    /// Carve the space the depth image proves empty (in front of the nearest reading of the
+    /// 3x3 pixels each point projects to), and the space below the table, out of the completion,
+    /// this many metres short of the observed surface.
+    #[arg(long, default_value_t = shapegrasp::DEFAULT_CARVE_MARGIN, value_parser = non_negative, value_name = "M")]
+    pub carve_margin: f32,
+    /// The network's completion as it is, nothing carved (overrides --carve-margin).
+    #[arg(long)]
+    pub no_carve: bool,
+}
+
+impl CarveArgs {
+    /// The margin, `None` with `--no-carve`.
+    pub fn margin(&self) -> Option<f32> {
+        (!self.no_carve).then_some(self.carve_margin)
+    }
+}
+
+/// Carving the seen free space out of the completion the grasps are planned on (off by default:
+/// it made better completions, not grasps that lift more often; docs/RESULTS.md, session 15).
+#[derive(Args, Debug, Clone)]
+pub struct GraspCarveArgs {
+    /// Carve the space the depth image proves empty, and the space below the table, out of the
+    /// completed mesh the grasps are closed and verified on, this many metres short of the
+    /// observed surface (`complete` uses 0.002 by default); default: not carved.
+    #[arg(long, value_parser = non_negative, value_name = "M")]
+    pub carve_margin: Option<f32>,
+}
+
 /// Sharding of a long job over processes, and its failure policy.
 #[derive(Args, Debug, Clone)]
 pub struct ShardArgs {

@@ -3,6 +3,7 @@
 //! nowhere names every place looked; SHAPEGRASP_HOME comes before the built-in copies. Also the
 //! flag checks and the no-partial-output rule of `grasp`.
 
+use shapegrasp_geometry::io::npy::read_npy;
 use std::path::Path;
 use std::process::{Command, Output};
 
@@ -40,6 +41,15 @@ fn demo_complete_grasp_and_plan_run_from_an_empty_folder() {
     let stdout = ok(shapegrasp(d).arg("complete").args(view).args(["--resolution", "32", "--out", "c"]));
     assert!(stdout.contains("depth -> mesh"), "{stdout}");
     assert!(d.join("c/mesh.ply").is_file() && d.join("c/occupancy.npy").is_file());
+    // Carving (the default) only removes occupancy from the network's completion (--no-carve).
+    let flags = ["--resolution", "32", "--grid-resolution", "24"];
+    ok(shapegrasp(d).arg("complete").args(view).args(flags).args(["--out", "carved"]));
+    ok(shapegrasp(d).arg("complete").args(view).args(flags).args(["--no-carve", "--out", "plain"]));
+    let grid = |f: &str| read_npy(&d.join(f)).unwrap().to_f32(f).unwrap();
+    let (carved, plain) = (grid("carved/occupancy.npy"), grid("plain/occupancy.npy"));
+    assert!(carved.iter().zip(&plain).all(|(c, p)| c <= &(p + 1e-6)));
+    let occupied = |g: &[f32]| g.iter().filter(|&&p| p > 0.5).count();
+    assert!(occupied(&carved) < occupied(&plain), "{} vs {}", occupied(&carved), occupied(&plain));
     let grasp = ["--n", "60", "--top", "3", "--resolution", "32", "--verify", "--out", "g.json"];
     ok(shapegrasp(d).arg("grasp").args(view).args(grasp).args(["--mesh-out", "m.ply"]));
     let g: serde_json::Value =
@@ -96,6 +106,8 @@ fn unusable_flags_are_refused_in_one_line() {
         (vec!["plan", "--mesh", "m.ply", "--out", "p.json", "--mu=-1"], "--mu"),
         ([&["complete"][..], &view, &["--threshold", "2"]].concat(), "--threshold"),
         ([&["complete"][..], &view, &["--resolution", "1"]].concat(), "--resolution"),
+        ([&["complete"][..], &view, &["--carve-margin=-0.01"]].concat(), "--carve-margin"),
+        ([&["grasp"][..], &view, &["--carve-margin", "nan"]].concat(), "--carve-margin"),
         ([&["grasp"][..], &view, &["--n", "0"]].concat(), "--n"),
     ] {
         let o = shapegrasp(d).args(&args).output().unwrap();

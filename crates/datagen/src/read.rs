@@ -71,8 +71,12 @@ impl std::str::FromStr for InputDepth {
     }
 }
 
-/// The segmented object cloud of one view, in the world frame (metres).
-pub fn view_cloud(object_dir: &Path, view: usize, input: InputDepth) -> Result<Vec<Vec3>> {
+/// The depth image of one view as the network sees it (`input`), its camera and the image's file.
+pub fn view_depth(
+    object_dir: &Path,
+    view: usize,
+    input: InputDepth,
+) -> Result<(DepthImage, Camera, PathBuf)> {
     let vdir = view_dir(object_dir, view);
     let camera = Camera::load(&vdir.join("camera.json"))?;
     let (path, depth) = match input {
@@ -88,6 +92,12 @@ pub fn view_cloud(object_dir: &Path, view: usize, input: InputDepth) -> Result<V
             (p, basic(&clean, &KinectConfig::default(), seed))
         }
     };
+    Ok((depth, camera, path))
+}
+
+/// The segmented object cloud of one view, in the world frame (metres).
+pub fn view_cloud(object_dir: &Path, view: usize, input: InputDepth) -> Result<Vec<Vec3>> {
+    let (depth, camera, path) = view_depth(object_dir, view, input)?;
     let mut cloud = backproject(&depth, &camera, &path.display().to_string())?;
     cloud.transform(&camera.world_from_camera);
     // RANSAC seed fixed per view: the same view always gives the same cloud.

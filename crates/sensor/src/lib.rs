@@ -11,6 +11,7 @@
 //! - [`views`]: random camera poses on the upper hemisphere around an object;
 //! - [`kinect`]: the Kinect v1 structured-light simulation (as Blensor models it) and the
 //!   `basic` noise model;
+//! - [`freespace`]: the space a depth image proves empty (a completion must leave it empty);
 //! - [`cloud`]: depth image -> world-frame point cloud -> table removal (RANSAC), bottom
 //!   recovery, object cluster, outlier removal.
 //!
@@ -21,6 +22,7 @@ pub mod camera;
 pub mod cloud;
 pub mod depth;
 pub mod error;
+pub mod freespace;
 pub mod kinect;
 pub mod render;
 pub mod views;
@@ -28,3 +30,4 @@ pub mod views;
 pub use camera::Camera;
 pub use depth::DepthImage;
 pub use error::{Result, SensorError};
+pub use freespace::FreeSpace;

@@ -553,8 +553,9 @@ fn grasp_job(
     // from a failure later in the pipeline.
     let t = Instant::now();
     let (cloud, table_z) = object_cloud(&depth, camera, opts.seed)?;
+    let free = carving(&depth, camera, table_z, opts)?;
     let cloud_s = t.elapsed().as_secs_f64();
-    let mut run = pipeline.grasp_cloud_with(cloud, table_z, opts).map_err(pipeline_error)?;
+    let mut run = pipeline.grasp_cloud_in(cloud, table_z, free, opts).map_err(pipeline_error)?;
     run.timings.cloud_s = cloud_s;
     run.timings.model_load_s = None; // loaded once at start, not per request
     run.grasps.timings = Some(run.timings.to_map());
@@ -564,6 +565,18 @@ fn grasp_job(
     let mut timings = stage_timings(&run.timings);
     timings.push(("decode_s".into(), decode_s));
     Ok(Done { content_type: None, body, headers: Vec::new(), timings })
+}
+
+/// The free space of the request's depth image that the server's options carve out of the
+/// completion (`None` when carving is off).
+fn carving(
+    depth: &DepthImage,
+    camera: &Camera,
+    table_z: Option<f32>,
+    opts: &PipelineOptions,
+) -> Result<Option<shapegrasp::sensor::FreeSpace>, ApiError> {
+    let co = shapegrasp::CompleteOptions { carve_margin: opts.carve_margin, ..Default::default() };
+    co.free_space(depth, camera, table_z, "depth").map_err(pipeline_error)
 }
 
 fn stage_timings(t: &Timings) -> Vec<(String, f64)> {
@@ -594,11 +607,16 @@ async fn complete_inner(state: &AppState, id: &str, req: Request<Body>) -> Resul
         let depth = decode_depth(&depth, &camera, limits.max_pixels)?;
         let decode_s = t.elapsed().as_secs_f64();
         let t = Instant::now();
-        let (cloud, _) = object_cloud(&depth, &camera, opts.seed)?;
+        let (cloud, table_z) = object_cloud(&depth, &camera, opts.seed)?;
+        let free = carving(&depth, &camera, table_z, &opts)?;
         let cloud_s = t.elapsed().as_secs_f64();
         let points = cloud.len();
-        let co = shapegrasp::CompleteOptions { resolution: opts.resolution, threshold: 0.5 };
-        let c = shapegrasp::complete::complete_cloud(pipeline.completion_model(), cloud, &co)
+        let co = shapegrasp::CompleteOptions {
+            resolution: opts.resolution,
+            carve_margin: opts.carve_margin,
+            ..Default::default()
+        };
+        let c = shapegrasp::complete::complete_cloud_in(pipeline.completion_model(), cloud, free, &co)
             .map_err(pipeline_error)?;
         if c.is_empty() {
             fail!(Code::Unprocessable, "the completed mesh is empty (no occupancy probability above 0.5)");

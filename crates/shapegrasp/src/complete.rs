@@ -14,7 +14,7 @@ use shapegrasp_sensor::cloud::{SegmentConfig, backproject, segment_object};
 use shapegrasp_sensor::kinect::{KinectConfig, SensorMode, simulate};
 use shapegrasp_sensor::render::{RenderOptions, Scene, render};
 use shapegrasp_sensor::views::resting_pose;
-use shapegrasp_sensor::{Camera, DepthImage};
+use shapegrasp_sensor::{Camera, DepthImage, FreeSpace};
 
 use crate::error::{Context, Error, Result, bail};
 
@@ -52,6 +52,25 @@ pub struct Encoded {
     pub latent: Latent,
     /// Time of encoder + quantiser + feature decoder (s).
     pub encode_s: f64,
+    /// The space the depth image proves empty (and the space below the table), carved out of
+    /// the completion by [`Encoded::probabilities`]; `None`: nothing carved.
+    pub free: Option<FreeSpace>,
+}
+
+impl Encoded {
+    /// Occupancy probabilities of points in the normalised frame: the network's, and 0 where
+    /// [`Encoded::free`] proves the space empty.
+    pub fn probabilities(&self, model: &CompletionModel, local: &[Vec3]) -> Result<Vec<f32>> {
+        let mut p = model.decode(&self.latent, local)?;
+        if let Some(free) = &self.free {
+            for (pi, &q) in p.iter_mut().zip(local) {
+                if free.is_free(self.norm.invert(q)) {
+                    *pi = 0.0;
+                }
+            }
+        }
+        Ok(p)
+    }
 }
 
 /// A completed object.
@@ -88,11 +107,15 @@ pub struct CompleteOptions {
     pub resolution: usize,
     /// Occupancy probability of the surface, in (0, 1).
     pub threshold: f32,
+    /// Carve the space the depth image proves empty, and the space below the table, out of the
+    /// completion, this many metres short of the observed surface ([`FreeSpace`]); `None`: the
+    /// network's completion as it is.
+    pub carve_margin: Option<f32>,
 }
 
 impl Default for CompleteOptions {
     fn default() -> Self {
-        Self { resolution: 128, threshold: 0.5 }
+        Self { resolution: 128, threshold: 0.5, carve_margin: None }
     }
 }
 
@@ -103,7 +126,25 @@ impl CompleteOptions {
         if !(self.threshold > 0.0 && self.threshold < 1.0) {
             bail!("threshold {} is not a probability strictly between 0 and 1", self.threshold);
         }
+        if let Some(m) = self.carve_margin
+            && !(m.is_finite() && (0.0..=1.0).contains(&m))
+        {
+            bail!("carve margin {m} m is not a length between 0 and 1 m");
+        }
         Ok(())
+    }
+
+    /// The free space of a view to carve with these options: `None` without
+    /// [`CompleteOptions::carve_margin`]. `name` names the view in errors.
+    pub fn free_space(
+        &self,
+        depth: &DepthImage,
+        camera: &Camera,
+        table_z: Option<f32>,
+        name: &str,
+    ) -> Result<Option<FreeSpace>> {
+        let Some(margin) = self.carve_margin else { return Ok(None) };
+        Ok(Some(FreeSpace::new(depth, camera, margin, name)?.with_table(table_z)))
     }
 }
 
@@ -158,7 +199,7 @@ pub fn encode_cloud(model: &CompletionModel, cloud: Vec<Vec3>) -> Result<Encoded
     let local: Vec<Vec3> = cloud.iter().map(|&p| norm.apply(p)).collect();
     let t = Instant::now();
     let latent = model.encode(&local)?;
-    Ok(Encoded { cloud, norm, latent, encode_s: t.elapsed().as_secs_f64() })
+    Ok(Encoded { cloud, norm, latent, encode_s: t.elapsed().as_secs_f64(), free: None })
 }
 
 /// Completes a world-frame object cloud: normalise, encode, extract the mesh in the unit cube of
@@ -169,8 +210,48 @@ pub fn complete_cloud(
     cloud: Vec<Vec3>,
     opts: &CompleteOptions,
 ) -> Result<Completion> {
+    complete_cloud_in(model, cloud, None, opts)
+}
+
+/// As [`complete_cloud`], with the free space of the view carved out of the completion
+/// ([`Encoded::probabilities`]); `free` `None` carves nothing.
+pub fn complete_cloud_in(
+    model: &CompletionModel,
+    cloud: Vec<Vec3>,
+    free: Option<FreeSpace>,
+    opts: &CompleteOptions,
+) -> Result<Completion> {
     opts.validate()?;
-    let encoded = encode_cloud(model, cloud)?;
+    let mut encoded = encode_cloud(model, cloud)?;
+    let t = Instant::now();
+    let carving = free.is_some();
+    encoded.free = free.map(|mut f| {
+        // Not closer to the seen surface than one extraction cell: the iso-surface cannot be
+        // placed more finely, and a thin object (a lid, a plate) would otherwise lose the one
+        // cell of occupancy its completion has behind the seen surface.
+        f.widen_margin(1.0 / opts.resolution as f32 / encoded.norm.scale);
+        f
+    });
+    let (mut mesh, mut evaluations) = extract(model, &encoded, opts)?;
+    if carving && mesh.faces.is_empty() {
+        // Carving removed everything: the network's completion does not reach behind the seen
+        // surface at all, and the seen surface alone is no solid. The network's completion as
+        // it is is the better answer (said, not silent).
+        tracing::warn!(
+            "carving the seen free space emptied the completion; using the network's completion as it is"
+        );
+        encoded.free = None;
+        (mesh, evaluations) = extract(model, &encoded, opts)?;
+    }
+    let world_from_norm: Mat4 = encoded.norm.matrix().inverse();
+    mesh.transform(&world_from_norm);
+    Ok(Completion { encoded, mesh, evaluations, mesh_s: t.elapsed().as_secs_f64() })
+}
+
+/// The iso-surface of [`Encoded::probabilities`] in the unit cube of the normalised frame
+/// (MISE), and the decoder evaluations it took. A decoder failure is an error, not an empty
+/// region of the mesh.
+fn extract(model: &CompletionModel, encoded: &Encoded, opts: &CompleteOptions) -> Result<(Mesh, usize)> {
     let t = Instant::now();
     let (r0, steps) = mise_levels(opts.resolution)?;
     let cube = Aabb { min: Vec3::splat(-0.5), max: Vec3::splat(0.5) };
@@ -184,10 +265,10 @@ pub fn complete_cloud(
                 return vec![0.0; pts.len()];
             }
             let t = Instant::now();
-            let p = match model.decode(&encoded.latent, pts) {
+            let p = match encoded.probabilities(model, pts) {
                 Ok(p) => p,
                 Err(e) => {
-                    *failure.borrow_mut() = Some(e.into());
+                    *failure.borrow_mut() = Some(e);
                     vec![0.0; pts.len()]
                 }
             };
@@ -202,16 +283,14 @@ pub fn complete_cloud(
     if let Some(e) = failure.into_inner() {
         return Err(e).context("decoding the completion");
     }
-    let (mut mesh, stats) = extracted?;
+    let (mesh, stats) = extracted?;
     tracing::debug!(
         evaluations = stats.evaluations,
         decode_s = decode_s.get(),
         extract_s = t.elapsed().as_secs_f64(),
         "mesh extraction"
     );
-    let world_from_norm: Mat4 = encoded.norm.matrix().inverse();
-    mesh.transform(&world_from_norm);
-    Ok(Completion { encoded, mesh, evaluations: stats.evaluations, mesh_s: t.elapsed().as_secs_f64() })
+    Ok((mesh, stats.evaluations))
 }
 
 /// Probabilities on a dense `r^3` grid over the unit cube of the normalised frame (cell centres,
@@ -229,7 +308,7 @@ pub fn dense_grid(model: &CompletionModel, c: &Encoded, r: usize) -> Result<(Vec
             }
         }
     }
-    let probs = model.decode(&c.latent, &pts)?;
+    let probs = c.probabilities(model, &pts)?;
     let bounds = Aabb { min: c.norm.invert(Vec3::splat(-0.5)), max: c.norm.invert(Vec3::splat(0.5)) };
     Ok((probs, bounds))
 }
@@ -326,6 +405,66 @@ pub fn simulate_on_table(
 mod tests {
     use super::*;
 
+    /// Carving removes what the completion puts into the space the camera sees as empty, and
+    /// keeps the object: recall against the true mesh stays, precision does not drop.
+    #[test]
+    fn carving_empties_the_seen_free_space_and_keeps_the_object() {
+        let model = crate::assets::load_completion(None).unwrap();
+        for category in ["mug", "bowl", "box"] {
+            let s = crate::demo::scene(category, 3).unwrap();
+            let (cloud, table_z) = object_cloud(&s.depth, &s.camera, "scene", 0).unwrap();
+            let plain_opts = CompleteOptions { resolution: 64, ..Default::default() };
+            let opts = CompleteOptions { carve_margin: Some(0.002), ..plain_opts };
+            let free = opts.free_space(&s.depth, &s.camera, table_z, "scene").unwrap();
+            let plain = complete_cloud(&model, cloud.clone(), &plain_opts).unwrap();
+            let carved = complete_cloud_in(&model, cloud, free, &opts).unwrap();
+            // A vertex of the carved surface lies within one extraction cell of a non-free
+            // sample: judged with the margin plus a cell (1/64 of the normalised cube).
+            let cell = 1.0 / 64.0 / plain.encoded.norm.scale;
+            let strict =
+                FreeSpace::new(&s.depth, &s.camera, 0.002 + cell, "scene").unwrap().with_table(table_z);
+            let inside_free = |m: &Mesh| m.vertices.iter().filter(|&&v| strict.is_free(v)).count();
+            let (p, c) = (inside_free(&plain.mesh), inside_free(&carved.mesh));
+            // Not zero: a vertex sits between a carved and a kept sample, and at silhouettes the
+            // nearest reading jumps between neighbouring pixels (measured: 368 -> 31, 407 -> 38,
+            // 761 -> 56 of ~15-24k vertices).
+            assert!(p >= 100, "{category}: the plain completion hardly enters the seen free space ({p})");
+            assert!(c * 5 < p, "{category}: {c} carved vertices in free space (plain: {p})");
+            assert!(!carved.is_empty(), "{category}: carving removed everything");
+            let eval = shapegrasp_geometry::metrics::ShapeEvalOptions {
+                n_points: 5_000,
+                n_volume: 50_000,
+                ..Default::default()
+            };
+            let score = |m: &Mesh| shapegrasp_geometry::metrics::evaluate_shape(m, &s.truth, &eval).unwrap();
+            let (sp, sc) = (score(&plain.mesh), score(&carved.mesh));
+            assert!(sc.recall >= sp.recall - 0.01, "{category}: recall {} -> {}", sp.recall, sc.recall);
+            assert!(
+                sc.precision >= sp.precision - 0.005,
+                "{category}: precision {} -> {}",
+                sp.precision,
+                sc.precision
+            );
+        }
+    }
+
+    /// A free space that carves everything (an image reading 10 m everywhere) falls back to the
+    /// network's completion instead of an empty mesh.
+    #[test]
+    fn carving_that_empties_the_completion_falls_back_to_the_network() {
+        let model = crate::assets::load_completion(None).unwrap();
+        let s = crate::demo::scene("can", 1).unwrap();
+        let (cloud, table_z) = object_cloud(&s.depth, &s.camera, "scene", 0).unwrap();
+        let mut far = s.depth.clone();
+        far.data.iter_mut().for_each(|d| *d = 10.0);
+        let opts = CompleteOptions { resolution: 32, carve_margin: Some(0.0), ..Default::default() };
+        let free = opts.free_space(&far, &s.camera, table_z, "far").unwrap();
+        let c = complete_cloud_in(&model, cloud.clone(), free, &opts).unwrap();
+        let plain = complete_cloud(&model, cloud, &opts).unwrap();
+        assert!(!c.is_empty() && c.encoded.free.is_none());
+        assert_eq!(c.mesh.faces.len(), plain.mesh.faces.len());
+    }
+
     #[test]
     fn mise_levels_reach_the_resolution() {
         assert_eq!(mise_levels(128).unwrap(), (16, 3));
@@ -339,9 +478,14 @@ mod tests {
 
     #[test]
     fn options_refuse_what_is_not_a_probability() {
-        assert!(CompleteOptions { resolution: 64, threshold: 2.0 }.validate().is_err());
-        assert!(CompleteOptions { resolution: 64, threshold: f32::NAN }.validate().is_err());
-        assert!(CompleteOptions { resolution: 1, threshold: 0.5 }.validate().is_err());
+        let o = |resolution, threshold, carve_margin| CompleteOptions { resolution, threshold, carve_margin };
+        assert!(o(64, 2.0, None).validate().is_err());
+        assert!(o(64, f32::NAN, None).validate().is_err());
+        assert!(o(1, 0.5, None).validate().is_err());
+        assert!(o(64, 0.5, Some(0.01)).validate().is_ok());
+        for m in [-0.01, f32::NAN, f32::INFINITY, 2.0] {
+            assert!(o(64, 0.5, Some(m)).validate().is_err(), "{m}");
+        }
         assert!(CompleteOptions::default().validate().is_ok());
     }
 }

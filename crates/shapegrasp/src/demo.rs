@@ -317,6 +317,7 @@ pub fn run(o: &DemoOptions) -> Result<Demo> {
         sim_check: 0,
         mass: None,
         resolution,
+        carve_margin: None,
         seed: o.seed,
     };
     let pipeline = GraspPipeline::new(opts)?;

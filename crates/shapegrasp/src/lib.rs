@@ -48,7 +48,7 @@ pub mod train;
 
 pub use complete::{CompleteOptions, Completion, View};
 pub use error::{Error, Result};
-pub use pipeline::{GraspPipeline, GraspRun, ModelPaths, PipelineOptions, Timings};
+pub use pipeline::{DEFAULT_CARVE_MARGIN, GraspPipeline, GraspRun, ModelPaths, PipelineOptions, Timings};
 
 pub use shapegrasp_completion as completion;
 pub use shapegrasp_datagen as datagen;

@@ -12,7 +12,7 @@ use shapegrasp_hand::Hand;
 use shapegrasp_planner::format::{GraspFile, GraspRecord};
 use shapegrasp_planner::plan::RobustnessParams;
 use shapegrasp_planner::verify::{Candidate, Verified, screen, screening_planner, verify_on};
-use shapegrasp_sensor::{Camera, DepthImage};
+use shapegrasp_sensor::{Camera, DepthImage, FreeSpace};
 use shapegrasp_sim::SimParams;
 
 use crate::assets;
@@ -38,6 +38,10 @@ pub struct ModelPaths {
     pub hand: Option<PathBuf>,
 }
 
+/// The margin of carving the seen free space out of a completion that the `complete` and
+/// `eval completion` commands use by default (metres; docs/RESULTS.md, session 15).
+pub const DEFAULT_CARVE_MARGIN: f32 = 0.002;
+
 /// Options of a [`GraspPipeline`].
 #[derive(Clone, Debug)]
 pub struct PipelineOptions {
@@ -45,6 +49,17 @@ pub struct PipelineOptions {
     pub models: ModelPaths,
     /// Final resolution of the mesh extraction (at least 8).
     pub resolution: usize,
+    /// Carve the space the depth image proves empty, and the space below the table, out of the
+    /// completed mesh the grasps are closed and verified on (and that [`GraspPipeline::complete`]
+    /// returns), this many metres short of the observed surface
+    /// ([`CompleteOptions::carve_margin`]; [`DEFAULT_CARVE_MARGIN`] is the `complete` command's
+    /// default). Default `None`: the network's completion as it is, because carving made better
+    /// completions (YCB IoU 43.1 -> 46.7 %) but not grasps that lift more often (58 one-turn
+    /// YCB scenes: network 46.6 -> 44.8 %, `--verify --pool 50` 67.2 -> 63.8 %; within the
+    /// noise, not better; docs/RESULTS.md, session 15). Needs the depth image: a run from a
+    /// cloud alone ([`GraspPipeline::grasp_cloud`]) carves nothing. The grasp network's input
+    /// grid is never carved (it was trained on the network's completion).
+    pub carve_margin: Option<f32>,
     /// Hand poses sampled from stage 1 (at least 1).
     pub n: usize,
     /// Grasps kept (best predicted quality first; at least 1).
@@ -85,6 +100,7 @@ impl Default for PipelineOptions {
         Self {
             models: ModelPaths::default(),
             resolution: 64,
+            carve_margin: None,
             n: 1000,
             top: 100,
             verify: false,
@@ -101,6 +117,12 @@ impl PipelineOptions {
     /// Checks the values; the message names the option.
     pub fn validate(&self) -> Result<()> {
         complete::mise_levels(self.resolution)?;
+        CompleteOptions {
+            resolution: self.resolution,
+            carve_margin: self.carve_margin,
+            ..Default::default()
+        }
+        .validate()?;
         if self.n == 0 {
             bail!("n = 0: at least one pose must be sampled");
         }
@@ -293,9 +315,12 @@ impl GraspPipeline {
     pub fn complete_view(&self, view: &View) -> Result<(Completion, Timings)> {
         self.options.validate()?;
         let t = Instant::now();
-        let (cloud, _) = complete::object_cloud(&view.depth, &view.camera, &view.name, self.options.seed)?;
+        let (cloud, table_z) =
+            complete::object_cloud(&view.depth, &view.camera, &view.name, self.options.seed)?;
+        let opts = self.complete_options(&self.options);
+        let free = opts.free_space(&view.depth, &view.camera, table_z, &view.name)?;
         let cloud_s = t.elapsed().as_secs_f64();
-        let c = complete::complete_cloud(&self.completion, cloud, &self.complete_options())?;
+        let c = complete::complete_cloud_in(&self.completion, cloud, free, &opts)?;
         let timings = Timings {
             model_load_s: self.load_s,
             cloud_s,
@@ -306,8 +331,8 @@ impl GraspPipeline {
         Ok((c, timings))
     }
 
-    fn complete_options(&self) -> CompleteOptions {
-        CompleteOptions { resolution: self.options.resolution, threshold: 0.5 }
+    fn complete_options(&self, opts: &PipelineOptions) -> CompleteOptions {
+        CompleteOptions { resolution: opts.resolution, carve_margin: opts.carve_margin, ..Default::default() }
     }
 
     /// Depth image -> cloud -> completion -> grid -> stage 1 -> stage 2 -> ranked grasps
@@ -322,8 +347,14 @@ impl GraspPipeline {
         let t = Instant::now();
         let (cloud, table_z) =
             complete::object_cloud(&view.depth, &view.camera, &view.name, self.options.seed)?;
+        let free = self.complete_options(&self.options).free_space(
+            &view.depth,
+            &view.camera,
+            table_z,
+            &view.name,
+        )?;
         let cloud_s = t.elapsed().as_secs_f64();
-        let mut run = self.grasp_cloud(cloud, table_z)?;
+        let mut run = self.grasp_cloud_in(cloud, table_z, free, &self.options)?;
         run.timings.cloud_s = cloud_s;
         run.grasps.timings = Some(run.timings.to_map());
         Ok(run)
@@ -342,11 +373,24 @@ impl GraspPipeline {
         table_z: Option<f32>,
         opts: &PipelineOptions,
     ) -> Result<GraspRun> {
+        self.grasp_cloud_in(cloud, table_z, None, opts)
+    }
+
+    /// As [`GraspPipeline::grasp_cloud_with`], with the free space of the view the cloud came
+    /// from carved out of the completed mesh (`None`: nothing carved; see
+    /// [`PipelineOptions::carve_margin`] and [`CompleteOptions::free_space`]).
+    pub fn grasp_cloud_in(
+        &self,
+        cloud: Vec<Vec3>,
+        table_z: Option<f32>,
+        free: Option<FreeSpace>,
+        opts: &PipelineOptions,
+    ) -> Result<GraspRun> {
         opts.validate()?;
         let hand = &self.hand;
-        let complete_options = CompleteOptions { resolution: opts.resolution, threshold: 0.5 };
+        let complete_options = self.complete_options(opts);
         let known = self.predictor.meta().postures.as_deref();
-        let c = complete::complete_cloud(&self.completion, cloud, &complete_options)?;
+        let c = complete::complete_cloud_in(&self.completion, cloud, free, &complete_options)?;
         let mut timings = Timings {
             model_load_s: self.load_s,
             encode_s: c.encoded.encode_s,

@@ -6,14 +6,14 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::Args;
 use shapegrasp::assets;
-use shapegrasp::complete::{CompleteOptions, View, complete_cloud, object_cloud, write_outputs};
+use shapegrasp::complete::{CompleteOptions, View, complete_cloud_in, object_cloud, write_outputs};
 use shapegrasp::completion::TrainConfig;
 use shapegrasp::eval::completion::{CompletionEvalOptions, evaluate};
 use shapegrasp::eval::{CaseOptions, CaseSource};
 use shapegrasp::geometry::metrics::ShapeEvalOptions;
 use shapegrasp::train::{CompletionTrainOptions, Variant, train_completion};
 
-use crate::args::{positive, probability, resolution};
+use crate::args::{CarveArgs, positive, probability, resolution};
 use crate::util;
 
 /// Arguments of `train completion`.
@@ -151,6 +151,8 @@ pub struct CompleteArgs {
     /// and Chamfer (0.604 vs 0.605 x10) at 4x the time (docs/RESULTS.md).
     #[arg(long, default_value_t = 64, value_parser = resolution)]
     resolution: usize,
+    #[command(flatten)]
+    carve: CarveArgs,
     /// Resolution of the dense probability grid written to occupancy.npy (1 to 256).
     #[arg(long, default_value_t = 32)]
     grid_resolution: usize,
@@ -177,10 +179,12 @@ pub fn run_complete(a: CompleteArgs) -> Result<()> {
     let load_s = t0.elapsed().as_secs_f64();
     let t = Instant::now();
     let view = View::load(&a.depth, &a.camera)?;
-    let (cloud, _) = object_cloud(&view.depth, &view.camera, &view.name, a.seed)?;
+    let (cloud, table_z) = object_cloud(&view.depth, &view.camera, &view.name, a.seed)?;
+    let opts =
+        CompleteOptions { resolution: a.resolution, threshold: a.threshold, carve_margin: a.carve.margin() };
+    let free = opts.free_space(&view.depth, &view.camera, table_z, &view.name)?;
     let cloud_s = t.elapsed().as_secs_f64();
-    let opts = CompleteOptions { resolution: a.resolution, threshold: a.threshold };
-    let c = complete_cloud(&model, cloud, &opts)?;
+    let c = complete_cloud_in(&model, cloud, free, &opts)?;
     let total = cloud_s + c.encoded.encode_s + c.mesh_s;
     let mut distinct = c.encoded.latent.codes.clone();
     distinct.sort_unstable();
@@ -279,6 +283,11 @@ pub struct EvalCompletionArgs {
     /// the table), which is scored on the same views by default.
     #[arg(long)]
     no_baseline: bool,
+    /// Occupancy probability of the surface.
+    #[arg(long, default_value_t = 0.5, value_parser = probability)]
+    threshold: f32,
+    #[command(flatten)]
+    carve: CarveArgs,
 }
 
 /// Runs `eval completion`.
@@ -288,7 +297,11 @@ pub fn run_eval(a: EvalCompletionArgs) -> Result<()> {
     let model = assets::load_completion_as(a.model.as_deref(), "model")?;
     let o = CompletionEvalOptions {
         cases: a.cases.options(a.views, a.seed),
-        complete: CompleteOptions { resolution: a.resolution, ..Default::default() },
+        complete: CompleteOptions {
+            resolution: a.resolution,
+            threshold: a.threshold,
+            carve_margin: a.carve.margin(),
+        },
         metrics: ShapeEvalOptions {
             n_points: a.n_points,
             n_volume: a.n_volume,

@@ -11,7 +11,7 @@ use shapegrasp::grasp_net::Stage;
 use shapegrasp::train::{GraspTrainOverrides, grasp_train_config, train_grasp};
 use shapegrasp::{GraspPipeline, ModelPaths, PipelineOptions, View};
 
-use crate::args::{HandArgs, KeepGoing, job_policy, positive, resolution};
+use crate::args::{GraspCarveArgs, HandArgs, KeepGoing, job_policy, positive, resolution};
 use crate::cmd::completion::{CaseArgs, skipped_policy};
 use crate::cmd::eval_sim::{SimObjects, System};
 use crate::cmd::sim::SimFlags;
@@ -184,6 +184,8 @@ pub struct GraspArgs {
     /// Mesh extraction resolution.
     #[arg(long, default_value_t = 64, value_parser = resolution)]
     resolution: usize,
+    #[command(flatten)]
+    carve: GraspCarveArgs,
     /// Seed of pose sampling and table RANSAC.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -219,6 +221,7 @@ pub fn run_grasp(a: GraspArgs) -> Result<()> {
         sim_check: a.sim_check,
         mass: a.mass,
         resolution: a.resolution,
+        carve_margin: a.carve.carve_margin,
         seed: a.seed,
     })?;
     let view = View::load(&a.depth, &a.camera)?;
@@ -285,6 +288,9 @@ pub struct EvalGraspArgs {
     /// Mesh extraction resolution of the completion.
     #[arg(long, default_value_t = 64, value_parser = resolution)]
     resolution: usize,
+    /// With --sim: the network systems' carving of the seen free space (as `grasp`).
+    #[command(flatten)]
+    carve: GraspCarveArgs,
     /// Seed of views, noise and sampling.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -324,6 +330,7 @@ pub fn run_eval(a: EvalGraspArgs) -> Result<()> {
             top: a.top,
             pool: if a.pool == 0 { 50 } else { a.pool },
             resolution: a.resolution,
+            carve_margin: a.carve.carve_margin,
             seed: a.seed,
             systems: a.systems.clone(),
             params: a.sim_flags.params()?,

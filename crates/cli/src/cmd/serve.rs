@@ -9,7 +9,7 @@ use clap::Args;
 use shapegrasp::{GraspPipeline, ModelPaths, PipelineOptions};
 use shapegrasp_serve::{Limits, ServeOptions};
 
-use crate::args::{positive, positive_f64, resolution};
+use crate::args::{GraspCarveArgs, positive, positive_f64, resolution};
 
 /// Arguments of `serve`.
 #[derive(Args, Debug)]
@@ -49,6 +49,8 @@ pub struct ServeArgs {
     /// Mesh extraction resolution (fixed for the server: it bounds the cost of a request).
     #[arg(long, default_value_t = 64, value_parser = resolution)]
     resolution: usize,
+    #[command(flatten)]
+    carve: GraspCarveArgs,
 }
 
 /// Runs `serve` until SIGINT/SIGTERM.
@@ -86,6 +88,7 @@ pub fn run(a: ServeArgs) -> Result<()> {
         n: a.n,
         top: a.top,
         resolution: a.resolution,
+        carve_margin: a.carve.carve_margin,
         ..PipelineOptions::default()
     })?;
     shapegrasp_serve::run(options, pipeline)?;

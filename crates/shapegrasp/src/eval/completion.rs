@@ -12,7 +12,7 @@ use shapegrasp_geometry::math::Vec3;
 use shapegrasp_geometry::metrics::{ShapeEvalOptions, ShapeMetrics, evaluate_shape};
 
 use super::{CaseOptions, EvalCase, Progress, Stat, eval_cases, for_each_case, stat};
-use crate::complete::{CompleteOptions, complete_cloud};
+use crate::complete::{CompleteOptions, complete_cloud_in};
 use crate::error::{Context, Result, bail};
 
 /// Options of [`evaluate`].
@@ -205,24 +205,26 @@ pub fn evaluate(
     o.complete.validate()?;
     let cases = eval_cases(&o.cases)?;
     let mut rows = Vec::new();
-    let skipped = for_each_case(&cases, progress, |EvalCase { name, view, cloud, table_z, gt }| {
-        let baseline = if o.baseline {
-            let hull = hull_baseline(&cloud, table_z).with_context(|| format!("{name} view {view}"))?;
-            Some(
-                evaluate_shape(&hull, &gt, &o.metrics)
-                    .with_context(|| format!("evaluating the baseline of {name} view {view}"))?,
-            )
-        } else {
-            None
-        };
-        let t = Instant::now();
-        let c = complete_cloud(model, cloud, &o.complete)?;
-        let secs = t.elapsed().as_secs_f64();
-        let m = evaluate_shape(&c.mesh, &gt, &o.metrics)
-            .with_context(|| format!("evaluating {name} view {view}"))?;
-        rows.push(CompletionRow { object: name, view, metrics: m, baseline, depth_to_mesh_s: secs });
-        Ok(())
-    })?;
+    let skipped =
+        for_each_case(&cases, progress, |EvalCase { name, view, cloud, table_z, gt, depth, camera }| {
+            let baseline = if o.baseline {
+                let hull = hull_baseline(&cloud, table_z).with_context(|| format!("{name} view {view}"))?;
+                Some(
+                    evaluate_shape(&hull, &gt, &o.metrics)
+                        .with_context(|| format!("evaluating the baseline of {name} view {view}"))?,
+                )
+            } else {
+                None
+            };
+            let t = Instant::now();
+            let free = o.complete.free_space(&depth, &camera, table_z, &format!("{name} view {view}"))?;
+            let c = complete_cloud_in(model, cloud, free, &o.complete)?;
+            let secs = t.elapsed().as_secs_f64();
+            let m = evaluate_shape(&c.mesh, &gt, &o.metrics)
+                .with_context(|| format!("evaluating {name} view {view}"))?;
+            rows.push(CompletionRow { object: name, view, metrics: m, baseline, depth_to_mesh_s: secs });
+            Ok(())
+        })?;
     if rows.is_empty() {
         bail!("no view could be evaluated ({skipped} objects skipped)");
     }

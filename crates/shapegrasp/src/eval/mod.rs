@@ -20,9 +20,9 @@ use shapegrasp_datagen::read::{Dataset, InputDepth};
 use shapegrasp_geometry::io::load_mesh;
 use shapegrasp_geometry::math::Vec3;
 use shapegrasp_geometry::{Mesh, rng};
-use shapegrasp_sensor::Camera;
 use shapegrasp_sensor::kinect::SensorMode;
 use shapegrasp_sensor::views::{ViewSampling, bounding_radius, hemisphere_views, resting_pose};
+use shapegrasp_sensor::{Camera, DepthImage};
 
 use crate::complete::{object_cloud, simulate_on_table};
 use crate::error::{Context, Result, bail};
@@ -42,6 +42,10 @@ pub struct EvalCase {
     pub table_z: Option<f32>,
     /// True mesh (world, m).
     pub gt: Mesh,
+    /// The depth image the cloud came from (metres) and its camera.
+    pub depth: DepthImage,
+    /// The camera of [`EvalCase::depth`].
+    pub camera: Camera,
 }
 
 /// The views of one evaluation object, loaded on demand.
@@ -120,12 +124,19 @@ pub fn eval_cases(o: &CaseOptions) -> Result<Vec<Case>> {
                 cases.push(Box::new(move || {
                     (0..ds.objects[obj].views.len())
                         .map(|v| {
+                            let (depth, camera, _) = shapegrasp_datagen::read::view_depth(
+                                &ds.objects[obj].dir,
+                                v,
+                                InputDepth::Kinect,
+                            )?;
                             Ok(EvalCase {
                                 name: ds.objects[obj].id.clone(),
                                 view: v,
                                 cloud: ds.cloud(obj, v)?.as_ref().clone(),
                                 table_z: Some(ds.objects[obj].views[v].table_z),
                                 gt: ds.world_mesh(obj, v)?,
+                                depth,
+                                camera,
                             })
                         })
                         .collect()
@@ -187,7 +198,7 @@ fn mesh_views(f: &Path, oi: usize, views: usize, seed: u64) -> Result<Vec<EvalCa
             let (depth, world) = simulate_on_table(&mesh, &camera, SensorMode::Kinect, obj_seed ^ v as u64)?;
             let what = format!("{} view {v}", f.display());
             let (cloud, table_z) = object_cloud(&depth, &camera, &what, v as u64)?;
-            Ok(EvalCase { name: name.clone(), view: v, cloud, table_z, gt: world })
+            Ok(EvalCase { name: name.clone(), view: v, cloud, table_z, gt: world, depth, camera })
         })
         .collect()
 }

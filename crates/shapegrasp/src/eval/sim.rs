@@ -28,7 +28,7 @@ use shapegrasp_sim::{
     Execution, Outcome, Scene, SimObject, SimParams, rest_on_table, robustness, simulate_all,
 };
 
-use crate::complete::{object_cloud, simulate_on_table};
+use crate::complete::{CompleteOptions, object_cloud, simulate_on_table};
 use crate::error::{Context, Result, bail};
 use crate::eval::Progress;
 use crate::{GraspPipeline, PipelineOptions};
@@ -104,6 +104,9 @@ pub struct SimEvalOptions {
     pub pool: usize,
     /// Mesh extraction resolution of the completion.
     pub resolution: usize,
+    /// The network systems' [`PipelineOptions::carve_margin`] (the seen free space carved out
+    /// of the completion; `None`: not carved).
+    pub carve_margin: Option<f32>,
     /// Seed of turns, views, noise, sampling and planning.
     pub seed: u64,
     /// The systems to run (sorted and deduplicated by [`evaluate`]).
@@ -298,9 +301,11 @@ pub fn evaluate(pipeline: &GraspPipeline, o: &SimEvalOptions, progress: Progress
                 let (depth, _) = simulate_on_table(&world, &camera, SensorMode::Kinect, scene_seed)?;
                 let what = format!("{name} turn {k}");
                 let (cloud, table_z) = object_cloud(&depth, &camera, &what, scene_seed)?;
-                Ok((world, object, object_pose, cloud, table_z))
+                let free = CompleteOptions { carve_margin: o.carve_margin, ..Default::default() }
+                    .free_space(&depth, &camera, table_z, &what)?;
+                Ok((world, object, object_pose, cloud, table_z, free))
             })();
-            let (world, object, object_pose, cloud, table_z) = match scene {
+            let (world, object, object_pose, cloud, table_z, free) = match scene {
                 Ok(s) => s,
                 Err(err) => {
                     tracing::warn!("{name} turn {k}: skipped: {err}");
@@ -349,10 +354,11 @@ pub fn evaluate(pipeline: &GraspPipeline, o: &SimEvalOptions, progress: Progress
                                 },
                                 sim_check: if system == System::VerifySim { o.top } else { 0 },
                                 resolution: o.resolution,
+                                carve_margin: o.carve_margin,
                                 seed: scene_seed,
                                 ..PipelineOptions::default()
                             };
-                            pipeline.grasp_cloud_with(cloud.clone(), table_z, &opts)?.grasps
+                            pipeline.grasp_cloud_in(cloud.clone(), table_z, free.clone(), &opts)?.grasps
                         }
                     };
                     let seconds = t.elapsed().as_secs_f64();
