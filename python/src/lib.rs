@@ -466,8 +466,11 @@ impl NativePipeline {
         let seed = non_negative("seed", seed)?;
         let out = compute(py, || {
             let mut p = self.lock();
+            let saved = p.options().seed;
             p.options_mut().seed = seed;
-            let (c, t) = p.complete(&depth, &camera)?;
+            let result = p.complete(&depth, &camera);
+            p.options_mut().seed = saved;
+            let (c, t) = result?;
             let start = Instant::now();
             let (occupancy, bounds) = shapegrasp::complete::dense_grid(p.completion_model(), &c.encoded, r)?;
             let mut timings = t.to_map();
@@ -520,10 +523,15 @@ impl NativePipeline {
         let close = count("close", close)?;
         let (json, mesh, cloud) = compute(py, || {
             let mut p = self.lock();
+            // This call's options, and the pipeline's own back afterwards whatever the outcome:
+            // a call refused for a bad option must not leave it behind for the next `complete`.
+            let saved = p.options().clone();
             let o = p.options_mut();
             (o.n, o.top, o.verify, o.pool, o.seed, o.sim_check, o.mass, o.close) =
                 (n, top, verify, pool, seed, sim_check, mass, close);
-            let run = p.grasp(&depth, &camera)?;
+            let result = p.grasp(&depth, &camera);
+            *p.options_mut() = saved;
+            let run = result?;
             let json = serde_json::to_string(&run.grasps)
                 .map_err(|e| Error::invalid(format!("writing the grasp JSON: {e}")))?;
             let cloud = run.cloud().to_vec();

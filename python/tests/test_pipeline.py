@@ -157,6 +157,8 @@ def test_a_known_mass_sets_the_grip(pipeline, scene):
     assert all(g.squeeze == pytest.approx(0.1) for g in light)
     with pytest.raises(ValueError, match="mass"):
         pipeline.grasp(scene.depth, scene.camera, n=50, top=2, verify=False, mass=-1.0)
+    # The refused option is not left behind for the next call.
+    assert len(pipeline.complete(scene.depth, scene.camera, grid_resolution=8).faces) > 0
 
 
 def test_carving_empties_seen_free_space_and_bad_margins_are_refused(pipeline, scene):
