@@ -260,7 +260,7 @@ fn models_lists_and_checks_the_weight_checksums() {
     let out = String::from_utf8_lossy(&o.stdout).to_string();
     let lines: Vec<&str> = out.lines().collect();
     assert_eq!(lines.len(), 3, "{out}");
-    assert!(lines[0].ends_with("completion-cpu/model.bpk  207543f01e0c2e83e7918016bc1654c7190117128868b9bfc75ede6d5be57fba  verified"), "{out}");
+    assert!(lines[0].ends_with("completion-cpu/model.bpk  6dbe8365277154059264cc1b64ca410c8755fc02599be84b11d079ab5ee2dce0  verified"), "{out}");
     assert!(
         lines[1].ends_with(
             "grasp-cpu/stage1.bpk  b94196317d539d88701d381dc366ff3e8df9553818464cb7435427690b034d1b  verified"

@@ -729,6 +729,6 @@ fn shipped_completion_weights_match_their_recorded_sha256() {
     let recorded = shapegrasp_completion::store::recorded_sha256(&dir.join("meta.json")).unwrap();
     let actual = shapegrasp_completion::store::file_sha256(&dir.join("model.bpk")).unwrap();
     assert_eq!(recorded.get("model.bpk"), Some(&actual));
-    assert_eq!(actual, "207543f01e0c2e83e7918016bc1654c7190117128868b9bfc75ede6d5be57fba");
+    assert_eq!(actual, "6dbe8365277154059264cc1b64ca410c8755fc02599be84b11d079ab5ee2dce0");
     assert!(CompletionModel::load(&dir).is_ok());
 }
