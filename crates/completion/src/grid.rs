@@ -13,6 +13,12 @@ use burn::prelude::*;
 use burn::tensor::IndexingUpdateOp;
 use shapegrasp_geometry::math::Vec3;
 
+/// A device tensor of indices.
+fn index_tensor(v: Vec<i64>, device: &Device) -> Tensor<1, Int> {
+    let n = v.len();
+    Tensor::from_data(TensorData::new(v, [n]), device)
+}
+
 /// The cell (per axis) containing coordinate `x`, clamped into `[0, g)`.
 #[inline]
 pub fn cell_of(x: f32, g: usize) -> usize {
@@ -89,8 +95,7 @@ impl TrilinearPlan {
         let [b, c, g, _, _] = grid.dims();
         let device = grid.device();
         let flat = grid.reshape([b, c, g * g * g]).swap_dims(1, 2).reshape([b * g * g * g, c]);
-        let idx =
-            Tensor::<1, Int>::from_data(TensorData::new(self.indices.clone(), [8 * self.queries]), &device);
+        let idx = index_tensor(self.indices.clone(), &device);
         let w = Tensor::<2>::from_data(TensorData::new(self.weights.clone(), [8 * self.queries, 1]), &device);
         let corners = flat.select(0, idx) * w;
         corners.reshape([8, self.queries, c]).sum_dim(0).reshape([self.queries, c])
@@ -137,16 +142,17 @@ impl TrilinearPlan {
                 query.push(j);
             }
         }
-        let int = |v: Vec<i64>| {
-            let n = v.len();
-            Tensor::<1, Int>::from_data(TensorData::new(v, [n]), &device)
-        };
-        let gathered: Tensor<3> = grid_to_rows(coarse).select(0, int(rows)).reshape([8, m, ci]);
+        let gathered: Tensor<3> =
+            grid_to_rows(coarse).select(0, index_tensor(rows, &device)).reshape([8, m, ci]);
         let taps: Tensor<3> = weight.reshape([ci, co, 8]).permute([2, 0, 1]);
         let w = Tensor::<2>::from_data(TensorData::new(weights, [8 * m, 1]), &device);
         let corners = gathered.matmul(taps).reshape([8 * m, co]) * w;
-        let mut out =
-            Tensor::<2>::zeros([q, co], &device).select_assign(0, int(query), corners, IndexingUpdateOp::Add);
+        let mut out = Tensor::<2>::zeros([q, co], &device).select_assign(
+            0,
+            index_tensor(query, &device),
+            corners,
+            IndexingUpdateOp::Add,
+        );
         if let Some(bias) = &up.bias {
             // The 8 weights sum to 1: the bias of every corner adds up to one bias.
             out = out + bias.val().reshape([1, co]);
@@ -196,7 +202,7 @@ impl PoolPlan {
 
     /// Device tensor of the point rows.
     pub fn cell_tensor(&self, device: &Device) -> Tensor<1, Int> {
-        Tensor::from_data(TensorData::new(self.cells.clone(), [self.cells.len()]), device)
+        index_tensor(self.cells.clone(), device)
     }
 
     /// Mean of the point features `[P, C]` per occupied cell: `[occupied, C]`, by scatter-add and
@@ -220,8 +226,7 @@ impl PoolPlan {
     pub fn dense(&self, rows: Tensor<2>) -> Tensor<2> {
         let [_, c] = rows.dims();
         let device = rows.device();
-        let idx: Vec<i64> = self.occupied.iter().map(|&i| i as i64).collect();
-        let idx = Tensor::<1, Int>::from_data(TensorData::new(idx, [self.occupied.len()]), &device);
+        let idx = index_tensor(self.occupied.iter().map(|&i| i as i64).collect(), &device);
         Tensor::<2>::zeros([self.num_cells, c], &device).select_assign(0, idx, rows, IndexingUpdateOp::Add)
     }
 }
@@ -328,11 +333,10 @@ impl SparseConvPlan {
         // Patch columns ordered (tap, c_in), as the gathered rows below.
         let w = weight.reshape([co, ci, taps]).permute([2, 1, 0]).reshape([taps * ci, co]);
         let padded = Tensor::cat(vec![rows, Tensor::<2>::zeros([1, ci], &device)], 0);
-        let len = self.patches.len();
-        let idx = Tensor::<1, Int>::from_data(TensorData::new(self.patches.clone(), [len]), &device);
+        let idx = index_tensor(self.patches.clone(), &device);
         let m = self.outputs.len();
         let values = padded.select(0, idx).reshape([m, taps * ci]).matmul(w);
-        let out_idx = Tensor::<1, Int>::from_data(TensorData::new(self.outputs.clone(), [m]), &device);
+        let out_idx = index_tensor(self.outputs.clone(), &device);
         let o = self.out_resolution;
         let mut out = Tensor::<2>::zeros([self.batch_size * o * o * o, co], &device).select_assign(
             0,

@@ -272,7 +272,7 @@ impl Vqdif {
     /// ReLU when there is one).
     fn decode_trunk(&self, latent: Tensor<5>) -> Tensor<5> {
         let mut x = self.unet.forward(relu(self.post_quant.forward(latent)));
-        for up in self.ups.iter().rev().skip(1).rev() {
+        for up in &self.ups[..self.ups.len().saturating_sub(1)] {
             x = relu(up.forward(x));
         }
         x

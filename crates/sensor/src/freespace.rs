@@ -85,11 +85,6 @@ impl FreeSpace {
         self
     }
 
-    /// The margin (metres).
-    pub fn margin(&self) -> f32 {
-        self.margin
-    }
-
     /// Raises the margin to at least `m` metres (a non-finite `m` is ignored).
     pub fn widen_margin(&mut self, m: f32) {
         if m.is_finite() {

@@ -575,8 +575,8 @@ fn carving(
     table_z: Option<f32>,
     opts: &PipelineOptions,
 ) -> Result<Option<shapegrasp::sensor::FreeSpace>, ApiError> {
-    let co = shapegrasp::CompleteOptions { carve_margin: opts.carve_margin, ..Default::default() };
-    co.free_space(depth, camera, table_z, "depth").map_err(pipeline_error)
+    shapegrasp::complete::free_space(opts.carve_margin, depth, camera, table_z, "depth")
+        .map_err(pipeline_error)
 }
 
 fn stage_timings(t: &Timings) -> Vec<(String, f64)> {

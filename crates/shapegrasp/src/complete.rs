@@ -134,8 +134,8 @@ impl CompleteOptions {
         Ok(())
     }
 
-    /// The free space of a view to carve with these options: `None` without
-    /// [`CompleteOptions::carve_margin`]. `name` names the view in errors.
+    /// The free space of a view to carve with these options ([`free_space`] of
+    /// [`CompleteOptions::carve_margin`]).
     pub fn free_space(
         &self,
         depth: &DepthImage,
@@ -143,10 +143,25 @@ impl CompleteOptions {
         table_z: Option<f32>,
         name: &str,
     ) -> Result<Option<FreeSpace>> {
-        let Some(margin) = self.carve_margin else { return Ok(None) };
-        Ok(Some(FreeSpace::new(depth, camera, margin, name)?.with_table(table_z)))
+        free_space(self.carve_margin, depth, camera, table_z, name)
     }
 }
+
+/// The free space of a view (and below the table) to carve out of its completion, `margin`
+/// metres short of the observed surface: `None` when `margin` is `None`. `name` names the view
+/// in errors.
+pub fn free_space(
+    margin: Option<f32>,
+    depth: &DepthImage,
+    camera: &Camera,
+    table_z: Option<f32>,
+    name: &str,
+) -> Result<Option<FreeSpace>> {
+    let Some(margin) = margin else { return Ok(None) };
+    Ok(Some(FreeSpace::new(depth, camera, margin, name)?.with_table(table_z)))
+}
+
+impl CompleteOptions {}
 
 /// The segmented object cloud of a depth image (world frame) and the table height under it
 /// (the RANSAC plane's world z at the cloud's centre; `None` when the plane is not horizontal).

@@ -116,7 +116,7 @@ impl Default for PipelineOptions {
 impl PipelineOptions {
     /// Checks the values; the message names the option.
     pub fn validate(&self) -> Result<()> {
-        complete::mise_levels(self.resolution)?;
+        // The resolution and the carving margin.
         CompleteOptions {
             resolution: self.resolution,
             carve_margin: self.carve_margin,
@@ -347,12 +347,8 @@ impl GraspPipeline {
         let t = Instant::now();
         let (cloud, table_z) =
             complete::object_cloud(&view.depth, &view.camera, &view.name, self.options.seed)?;
-        let free = self.complete_options(&self.options).free_space(
-            &view.depth,
-            &view.camera,
-            table_z,
-            &view.name,
-        )?;
+        let free =
+            complete::free_space(self.options.carve_margin, &view.depth, &view.camera, table_z, &view.name)?;
         let cloud_s = t.elapsed().as_secs_f64();
         let mut run = self.grasp_cloud_in(cloud, table_z, free, &self.options)?;
         run.timings.cloud_s = cloud_s;

@@ -28,7 +28,7 @@ use shapegrasp_sim::{
     Execution, Outcome, Scene, SimObject, SimParams, rest_on_table, robustness, simulate_all,
 };
 
-use crate::complete::{CompleteOptions, object_cloud, simulate_on_table};
+use crate::complete::{free_space, object_cloud, simulate_on_table};
 use crate::error::{Context, Result, bail};
 use crate::eval::Progress;
 use crate::{GraspPipeline, PipelineOptions};
@@ -301,8 +301,7 @@ pub fn evaluate(pipeline: &GraspPipeline, o: &SimEvalOptions, progress: Progress
                 let (depth, _) = simulate_on_table(&world, &camera, SensorMode::Kinect, scene_seed)?;
                 let what = format!("{name} turn {k}");
                 let (cloud, table_z) = object_cloud(&depth, &camera, &what, scene_seed)?;
-                let free = CompleteOptions { carve_margin: o.carve_margin, ..Default::default() }
-                    .free_space(&depth, &camera, table_z, &what)?;
+                let free = free_space(o.carve_margin, &depth, &camera, table_z, &what)?;
                 Ok((world, object, object_pose, cloud, table_z, free))
             })();
             let (world, object, object_pose, cloud, table_z, free) = match scene {
