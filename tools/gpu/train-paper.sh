@@ -5,7 +5,8 @@
 #   tools/gpu/train-paper.sh DATA OUT MINUTES [flags of `train completion`...]
 #   DEVICE=cpu tools/gpu/train-paper.sh DATA OUT-cpu 5     # the same on the CPU, to compare
 #
-# DATA: a dataset made by `shapegrasp data make` (docs/DATASET.md). OUT gets everything:
+# DATA: a dataset made by `shapegrasp data make` (docs/DATASET.md), or several separated by ':'
+#   (trained on as one, `train completion --data A --data B`). OUT gets everything:
 #   OUT/run/      the run directory (config.json, model.bpk, metrics.jsonl, checkpoint/)
 #   OUT/train.log the training log (appended on every call)
 #   OUT/speed.txt epochs, steps and steps/s of this call
@@ -15,7 +16,7 @@
 # target/ (the first build compiles burn again with the backend: ~20 minutes on 2 cores).
 set -euo pipefail
 if [ $# -lt 3 ]; then
-    sed -n 2,15p "$0"
+    sed -n 2,16p "$0"
     exit 2
 fi
 data=$1
@@ -27,7 +28,12 @@ steps_per_epoch=${STEPS_PER_EPOCH:-100}
 case "$minutes" in
     '' | *[!0-9]*) echo "error: MINUTES must be a whole number, got '$minutes'" >&2; exit 2 ;;
 esac
-[ -d "$data" ] || { echo "error: $data: no such dataset folder" >&2; exit 2; }
+data_flags=()
+IFS=: read -r -a roots <<< "$data"
+for root in "${roots[@]}"; do
+    [ -d "$root" ] || { echo "error: $root: no such dataset folder" >&2; exit 2; }
+    data_flags+=(--data "$root")
+done
 repo=$(cd "$(dirname "$0")/../.." && pwd)
 # --workspace: the features the workspace's tests build with (a -p build would resolve others
 # and compile burn once more); on the CPU the build of `cargo test --workspace --release` is
@@ -49,7 +55,7 @@ epochs_before=0
 echo "== $(date -u +%FT%TZ) device $device, $minutes min, ${resume[*]:-new run}" >> "$log"
 start=$(date +%s)
 set +e
-timeout --signal=INT "$((minutes * 60))" "$bin" train completion --data "$data" --config paper \
+timeout --signal=INT "$((minutes * 60))" "$bin" train completion "${data_flags[@]}" --config paper \
     --variant kinect --out "$out/run" --device "$device" --steps-per-epoch "$steps_per_epoch" \
     "${resume[@]}" "$@" >> "$log" 2>&1
 rc=$?

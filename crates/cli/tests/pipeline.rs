@@ -38,6 +38,51 @@ fn fails(c: &mut Command) -> String {
 }
 
 #[test]
+fn completion_trains_on_two_datasets_as_one_and_resumes_with_both() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
+    let (a, b, run) = (p("a"), p("b"), p("run"));
+    for (data, seed) in [(&a, "1"), (&b, "2")] {
+        ok(shapegrasp().args([
+            "-q",
+            "data",
+            "make",
+            "--procedural",
+            "2",
+            "--small",
+            "--views",
+            "1",
+            "--seed",
+            seed,
+            "--out",
+            data,
+        ]));
+    }
+    let train_into = |out: &str, extra: &[&str]| {
+        let mut c = shapegrasp();
+        c.args(["-q", "train", "completion", "--out", out, "--steps-per-epoch", "1", "--batch-size", "2"]);
+        c.args(extra);
+        c
+    };
+    let train = |extra: &[&str]| train_into(&run, extra);
+    ok(&mut train(&["--data", &a, "--data", &b, "--config", "tiny", "--epochs", "1", "--queries", "128"]));
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("run/run.json")).unwrap()).unwrap();
+    assert_eq!(info["data"], a.as_str());
+    assert_eq!(info["more_data"], serde_json::json!([b]));
+    // A resume elsewhere must name every root; one of two is refused in one line naming the run.
+    let err = fails(&mut train(&["--resume", "--data", &a, "--epochs", "2"]));
+    assert!(err.contains("run.json") && err.contains("2 dataset root"), "{err}");
+    // The same root twice is refused before anything is written.
+    let err = fails(&mut train_into(&p("run2"), &["--data", &a, "--data", &a, "--config", "tiny"]));
+    assert!(err.contains("given twice"), "{err}");
+    assert!(!dir.path().join("run2").exists());
+    ok(&mut train(&["--resume", "--data", &a, "--data", &b, "--epochs", "2"]));
+    let log = std::fs::read_to_string(dir.path().join("run/metrics.jsonl")).unwrap();
+    assert_eq!(log.lines().count(), 2);
+}
+
+#[test]
 fn train_complete_and_grasp_on_a_tiny_dataset() {
     let dir = tempfile::tempdir().unwrap();
     let p = |n: &str| dir.path().join(n).to_str().unwrap().to_string();

@@ -117,6 +117,12 @@ pub struct TrainConfig {
     pub steps_per_epoch: Option<usize>,
     /// Validate on at most this many validation examples (default: all).
     pub val_limit: Option<usize>,
+    /// With `val_limit`: take the validation examples evenly spaced over the source (every
+    /// category of a split sorted by category), not its first ones. New runs do; a run record
+    /// without the field (made before) keeps its first-`val_limit` set, so that its epochs stay
+    /// comparable on resume.
+    #[serde(default)]
+    pub val_spread: bool,
     /// Seed of initialisation, sampling and codebook restarts.
     pub seed: u64,
     /// Example sampler.
@@ -136,6 +142,7 @@ impl Default for TrainConfig {
             early_stop_patience: 30,
             steps_per_epoch: None,
             val_limit: None,
+            val_spread: true,
             seed: 0,
             sampler: SamplerKind::Uniform,
         }
@@ -372,6 +379,11 @@ fn derive_seed(seed: u64, stream: u64) -> u64 {
     rand::Rng::next_u64(&mut rng::stream(seed, stream))
 }
 
+/// The `n` of `len` validation examples used: evenly spaced when `spread`, else the first `n`.
+fn validation_indices(len: usize, n: usize, spread: bool) -> Vec<usize> {
+    if spread && n < len { (0..n).map(|i| i * len / n).collect() } else { (0..n.min(len)).collect() }
+}
+
 /// Validation loss and IoU over (at most `val_limit` of) `val`, in batches.
 pub fn validate(
     net: &Vqdif,
@@ -386,7 +398,7 @@ pub fn validate(
     }
     let seed = tcfg.seed ^ 0x5641_4c49_4441_5445; // fixed per run: comparable across epochs
     let (mut loss, mut iou) = (0.0, 0.0);
-    let idx: Vec<usize> = (0..n).collect();
+    let idx = validation_indices(val.len(), n, tcfg.val_spread);
     for chunk in idx.chunks(tcfg.batch_size.max(1)) {
         let ex = load_examples(val, chunk, seed)?;
         let batch = Batch::new(&ex, cfg.max_points, seed);
@@ -617,4 +629,19 @@ fn save_checkpoint(out: &Path, net: &Vqdif, optim: &ModuleOptimizer, state: &Tra
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn validation_views_spread_over_the_split_in_new_runs_only() {
+        assert_eq!(validation_indices(10, 4, true), [0, 2, 5, 7]);
+        assert_eq!(validation_indices(10, 4, false), [0, 1, 2, 3]);
+        assert_eq!(validation_indices(3, 3, true), [0, 1, 2]);
+        // A run record written before the field keeps the first-n set; a new one spreads.
+        let old: TrainConfig = serde_json::from_str(r#"{"val_limit": 64}"#).unwrap();
+        assert!(!old.val_spread && TrainConfig::default().val_spread);
+    }
 }

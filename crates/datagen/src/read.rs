@@ -278,6 +278,9 @@ pub struct DatasetObject {
     pub dir: PathBuf,
     /// Category name.
     pub category: String,
+    /// Where the object came from (`meta.json`'s `source`: `procedural:<category>:<seed>` or
+    /// the mesh file).
+    pub source: String,
     /// Category index (into [`Dataset::categories`]).
     pub class: usize,
     /// Per-view records.
@@ -343,6 +346,7 @@ impl Dataset {
                 id,
                 dir,
                 category: meta.category,
+                source: meta.source,
                 class: 0,
                 clouds: (0..views.len()).map(|_| OnceLock::new()).collect(),
                 views,
@@ -356,6 +360,58 @@ impl Dataset {
             o.class = categories.binary_search(&o.category).unwrap_or(0);
         }
         Ok(Self { root: root.to_path_buf(), objects, categories, input, query_mix: DEFAULT_QUERY_MIX })
+    }
+
+    /// Opens split `split` of several datasets as one (`train completion --data A --data B`):
+    /// the objects of every root in the order given, categories merged by name. Refused when a
+    /// root is given twice or two roots hold the same object (the same `source`: a copied or
+    /// regenerated dataset, which would weigh its objects twice and could put one object in
+    /// both train and val), naming both roots. Equal ids of different objects are fine (two
+    /// procedural datasets of other seeds both have a `box_000000`).
+    pub fn open_many(
+        roots: &[PathBuf],
+        split: &str,
+        input: InputDepth,
+        max_views: Option<usize>,
+    ) -> Result<Self> {
+        let Some(first) = roots.first() else {
+            return Err(DatagenError::Invalid {
+                context: format!("{split} split"),
+                message: "no dataset root given".into(),
+            });
+        };
+        let mut seen: std::collections::HashMap<String, PathBuf> = std::collections::HashMap::new();
+        let mut objects = Vec::new();
+        for (k, root) in roots.iter().enumerate() {
+            if roots[..k].contains(root) {
+                return Err(DatagenError::Invalid {
+                    context: root.display().to_string(),
+                    message: "dataset root given twice".into(),
+                });
+            }
+            let ds = Self::open(root, split, input, max_views)?;
+            for o in ds.objects {
+                if let Some(other) = seen.insert(o.source.clone(), root.clone()) {
+                    return Err(DatagenError::Invalid {
+                        context: root.display().to_string(),
+                        message: format!(
+                            "object `{}` (source {}) is also in {}: datasets trained on together must not share objects",
+                            o.id,
+                            o.source,
+                            other.display()
+                        ),
+                    });
+                }
+                objects.push(o);
+            }
+        }
+        let mut categories: Vec<String> = objects.iter().map(|o| o.category.clone()).collect();
+        categories.sort();
+        categories.dedup();
+        for o in &mut objects {
+            o.class = categories.binary_search(&o.category).unwrap_or(0);
+        }
+        Ok(Self { root: first.clone(), objects, categories, input, query_mix: DEFAULT_QUERY_MIX })
     }
 
     /// Total number of (object, view) pairs.

@@ -41,7 +41,7 @@ use rayon::prelude::*;
 use shapegrasp_geometry::math::Vec3;
 use shapegrasp_geometry::mc::marching_cubes;
 use shapegrasp_geometry::{Aabb, Mesh, topology};
-use shapegrasp_objects::mesh::{compact, split_slivers};
+use shapegrasp_objects::mesh::{compact, decimate_closed, split_slivers};
 
 use crate::error::{DatagenError, Result};
 
@@ -447,89 +447,18 @@ fn fuse_row(views: &[View], base: Vec3, cell: f32, trunc: f32, row: &mut [f32]) 
 }
 
 /// meshopt quadric decimation towards `decimate_fraction` of the triangles, keeping the result
-/// only if it stays watertight. Collapses across the thin caps of thickened open surfaces can
-/// join the two sides of a wall into non-manifold edges; the vertices of such edges and their
-/// neighbours are then locked and the decimation redone (up to 8 times), before falling back to
-/// the undecimated mesh.
+/// only if it stays watertight ([`decimate_closed`]: collapses across the thin caps of
+/// thickened open surfaces can join the two sides of a wall into non-manifold edges, whose
+/// vertices are then locked and the decimation redone), else the undecimated mesh.
 fn decimate(raw: &Mesh, opts: &WatertightOptions) -> (Mesh, bool) {
     if !(opts.decimate_fraction > 0.0 && opts.decimate_fraction < 1.0) {
         return (raw.clone(), false);
     }
-    let indices: Vec<u32> = raw.faces.iter().flatten().copied().collect();
-    let positions: Vec<[f32; 3]> = raw.vertices.iter().map(|v| v.to_array()).collect();
     let target = ((raw.faces.len() as f64 * opts.decimate_fraction as f64).round() as usize).max(4);
-    let mut locks = vec![false; raw.vertices.len()];
-    let mut neighbours: Option<Vec<Vec<u32>>> = None;
-    for attempt in 0..8 {
-        let out = meshopt::simplify_with_locks_decoder(
-            &indices,
-            &positions,
-            &locks,
-            3 * target,
-            opts.decimate_error,
-            meshopt::SimplifyOptions::None,
-            None,
-        );
-        if out.len() < 12 {
-            break;
-        }
-        let faces: Vec<[u32; 3]> = out.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
-        let bad = non_manifold_vertices(&faces);
-        if bad.is_empty() {
-            let m = compact(&Mesh { vertices: raw.vertices.clone(), faces });
-            if topology::edge_report(&m).is_watertight() {
-                return (m, true);
-            }
-            break;
-        }
-        tracing::debug!(
-            "decimation attempt {attempt}: {} vertices on non-manifold edges; locking",
-            bad.len()
-        );
-        let nb = neighbours.get_or_insert_with(|| {
-            let mut nb = vec![Vec::new(); raw.vertices.len()];
-            for f in &raw.faces {
-                for k in 0..3 {
-                    nb[f[k] as usize].push(f[(k + 1) % 3]);
-                }
-            }
-            nb
-        });
-        for v in bad {
-            locks[v as usize] = true;
-            for &w in &nb[v as usize] {
-                locks[w as usize] = true;
-            }
-        }
+    match decimate_closed(raw, target, opts.decimate_error) {
+        Some(m) => (m, true),
+        None => (raw.clone(), false),
     }
-    (raw.clone(), false)
-}
-
-/// Vertices of edges used by more than two faces.
-fn non_manifold_vertices(faces: &[[u32; 3]]) -> Vec<u32> {
-    let mut edges: Vec<u64> = faces
-        .iter()
-        .flat_map(|f| {
-            (0..3).map(move |k| {
-                let (a, b) = (f[k] as u64, f[(k + 1) % 3] as u64);
-                (a.min(b) << 32) | a.max(b)
-            })
-        })
-        .collect();
-    edges.par_sort_unstable();
-    let mut out = Vec::new();
-    let mut i = 0;
-    while i < edges.len() {
-        let mut j = i + 1;
-        while j < edges.len() && edges[j] == edges[i] {
-            j += 1;
-        }
-        if j - i > 2 {
-            out.extend([(edges[i] >> 32) as u32, edges[i] as u32]);
-        }
-        i = j;
-    }
-    out
 }
 
 /// Removes connected components with less than `min_fraction` of the total area; returns how

@@ -496,3 +496,65 @@ fn objects_are_rendered_as_they_come_to_rest_on_the_table() {
     let refused = run(&jobs, &jobs, &lying, &lowest, &no_progress).unwrap_err().to_string();
     assert!(refused.contains("rest"), "{refused}");
 }
+
+#[test]
+fn datasets_open_as_one_and_shared_objects_are_refused() {
+    use shapegrasp_datagen::read::{Dataset, InputDepth};
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    let cfg = tiny(4);
+    let procedural = procedural_jobs(2, 4);
+    run(&procedural, &procedural, &a, &cfg, &no_progress).unwrap();
+    let boxes: Vec<_> = (0..2).map(|i| box_job(tmp.path(), i, true)).collect();
+    run(&boxes, &boxes, &b, &cfg, &no_progress).unwrap();
+
+    let one = |root: &Path| Dataset::open(root, "train", InputDepth::Kinect, None).unwrap();
+    let (da, db) = (one(&a), one(&b));
+    let both = Dataset::open_many(&[a.clone(), b.clone()], "train", InputDepth::Kinect, None).unwrap();
+    // Every object of both, in the order of the roots, each from its own folder.
+    let ids = |d: &Dataset| d.objects.iter().map(|o| o.id.clone()).collect::<Vec<_>>();
+    assert_eq!(ids(&both), [ids(&da), ids(&db)].concat());
+    assert!(both.objects.iter().all(|o| o.dir.parent() == Some(if o.category == "boxes" { &b } else { &a })));
+    assert_eq!(both.num_views(), da.num_views() + db.num_views());
+    // Categories merged by name, sorted, and every class index names its object's category.
+    let mut cats: Vec<String> = [da.categories.clone(), db.categories.clone()].concat();
+    cats.sort();
+    cats.dedup();
+    assert_eq!(both.categories, cats);
+    assert!(both.objects.iter().all(|o| both.categories[o.class] == o.category));
+
+    // Another procedural dataset (other seed): the same ids, other objects, so accepted.
+    let c = tmp.path().join("c");
+    let other = procedural_jobs(2, 5);
+    run(&other, &other, &c, &tiny(5), &no_progress).unwrap();
+    let ac = Dataset::open_many(&[a.clone(), c.clone()], "train", InputDepth::Kinect, None).unwrap();
+    assert_eq!(ac.objects.len(), 2 * da.objects.len());
+    assert_eq!(ac.objects[0].id, ac.objects[da.objects.len()].id);
+
+    // The same root twice, and a copy of a root (the same objects), are refused by name.
+    let err = Dataset::open_many(&[a.clone(), a.clone()], "train", InputDepth::Kinect, None).unwrap_err();
+    assert!(err.to_string().contains("given twice"), "{err}");
+    let copy = tmp.path().join("copy");
+    std::fs::create_dir_all(&copy).unwrap();
+    for e in std::fs::read_dir(&a).unwrap() {
+        let e = e.unwrap();
+        // The folder's own files only (meta.json and the views are read; queries lazily).
+        if e.path().is_dir() {
+            let dst = copy.join(e.file_name());
+            std::fs::create_dir_all(dst.join("views/0000")).unwrap();
+            std::fs::create_dir_all(dst.join("views/0001")).unwrap();
+            for f in ["meta.json", "views/0000/camera.json", "views/0001/camera.json"] {
+                std::fs::copy(e.path().join(f), dst.join(f)).unwrap();
+            }
+        } else {
+            std::fs::copy(e.path(), copy.join(e.file_name())).unwrap();
+        }
+    }
+    let err = Dataset::open_many(&[a.clone(), copy.clone()], "train", InputDepth::Kinect, None).unwrap_err();
+    let msg = err.to_string();
+    assert!(
+        msg.contains(&ids(&da)[0]) && msg.contains("copy") && msg.contains(&*a.to_string_lossy()),
+        "{msg}"
+    );
+    assert!(Dataset::open_many(&[], "train", InputDepth::Kinect, None).is_err());
+}

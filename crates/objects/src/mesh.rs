@@ -220,27 +220,91 @@ fn finish(mut mesh: Mesh) -> Option<(Mesh, Vec3)> {
     (split_slivers(&mut mesh) && topology::edge_report(&mesh).is_watertight()).then_some((mesh, offset))
 }
 
-/// meshopt quadric edge collapse towards `opts.target_triangles`; `None` when off or when it
-/// returns nothing.
+/// meshopt quadric edge collapse towards `opts.target_triangles` within `opts.max_error`, kept
+/// closed ([`decimate_closed`]); `None` when off, when there is nothing to do, or when no
+/// closed result was found.
 fn decimate(mesh: &Mesh, opts: &MeshOptions) -> Option<Mesh> {
     if opts.target_triangles == 0 || mesh.faces.len() <= opts.target_triangles {
         return None;
     }
+    decimate_closed(mesh, opts.target_triangles, opts.max_error)
+}
+
+/// meshopt quadric edge collapse of a closed mesh towards `target` triangles within
+/// `max_error` (relative to the mesh's extent), returning a closed result or `None`.
+///
+/// A collapse can join two sheets of the surface into an edge of four faces (the two sides of
+/// a thin wall, or a pinch on a flat face of a marching-cubes mesh: a truncated cone of
+/// `data make --procedural 1000 --seed 15` kept its 195,204 triangles so at any target and
+/// error); meshopt does not check that, so the vertices of such edges and their neighbours are
+/// locked and the decimation redone, up to 8 times. Written here because meshopt has no
+/// manifold-preserving mode; its lock mask is what makes the retry local.
+pub fn decimate_closed(mesh: &Mesh, target: usize, max_error: f32) -> Option<Mesh> {
     let indices: Vec<u32> = mesh.faces.iter().flatten().copied().collect();
     let positions: Vec<[f32; 3]> = mesh.vertices.iter().map(|v| v.to_array()).collect();
-    let out = meshopt::simplify_decoder(
-        &indices,
-        &positions,
-        3 * opts.target_triangles,
-        opts.max_error,
-        meshopt::SimplifyOptions::None,
-        None,
-    );
-    if out.len() < 12 {
-        return None;
+    let mut locks = vec![false; mesh.vertices.len()];
+    let mut neighbours: Option<Vec<Vec<u32>>> = None;
+    for attempt in 0..8 {
+        let out = meshopt::simplify_with_locks_decoder(
+            &indices,
+            &positions,
+            &locks,
+            3 * target.max(4),
+            max_error,
+            meshopt::SimplifyOptions::None,
+            None,
+        );
+        if out.len() < 12 {
+            return None;
+        }
+        let faces: Vec<[u32; 3]> = out.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+        let bad = non_manifold_vertices(&faces);
+        if bad.is_empty() {
+            let m = compact(&Mesh { vertices: mesh.vertices.clone(), faces });
+            return topology::edge_report(&m).is_watertight().then_some(m);
+        }
+        tracing::debug!(
+            "decimation attempt {attempt}: {} vertices on non-manifold edges; locking",
+            bad.len()
+        );
+        let nb = neighbours.get_or_insert_with(|| {
+            let mut nb = vec![Vec::new(); mesh.vertices.len()];
+            for f in &mesh.faces {
+                for k in 0..3 {
+                    nb[f[k] as usize].push(f[(k + 1) % 3]);
+                }
+            }
+            nb
+        });
+        for v in bad {
+            locks[v as usize] = true;
+            for &w in &nb[v as usize] {
+                locks[w as usize] = true;
+            }
+        }
     }
-    let faces = out.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
-    Some(compact(&Mesh { vertices: mesh.vertices.clone(), faces }))
+    None
+}
+
+/// Vertices of edges used by more than two faces.
+fn non_manifold_vertices(faces: &[[u32; 3]]) -> Vec<u32> {
+    let mut edges: Vec<u64> = faces
+        .iter()
+        .flat_map(|f| {
+            (0..3).map(move |k| {
+                let (a, b) = (f[k] as u64, f[(k + 1) % 3] as u64);
+                (a.min(b) << 32) | a.max(b)
+            })
+        })
+        .collect();
+    edges.sort_unstable();
+    let mut out = Vec::new();
+    for run in edges.chunk_by(|a, b| a == b) {
+        if run.len() > 2 {
+            out.extend([(run[0] >> 32) as u32, run[0] as u32]);
+        }
+    }
+    out
 }
 
 /// Removes exactly zero-area triangles `(a, b, c)` (corners collinear in f64, `c` between `a` and

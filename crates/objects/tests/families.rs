@@ -137,3 +137,18 @@ fn box_with_unsplittable_slivers_falls_back_to_a_gentler_decimation() {
     assert!(topology::edge_report(&g.mesh).is_watertight());
     assert!(g.mesh.signed_volume() > 0.0);
 }
+
+/// A truncated cone (object 723 of `data make --procedural 1000 --seed 15`) whose decimation
+/// pinched two sheets into an edge of four faces at every target and error, so it kept its
+/// 195,204 marching-cubes triangles: the pinch's vertices are locked and the collapse redone.
+#[test]
+fn cone_whose_decimation_pinched_the_surface_is_decimated_closed() {
+    let g = generate(Category::Cone, object_seed(15, 723), &MeshOptions::default()).unwrap();
+    assert!(g.raw_triangles > 190_000, "{}", g.raw_triangles);
+    assert!(g.mesh.faces.len() <= 4_100, "{} triangles", g.mesh.faces.len());
+    assert!(topology::edge_report(&g.mesh).is_watertight());
+    let p = &g.spec.params;
+    let (r0, r1, h) = (p["base_radius"], p["top_radius"], p["height"]);
+    let v = std::f64::consts::PI * h / 3.0 * (r0 * r0 + r0 * r1 + r1 * r1);
+    assert!((g.mesh.signed_volume() - v).abs() < 0.01 * v, "{} vs {v}", g.mesh.signed_volume());
+}

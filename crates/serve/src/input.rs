@@ -184,9 +184,10 @@ fn suggest(name: &str, known: &[&str]) -> String {
 }
 
 /// The options a route accepts.
-pub const GRASP_OPTIONS: [&str; 8] = ["n", "top", "verify", "close", "pool", "seed", "sim_check", "mass"];
+pub const GRASP_OPTIONS: [&str; 9] =
+    ["n", "top", "verify", "close", "pool", "seed", "sim_check", "mass", "carve_margin"];
 /// The options of `/v1/complete`.
-pub const COMPLETE_OPTIONS: [&str; 1] = ["seed"];
+pub const COMPLETE_OPTIONS: [&str; 2] = ["seed", "carve_margin"];
 
 /// The server's pipeline options with the request's `options` applied: only the keys in
 /// `allowed`, whole numbers within the limits, then [`PipelineOptions::validate`]. Unknown keys
@@ -246,6 +247,19 @@ pub fn apply_options(
             _ => fail!(Code::BadOptions, "option mass = {v} is not a positive number of kilograms"),
         },
     }
+    // The seen free space carved out of the completion: a margin in metres, or false for none
+    // (the server's `--carve-margin` is the default).
+    match options.get("carve_margin") {
+        None | Some(Value::Null) => {}
+        Some(Value::Bool(false)) => o.carve_margin = None,
+        Some(v) => match v.as_f64() {
+            Some(m) if m.is_finite() && (0.0..=0.5).contains(&m) => o.carve_margin = Some(m as f32),
+            _ => fail!(
+                Code::BadOptions,
+                "option carve_margin = {v} is not a margin from 0 to 0.5 m (or false: no carving)"
+            ),
+        },
+    }
     match options.get("verify") {
         None | Some(Value::Null) => {}
         Some(Value::Bool(b)) => o.verify = *b,
@@ -283,6 +297,19 @@ mod tests {
         assert!(e.code == Code::BadOptions && e.message.contains("option close = true"), "{}", e.message);
         let o = apply_options(&base, &map(serde_json::json!({"mass": 0.25})), &GRASP_OPTIONS, &l).unwrap();
         assert_eq!(o.mass, Some(0.25));
+        // Carving per request: on with a margin, off with false, the server's default otherwise.
+        assert_eq!(base.carve_margin, None);
+        for route in [&GRASP_OPTIONS[..], &COMPLETE_OPTIONS[..]] {
+            let on =
+                apply_options(&base, &map(serde_json::json!({"carve_margin": 0.004})), route, &l).unwrap();
+            assert_eq!(on.carve_margin, Some(0.004));
+            let off =
+                apply_options(&on, &map(serde_json::json!({"carve_margin": false})), route, &l).unwrap();
+            assert_eq!(off.carve_margin, None);
+            let kept =
+                apply_options(&on, &map(serde_json::json!({"carve_margin": null})), route, &l).unwrap();
+            assert_eq!(kept.carve_margin, Some(0.004));
+        }
         let e = apply_options(&base, &map(serde_json::json!({"tops": 3, "colour": 1})), &GRASP_OPTIONS, &l)
             .unwrap_err();
         assert_eq!(e.code, Code::BadOptions);
@@ -303,12 +330,16 @@ mod tests {
             serde_json::json!({"mass": 0}),
             serde_json::json!({"mass": -1.0}),
             serde_json::json!({"mass": "heavy"}),
+            serde_json::json!({"carve_margin": -0.001}),
+            serde_json::json!({"carve_margin": 2.0}),
+            serde_json::json!({"carve_margin": true}),
+            serde_json::json!({"carve_margin": "2mm"}),
         ] {
             let e = apply_options(&base, &map(bad.clone()), &GRASP_OPTIONS, &l).unwrap_err();
             assert_eq!(e.code, Code::BadOptions, "{bad}");
         }
         let e = apply_options(&base, &map(serde_json::json!({"n": 5})), &COMPLETE_OPTIONS, &l).unwrap_err();
-        assert!(e.message.contains("options here: seed"), "{}", e.message);
+        assert!(e.message.contains("options here: seed, carve_margin"), "{}", e.message);
     }
 
     #[test]

@@ -206,7 +206,7 @@ impl AppState {
                 "actuated_joints": hand.dofs.iter().map(|d| d.name.as_str()).collect::<Vec<_>>(),
             },
             "models": models,
-            "defaults": {"n": po.n, "top": po.top, "verify": po.verify, "pool": po.pool, "sim_check": po.sim_check, "seed": po.seed, "resolution": po.resolution},
+            "defaults": {"n": po.n, "top": po.top, "verify": po.verify, "pool": po.pool, "sim_check": po.sim_check, "seed": po.seed, "resolution": po.resolution, "carve_margin": po.carve_margin},
             "limits": {
                 "max_body_bytes": options.limits.max_body_bytes, "max_pixels": options.limits.max_pixels,
                 "max_n": options.limits.max_n, "max_top": options.limits.max_top, "max_pool": options.limits.max_pool,

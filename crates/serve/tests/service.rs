@@ -149,6 +149,19 @@ fn complete_answers_a_ply_mesh() {
     // The completed mug is about where the mug is.
     let (got, truth) = (mesh.aabb().unwrap().center(), SCENE.truth.aabb().unwrap().center());
     assert!((got - truth).length() < 0.05, "{got} vs {truth}");
+    // Carving per request (the server does not carve by default): the seen free space goes,
+    // so the carved mesh is a different, no larger one; `false` is the server's default.
+    let carved = post(&MAIN, "/v1/complete", scene_request(Some(r#"{"seed": 0, "carve_margin": 0.002}"#)));
+    assert_eq!(carved.status, 200);
+    let carved_faces: usize = carved.header("x-mesh-faces").unwrap().parse().unwrap();
+    assert_ne!(carved.body, r.body);
+    assert!(carved_faces <= faces + faces / 20, "{carved_faces} vs {faces}");
+    let off = post(&MAIN, "/v1/complete", scene_request(Some(r#"{"seed": 0, "carve_margin": false}"#)));
+    assert_eq!(off.body, r.body);
+    let (s, code, msg) =
+        error_of(post(&MAIN, "/v1/complete", scene_request(Some(r#"{"carve_margin": -1}"#))));
+    assert_eq!((s, code.as_str()), (400, "bad_options"), "{msg}");
+    assert!(msg.contains("carve_margin"), "{msg}");
     // Options of /v1/grasp are not options of /v1/complete.
     let (s, code, msg) = error_of(post(&MAIN, "/v1/complete", scene_request(Some(r#"{"n": 5}"#))));
     assert_eq!((s, code.as_str()), (400, "bad_options"), "{msg}");

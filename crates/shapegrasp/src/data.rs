@@ -17,7 +17,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use shapegrasp_completion::{CompletionError, Example, ExampleSource};
-use shapegrasp_datagen::read::{Dataset, InputDepth};
+use shapegrasp_datagen::read::{Dataset, InputDepth, Sample};
 use shapegrasp_datagen::{MANIFEST_FILE, Manifest, ShardLock, fnv1a};
 use shapegrasp_geometry::io::load_mesh;
 use shapegrasp_geometry::math::{Pose, Quat, Vec3};
@@ -40,6 +40,8 @@ pub struct DatasetSource {
     ds: Dataset,
     pairs: Vec<(usize, usize)>,
     queries: usize,
+    /// Objects found to have no usable view.
+    unusable: std::sync::Mutex<std::collections::HashSet<usize>>,
 }
 
 impl DatasetSource {
@@ -51,12 +53,48 @@ impl DatasetSource {
         max_views: Option<usize>,
         queries: usize,
     ) -> Result<Self> {
-        let ds = Dataset::open(data, split, input, max_views)?;
+        Self::open_many(&[data.to_path_buf()], split, input, max_views, queries)
+    }
+
+    /// Opens `split` of several datasets as one ([`Dataset::open_many`]).
+    pub fn open_many(
+        roots: &[PathBuf],
+        split: &str,
+        input: InputDepth,
+        max_views: Option<usize>,
+        queries: usize,
+    ) -> Result<Self> {
+        let ds = Dataset::open_many(roots, split, input, max_views)?;
         if ds.objects.is_empty() {
-            bail!("{}: the {split} split has no objects", data.display());
+            let names: Vec<String> = roots.iter().map(|r| r.display().to_string()).collect();
+            bail!("{}: the {split} split has no objects", names.join(", "));
         }
         let pairs = ds.pairs();
-        Ok(Self { ds, pairs, queries })
+        Ok(Self { ds, pairs, queries, unusable: Default::default() })
+    }
+}
+
+/// How many examples after an unusable one [`DatasetSource`] tries in its place.
+const MAX_REPLACEMENTS: usize = 64;
+
+impl DatasetSource {
+    /// A sample of object `o` from view `v`, or from its next usable view: a view whose cloud is
+    /// unusable (too few points after table removal, no query in its cube) is replaced by the
+    /// object's next one, deterministically, so that one bad rendering does not stop a long run.
+    fn object_sample(&self, o: usize, v: usize, seed: u64) -> shapegrasp_datagen::Result<Sample> {
+        let n = self.ds.objects[o].views.len();
+        let mut first_err = None;
+        for k in 0..n {
+            match self.ds.sample(o, (v + k) % n, self.queries, seed) {
+                Ok(s) => return Ok(s),
+                Err(e) => {
+                    tracing::debug!("{e}; using another view of the object");
+                    first_err.get_or_insert(e);
+                }
+            }
+        }
+        Err(first_err
+            .unwrap_or_else(|| shapegrasp_datagen::DatagenError::object(&self.ds.objects[o].id, "no views")))
     }
 }
 
@@ -65,36 +103,34 @@ impl ExampleSource for DatasetSource {
         self.pairs.len()
     }
     fn example(&self, index: usize, seed: u64) -> shapegrasp_completion::Result<Example> {
-        let (o, v) = self.pairs[index];
-        // A view whose cloud is unusable (too few points after table removal, no query in its
-        // cube) is replaced by the object's next usable view, deterministically, so that one bad
-        // rendering does not stop a long run.
-        let n = self.ds.objects[o].views.len();
+        // An object none of whose views is usable (a blob of a few millimetres that leaves no
+        // point above the table) is replaced by the examples after it, deterministically, and
+        // remembered, so that one bad object neither stops a long run nor costs its RANSAC again.
+        let len = self.pairs.len();
         let mut first_err = None;
-        let mut sample = None;
-        for k in 0..n {
-            match self.ds.sample(o, (v + k) % n, self.queries, seed) {
+        for j in 0..len.min(MAX_REPLACEMENTS) {
+            let (o, v) = self.pairs[(index + j) % len];
+            if self.unusable.lock().is_ok_and(|u| u.contains(&o)) {
+                continue;
+            }
+            match self.object_sample(o, v, seed) {
                 Ok(s) => {
-                    sample = Some(s);
-                    break;
+                    return Ok(Example {
+                        cloud: s.cloud,
+                        queries: s.queries,
+                        labels: s.occupancies.iter().map(|&b| if b { 1.0 } else { 0.0 }).collect(),
+                    });
                 }
                 Err(e) => {
-                    if first_err.is_none() {
-                        tracing::debug!("{e}; using another view of the object");
-                        first_err = Some(e);
+                    let id = &self.ds.objects[o].id;
+                    if self.unusable.lock().is_ok_and(|mut u| u.insert(o)) {
+                        tracing::warn!("no usable view of {id} ({e}); other objects' views take its place");
                     }
+                    first_err.get_or_insert_with(|| format!("no usable view of {id}: {e}"));
                 }
             }
         }
-        let Some(s) = sample else {
-            let e = first_err.map(|e| e.to_string()).unwrap_or_default();
-            return Err(CompletionError::Input(format!("no usable view of {}: {e}", self.ds.objects[o].id)));
-        };
-        Ok(Example {
-            cloud: s.cloud,
-            queries: s.queries,
-            labels: s.occupancies.iter().map(|&b| if b { 1.0 } else { 0.0 }).collect(),
-        })
+        Err(CompletionError::Input(first_err.unwrap_or_else(|| "no usable example".into())))
     }
     fn object_of(&self, index: usize) -> usize {
         self.pairs[index].0
@@ -696,6 +732,44 @@ fn example_of(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_object_without_a_usable_view_is_replaced_by_the_next_examples() {
+        use shapegrasp_completion::ExampleSource;
+        let tmp = tempfile::tempdir().unwrap();
+        let mut cfg = shapegrasp_datagen::Config::small(3);
+        cfg.views = 2;
+        let jobs = shapegrasp_datagen::procedural_jobs(3, 3);
+        shapegrasp_datagen::run(&jobs, &jobs, tmp.path(), &cfg, &|_, _| {}).unwrap();
+        let open = || DatasetSource::open(tmp.path(), "train", InputDepth::Kinect, None, 64).unwrap();
+        let good = open();
+        assert_eq!((good.len(), good.ds.objects.len()), (6, 3));
+        // The first object of the split is seen by nothing: both its Kinect images read no depth.
+        let bad = &good.ds.objects[0];
+        assert_eq!((good.pairs[0], good.pairs[1], good.pairs[2]), ((0, 0), (0, 1), (1, 0)));
+        let want = good.example(2, 7).unwrap();
+        for v in 0..2 {
+            let png = shapegrasp_datagen::view_dir(&bad.dir, v).join("kinect.png");
+            let camera = shapegrasp_sensor::Camera::load(&png.with_file_name("camera.json")).unwrap();
+            let d = shapegrasp_sensor::DepthImage::load_png(&png, camera.depth_scale).unwrap();
+            shapegrasp_sensor::DepthImage::empty(d.width, d.height)
+                .save_png(&png, camera.depth_scale)
+                .unwrap();
+        }
+        let src = open();
+        // Its examples (0 and 1) become the next usable one's (example 2: the next object's first
+        // view), and the object is remembered as unusable; the others are unchanged.
+        for i in [0, 1] {
+            let got = src.example(i, 7).unwrap();
+            assert_eq!((got.cloud.len(), &got.queries), (want.cloud.len(), &want.queries), "example {i}");
+        }
+        assert!(src.unusable.lock().unwrap().contains(&0));
+        assert_eq!(src.example(2, 7).unwrap().queries, want.queries);
+        // A source of nothing but unusable objects fails with the object named.
+        let only = DatasetSource { pairs: vec![(0, 0), (0, 1)], ..open() };
+        let e = only.example(0, 7).unwrap_err().to_string();
+        assert!(e.contains(&good.ds.objects[0].id), "{e}");
+    }
 
     #[test]
     fn object_seeds_differ_by_id_and_run_seed() {

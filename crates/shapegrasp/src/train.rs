@@ -61,8 +61,9 @@ pub fn network_config(spec: &str) -> Result<VqdifConfig> {
 /// Options of [`train_completion`] (`train completion`).
 #[derive(Clone, Debug)]
 pub struct CompletionTrainOptions {
-    /// Dataset root (with `resume` it defaults to the run's own).
-    pub data: Option<PathBuf>,
+    /// Dataset roots, trained on as one (their objects together, categories merged by name);
+    /// empty with `resume`: the run's own.
+    pub data: Vec<PathBuf>,
     /// Network configuration: a preset or a JSON file.
     pub config: String,
     /// Which depth the input clouds come from.
@@ -91,6 +92,9 @@ pub struct CompletionTrainOptions {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct RunInfo {
     data: PathBuf,
+    /// Further dataset roots trained on together with `data` (absent in runs made before).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    more_data: Vec<PathBuf>,
     variant: Variant,
     queries: usize,
     max_views: Option<usize>,
@@ -108,9 +112,19 @@ pub fn train_completion(
     let info_path = a.out.join("run.json");
     let (cfg, mut tcfg, info) = if a.resume {
         let mut info: RunInfo = store::read_json(&info_path, "run record")?;
-        // The same dataset regenerated elsewhere (e.g. on a fresh machine).
-        if let Some(d) = &a.data {
-            info.data = d.clone();
+        // The same datasets regenerated elsewhere (e.g. on a fresh machine), all of them in
+        // the run's order.
+        if !a.data.is_empty() {
+            let had = 1 + info.more_data.len();
+            if a.data.len() != had {
+                bail!(
+                    "{}: the run trains on {had} dataset root(s), --data gives {}: give them all, in the run's order",
+                    info_path.display(),
+                    a.data.len()
+                );
+            }
+            info.data = a.data[0].clone();
+            info.more_data = a.data[1..].to_vec();
         }
         let cfg = VqdifConfig::load(&a.out.join("config.json"))?;
         let mut tcfg: TrainConfig = store::read_json(&a.out.join("train.json"), "training configuration")?;
@@ -119,7 +133,9 @@ pub fn train_completion(
         }
         (cfg, tcfg, info)
     } else {
-        let Some(data) = a.data.clone() else { bail!("--data is required (except with --resume)") };
+        let Some((data, more_data)) = a.data.split_first() else {
+            bail!("--data is required (except with --resume)")
+        };
         let cfg = match &a.finetune {
             Some(run) => VqdifConfig::load(&run.join("config.json"))?,
             None => network_config(&a.config)?,
@@ -130,7 +146,8 @@ pub fn train_completion(
             ..a.train.clone()
         };
         let info = RunInfo {
-            data,
+            data: data.clone(),
+            more_data: more_data.to_vec(),
             variant: a.variant,
             queries: a.queries,
             max_views: a.max_views,
@@ -138,17 +155,25 @@ pub fn train_completion(
         };
         (cfg, tcfg, info)
     };
+    let roots: Vec<PathBuf> =
+        std::iter::once(info.data.clone()).chain(info.more_data.iter().cloned()).collect();
     if info.variant == Variant::KinectScale {
-        let meta = shapegrasp_datagen::read_split(&info.data)?;
-        let first = meta.train.first().context("empty train split")?;
-        if !shapegrasp_datagen::read_meta(&info.data.join(first))?.scale_aug {
-            bail!("variant kinect-scale needs a dataset made with `data make --scale-aug`");
+        for root in &roots {
+            let meta = shapegrasp_datagen::read_split(root)?;
+            let first =
+                meta.train.first().with_context(|| format!("{}: empty train split", root.display()))?;
+            if !shapegrasp_datagen::read_meta(&root.join(first))?.scale_aug {
+                bail!(
+                    "{}: variant kinect-scale needs a dataset made with `data make --scale-aug`",
+                    root.display()
+                );
+            }
         }
     }
     tcfg.batch_size = tcfg.batch_size.max(1);
     let t = Instant::now();
     let open =
-        |split| DatasetSource::open(&info.data, split, info.variant.input(), info.max_views, info.queries);
+        |split| DatasetSource::open_many(&roots, split, info.variant.input(), info.max_views, info.queries);
     let train_src = open("train")?;
     let val_src = match open("val") {
         Ok(v) => v,

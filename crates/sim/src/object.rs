@@ -36,6 +36,25 @@ pub struct SimObject {
 /// of a decomposition.
 pub const SINGLE_HULL_FILL: f64 = 0.9;
 
+/// The convex hull of points that are already a hull's vertices, snapped to a 10 um grid and
+/// deduplicated. Why: parry's polyhedron construction fails on some large, nearly coplanar
+/// point sets (a marching-cubes cone of 97,604 vertices, whose flat discs hold thousands of
+/// points within float rounding of one plane), while the hull of the hull's own vertices,
+/// with near-duplicates merged, builds; 10 um is far below the simulator's contact tolerance.
+fn robust_hull(hull_vertices: &[shapegrasp_geometry::math::Vec3]) -> Option<SharedShape> {
+    const SNAP: f32 = 1e-5;
+    let mut cells: Vec<[i64; 3]> =
+        hull_vertices.iter().map(|p| (*p / SNAP).round().as_i64vec3().to_array()).collect();
+    cells.sort_unstable();
+    cells.dedup();
+    let points: Vec<_> = cells
+        .iter()
+        .map(|c| shapegrasp_geometry::math::Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32) * SNAP)
+        .collect();
+    tracing::debug!(points = points.len(), "convex hull retried on the snapped hull vertices");
+    SharedShape::convex_hull(&points)
+}
+
 impl SimObject {
     /// Prepares `mesh` (world frame, metres, closed and outward-oriented) with the density and
     /// mass limits of `params`. `name` is used in messages.
@@ -61,10 +80,12 @@ impl SimObject {
             )));
         }
         let (hull_v, hull_i) = parry3d::transformation::convex_hull(&mesh.vertices);
-        let hull_volume = Mesh { vertices: hull_v, faces: hull_i }.signed_volume();
+        let hull = Mesh { vertices: hull_v, faces: hull_i };
+        let hull_volume = hull.signed_volume();
         let fill = if hull_volume > 0.0 { (volume / hull_volume).min(1.0) } else { 1.0 };
         let shape = if fill >= SINGLE_HULL_FILL {
             SharedShape::convex_hull(&mesh.vertices)
+                .or_else(|| robust_hull(&hull.vertices))
                 .ok_or_else(|| bad("its convex hull is degenerate".into()))?
         } else {
             // Resolution 64 voxels along the longest side (parry's default) resolves a mug's
@@ -97,6 +118,32 @@ impl SimObject {
 mod tests {
     use super::*;
     use shapegrasp_geometry::primitives;
+
+    #[test]
+    fn a_cone_whose_hull_parry_cannot_build_at_once_is_simulated_as_its_hull() {
+        // Object 723 of `data make --procedural 1000 --seed 15`: a truncated cone whose mesh
+        // kept its 195,204 marching-cubes triangles (its decimation failed then; it no longer
+        // does, so the undecimated mesh is asked for here); parry's hull of its 97,604 vertices
+        // fails, so making that object failed.
+        use shapegrasp_objects::{Category, MeshOptions, generate, object_seed};
+        let raw = MeshOptions { target_triangles: 0, ..MeshOptions::default() };
+        let g = generate(Category::Cone, object_seed(15, 723), &raw).unwrap();
+        assert!(SharedShape::convex_hull(&g.mesh.vertices).is_none(), "parry builds this hull now");
+        assert!(g.mesh.faces.len() > 100_000, "{}", g.mesh.faces.len());
+        let o = SimObject::new(&g.mesh, "cone_000723", &SimParams::default()).unwrap();
+        assert_eq!(o.pieces, 1);
+        // Its volume is the frustum's, pi h / 3 (R^2 + R r + r^2), within the meshing error.
+        let p = &g.spec.params;
+        let (r0, r1, h) = (p["base_radius"], p["top_radius"], p["height"]);
+        let v = std::f64::consts::PI * h / 3.0 * (r0 * r0 + r0 * r1 + r1 * r1);
+        assert!((o.volume - v).abs() < 0.01 * v, "{} vs {v}", o.volume);
+        // The hull it collides with is the cone's: its support along +z is the top, along x the base.
+        use parry3d::shape::SupportMap;
+        let hull = o.shape.as_convex_polyhedron().unwrap();
+        let (top, side) = (hull.local_support_point(Vec3::Z), hull.local_support_point(Vec3::X));
+        assert!((top.z - g.mesh.aabb().unwrap().max.z).abs() < 1e-4, "{top}");
+        assert!((side.x as f64 - r0).abs() < 2e-3, "{side} vs {r0}");
+    }
 
     #[test]
     fn box_mass_and_inertia_are_analytic() {

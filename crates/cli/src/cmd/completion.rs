@@ -19,11 +19,13 @@ use crate::util;
 /// Arguments of `train completion`.
 #[derive(Args, Debug)]
 pub struct TrainCompletionArgs {
-    /// Dataset root made by `data make` (its split.json selects train and val objects). With
+    /// Dataset root made by `data make` (its split.json selects train and val objects). Repeat
+    /// it to train on several datasets as one (e.g. procedural objects and a mesh collection:
+    /// their train splits together, their val splits together; no object in two of them). With
     /// --resume it defaults to the run's own (and may point to the same data regenerated
-    /// elsewhere).
+    /// elsewhere: then give every root, in the run's order).
     #[arg(long, value_name = "DATA")]
-    data: Option<PathBuf>,
+    data: Vec<PathBuf>,
     /// Network configuration: a preset (paper, cpu, tiny) or a JSON file.
     #[arg(long, default_value = "cpu")]
     config: String,
@@ -52,7 +54,8 @@ pub struct TrainCompletionArgs {
     /// happen once per epoch.
     #[arg(long, value_parser = positive)]
     steps_per_epoch: Option<usize>,
-    /// Validate on at most this many validation views per epoch.
+    /// Validate on at most this many validation views per epoch (evenly spaced over the val
+    /// split, so every category is in; runs made before session 16 keep their first views).
     #[arg(long)]
     val_limit: Option<usize>,
     /// Use at most this many views per object.
