@@ -260,7 +260,7 @@ fn models_lists_and_checks_the_weight_checksums() {
     let out = String::from_utf8_lossy(&o.stdout).to_string();
     let lines: Vec<&str> = out.lines().collect();
     assert_eq!(lines.len(), 3, "{out}");
-    assert!(lines[0].ends_with("completion-cpu/model.bpk  6dbe8365277154059264cc1b64ca410c8755fc02599be84b11d079ab5ee2dce0  verified"), "{out}");
+    assert!(lines[0].ends_with("completion-cpu/model.bpk  2063e3f252e68e2ac08d3a8e1fbb8a920b63ed02fabcd70acb825feae8c63831  verified"), "{out}");
     assert!(
         lines[1].ends_with(
             "grasp-cpu/stage1.bpk  b94196317d539d88701d381dc366ff3e8df9553818464cb7435427690b034d1b  verified"

@@ -729,6 +729,6 @@ fn shipped_completion_weights_match_their_recorded_sha256() {
     let recorded = shapegrasp_completion::store::recorded_sha256(&dir.join("meta.json")).unwrap();
     let actual = shapegrasp_completion::store::file_sha256(&dir.join("model.bpk")).unwrap();
     assert_eq!(recorded.get("model.bpk"), Some(&actual));
-    assert_eq!(actual, "6dbe8365277154059264cc1b64ca410c8755fc02599be84b11d079ab5ee2dce0");
+    assert_eq!(actual, "2063e3f252e68e2ac08d3a8e1fbb8a920b63ed02fabcd70acb825feae8c63831");
     assert!(CompletionModel::load(&dir).is_ok());
 }
