@@ -72,12 +72,7 @@ impl DatasetSource {
         let pairs = ds.pairs();
         Ok(Self { ds, pairs, queries, unusable: Default::default() })
     }
-}
 
-/// How many examples after an unusable one [`DatasetSource`] tries in its place.
-const MAX_REPLACEMENTS: usize = 64;
-
-impl DatasetSource {
     /// A sample of object `o` from view `v`, or from its next usable view: a view whose cloud is
     /// unusable (too few points after table removal, no query in its cube) is replaced by the
     /// object's next one, deterministically, so that one bad rendering does not stop a long run.
@@ -97,6 +92,9 @@ impl DatasetSource {
             .unwrap_or_else(|| shapegrasp_datagen::DatagenError::object(&self.ds.objects[o].id, "no views")))
     }
 }
+
+/// How many examples after an unusable one [`DatasetSource`] tries in its place.
+const MAX_REPLACEMENTS: usize = 64;
 
 impl ExampleSource for DatasetSource {
     fn len(&self) -> usize {
