@@ -353,13 +353,19 @@ impl Dataset {
                 queries: OnceLock::new(),
             });
         }
+        Ok(Self::with_classes(root.to_path_buf(), objects, input))
+    }
+
+    /// The dataset of `objects`, their categories sorted and each object's class set to its
+    /// category's index.
+    fn with_classes(root: PathBuf, mut objects: Vec<DatasetObject>, input: InputDepth) -> Self {
         let mut categories: Vec<String> = objects.iter().map(|o| o.category.clone()).collect();
         categories.sort();
         categories.dedup();
         for o in &mut objects {
             o.class = categories.binary_search(&o.category).unwrap_or(0);
         }
-        Ok(Self { root: root.to_path_buf(), objects, categories, input, query_mix: DEFAULT_QUERY_MIX })
+        Self { root, objects, categories, input, query_mix: DEFAULT_QUERY_MIX }
     }
 
     /// Opens split `split` of several datasets as one (`train completion --data A --data B`):
@@ -405,13 +411,7 @@ impl Dataset {
                 objects.push(o);
             }
         }
-        let mut categories: Vec<String> = objects.iter().map(|o| o.category.clone()).collect();
-        categories.sort();
-        categories.dedup();
-        for o in &mut objects {
-            o.class = categories.binary_search(&o.category).unwrap_or(0);
-        }
-        Ok(Self { root: first.clone(), objects, categories, input, query_mix: DEFAULT_QUERY_MIX })
+        Ok(Self::with_classes(first.clone(), objects, input))
     }
 
     /// Total number of (object, view) pairs.

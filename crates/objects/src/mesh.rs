@@ -181,26 +181,26 @@ pub fn mesh_sdf(sdf: &Sdf, min_feature: f32, opts: &MeshOptions) -> Result<Meshe
         return Err(ObjectsError::Invalid(format!("marching cubes gave an open mesh: {report:?}")));
     }
     let raw_triangles = raw.faces.len();
-    // Quadric collapse can, rarely, join the two sides of a thin wall into a non-manifold edge,
-    // or line vertices up into slivers that cannot be split; then a gentler target is tried (x2,
-    // x4, x8) before keeping the undecimated mesh.
+    // A decimation that cannot stay closed (`decimate_closed` locks the vertices of pinching
+    // collapses first), or lines vertices up into slivers that cannot be split, is tried with a
+    // gentler target (x2, x4, x8) before the undecimated mesh is kept.
     for factor in [1, 2, 4, 8] {
-        let target = MeshOptions { target_triangles: opts.target_triangles * factor, ..*opts };
-        match decimate(&raw, &target) {
-            Some(m) if topology::edge_report(&m).is_watertight() => match finish(m) {
+        let target = opts.target_triangles * factor;
+        if opts.target_triangles == 0 || raw.faces.len() <= target {
+            break; // decimation off, or nothing (more) to remove
+        }
+        match decimate_closed(&raw, target, opts.max_error) {
+            Some(m) => match finish(m) {
                 Some((mesh, offset)) => {
                     return Ok(Meshed { mesh, voxel: grid.voxel, raw_triangles, decimated: true, offset });
                 }
-                None => tracing::debug!(
-                    "decimation to {} triangles left unsplittable slivers; retrying",
-                    target.target_triangles
-                ),
+                None => {
+                    tracing::debug!("decimation to {target} triangles left unsplittable slivers; retrying")
+                }
             },
-            Some(_) => tracing::debug!(
-                "decimation to {} triangles broke the mesh; retrying",
-                target.target_triangles
-            ),
-            None => break,
+            None => {
+                tracing::debug!("decimation to {target} triangles could not keep the mesh closed; retrying")
+            }
         }
     }
     match finish(raw) {
@@ -218,16 +218,6 @@ pub fn mesh_sdf(sdf: &Sdf, min_feature: f32, opts: &MeshOptions) -> Result<Meshe
 fn finish(mut mesh: Mesh) -> Option<(Mesh, Vec3)> {
     let offset = place_on_table(&mut mesh);
     (split_slivers(&mut mesh) && topology::edge_report(&mesh).is_watertight()).then_some((mesh, offset))
-}
-
-/// meshopt quadric edge collapse towards `opts.target_triangles` within `opts.max_error`, kept
-/// closed ([`decimate_closed`]); `None` when off, when there is nothing to do, or when no
-/// closed result was found.
-fn decimate(mesh: &Mesh, opts: &MeshOptions) -> Option<Mesh> {
-    if opts.target_triangles == 0 || mesh.faces.len() <= opts.target_triangles {
-        return None;
-    }
-    decimate_closed(mesh, opts.target_triangles, opts.max_error)
 }
 
 /// meshopt quadric edge collapse of a closed mesh towards `target` triangles within
