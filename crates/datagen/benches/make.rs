@@ -26,7 +26,7 @@ fn load_average() -> String {
 fn bench(c: &mut Criterion) {
     let dir = tempfile::tempdir().expect("temp dir");
     let config = Config::full(0);
-    let job = procedural_jobs(1, 0).remove(0);
+    let job = procedural_jobs(1, 0, &[]).remove(0);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool");
     let once = |clock: fn() -> f64| {
         let _ = std::fs::remove_dir_all(dir.path().join(&job.id));

@@ -245,12 +245,14 @@ pub struct Job {
     pub source: Source,
 }
 
-/// The full list of `n` procedural objects: object `i` is of category `ALL[i % 13]` with seed
-/// `object_seed(seed, i)`.
-pub fn procedural_jobs(n: usize, seed: u64) -> Vec<Job> {
+/// The full list of `n` procedural objects of `families` (empty: all of [`Category::ALL`]):
+/// object `i` is of `families[i % families.len()]` with seed `object_seed(seed, i)`. The
+/// datasets made before 2026-12-24 are `families` = [`Category::V1`].
+pub fn procedural_jobs(n: usize, seed: u64, families: &[Category]) -> Vec<Job> {
+    let families = if families.is_empty() { &Category::ALL[..] } else { families };
     (0..n)
         .map(|i| {
-            let category = Category::ALL[i % Category::ALL.len()];
+            let category = families[i % families.len()];
             Job {
                 index: i,
                 id: format!("{}_{i:06}", category.name()),
@@ -259,6 +261,19 @@ pub fn procedural_jobs(n: usize, seed: u64) -> Vec<Job> {
             }
         })
         .collect()
+}
+
+/// The distinct families of the procedural jobs among `jobs`, in order of first appearance.
+fn procedural_families(jobs: &[Job]) -> Vec<Category> {
+    let mut out = Vec::new();
+    for j in jobs {
+        if let Source::Procedural { category, .. } = j.source
+            && !out.contains(&category)
+        {
+            out.push(category);
+        }
+    }
+    out
 }
 
 /// The full list of a mesh collection (see `shapegrasp_objects::collection`), in its
@@ -495,7 +510,7 @@ impl Manifest {
     /// The manifest of generating `all_jobs` with `config` (`data make`).
     pub fn new(all_jobs: &[Job], config: &Config) -> Self {
         let debug = |v: &dyn std::fmt::Debug| serde_json::Value::String(format!("{v:?}"));
-        let options = BTreeMap::from([
+        let mut options = BTreeMap::from([
             ("objects".to_string(), all_jobs.len().into()),
             ("object_ids_fnv1a".to_string(), ids_digest(all_jobs.iter().map(|j| j.id.as_str())).into()),
             ("seed".to_string(), config.seed.into()),
@@ -509,6 +524,16 @@ impl Manifest {
             ("mesh_size".to_string(), debug(&config.mesh_size)),
             ("rest".to_string(), debug(&config.rest)),
         ]);
+        // The families a procedural run cycles through, recorded when they are not the 13 of
+        // the library before 2026-12-24, so that those datasets' manifests stay as they were
+        // and a resume with other families is refused by name (the ids would differ too).
+        let families = procedural_families(all_jobs);
+        if !families.is_empty() && families[..] != Category::V1[..families.len().min(Category::V1.len())] {
+            options.insert(
+                "families".to_string(),
+                serde_json::Value::String(families.iter().map(|c| c.name()).collect::<Vec<_>>().join(",")),
+            );
+        }
         Self::for_job(DATA_MAKE_JOB, FORMAT_VERSION, options)
     }
 

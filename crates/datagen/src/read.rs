@@ -14,7 +14,7 @@ use std::sync::{Arc, OnceLock};
 use rand::RngExt;
 use shapegrasp_geometry::io::load_mesh;
 use shapegrasp_geometry::io::npy::{NpyData, read_npz_array};
-use shapegrasp_geometry::math::Vec3;
+use shapegrasp_geometry::math::{Mat4, Vec3};
 use shapegrasp_geometry::{Aabb, Mesh, Normalization, rng};
 use shapegrasp_sensor::cloud::{SegmentConfig, backproject, segment_object};
 use shapegrasp_sensor::kinect::{KinectConfig, basic};
@@ -125,45 +125,115 @@ pub const DEFAULT_QUERY_MIX: [f32; 3] = [0.4, 0.4, 0.2];
 /// radius (100,000 in all, like the uniform set) add 1.3 MB.
 pub const BALL_POINTS_PER_RADIUS: usize = 20_000;
 
-/// Labelled points of one query set, normalised object frame.
+/// Labelled points of one query set, normalised object frame. The reader caches these for every
+/// object of a training run (300,000 points an object), so the points are kept in 16-bit fixed
+/// point over the set's bounding box: 6 bytes a point instead of 12, and at most half a step off
+/// ([`QueryCandidates::max_error`]: the box side / 131,070, about 10 um on a unit box, far finer
+/// than the surface a query's label describes). Hand-written: no crate quantises a point set.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct QueryCandidates {
-    /// Points (normalised object frame).
-    pub points: Vec<Vec3>,
+    origin: Vec3,
+    step: Vec3,
+    quantised: Vec<[u16; 3]>,
     /// Occupancy of each point.
     pub occupancies: Vec<bool>,
+}
+
+impl QueryCandidates {
+    /// The set of `points` (finite; the reader refuses others) and their `occupancies` (one
+    /// each).
+    pub fn new(points: &[Vec3], mut occupancies: Vec<bool>) -> Self {
+        debug_assert_eq!(points.len(), occupancies.len());
+        // The ball set's labels come subsampled by `retain`, which keeps the full capacity.
+        occupancies.shrink_to_fit();
+        let Some(first) = points.first() else { return Self { occupancies, ..Self::default() } };
+        let (lo, hi) = points.iter().fold((*first, *first), |(lo, hi), &p| (lo.min(p), hi.max(p)));
+        let step = (hi - lo) / 65535.0;
+        // A flat extent (all points equal in x, say) has step 0: every point at the origin there.
+        let inv = Vec3::select(step.cmpgt(Vec3::ZERO), step.recip(), Vec3::ZERO);
+        let quantised = points
+            .iter()
+            .map(|&p| {
+                ((p - lo) * inv).round().clamp(Vec3::ZERO, Vec3::splat(65535.0)).to_array().map(|c| c as u16)
+            })
+            .collect();
+        Self { origin: lo, step, quantised, occupancies }
+    }
+
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.quantised.len()
+    }
+
+    /// Whether the set has no point.
+    pub fn is_empty(&self) -> bool {
+        self.quantised.is_empty()
+    }
+
+    /// Point `i` (normalised object frame), within [`Self::max_error`] of the point given.
+    pub fn point(&self, i: usize) -> Vec3 {
+        self.dequantise(self.quantised[i])
+    }
+
+    /// The points, in order.
+    pub fn points(&self) -> impl ExactSizeIterator<Item = Vec3> + '_ {
+        self.quantised.iter().map(|&q| self.dequantise(q))
+    }
+
+    /// Bytes of heap the set holds (points and labels).
+    pub fn heap_bytes(&self) -> usize {
+        self.quantised.capacity() * std::mem::size_of::<[u16; 3]>() + self.occupancies.capacity()
+    }
+
+    /// The largest distance per coordinate between a stored point and the one given (half a
+    /// quantisation step, plus f32 rounding).
+    pub fn max_error(&self) -> f32 {
+        0.5 * self.step.max_element()
+            + 4.0 * f32::EPSILON * (self.origin.abs() + 65535.0 * self.step).max_element()
+    }
+
+    /// The points mapped by the affine `m` (`m` applied to [`Self::points`], with the
+    /// dequantisation folded into it: one matrix-vector product a point).
+    pub fn transformed(&self, m: &Mat4) -> impl ExactSizeIterator<Item = Vec3> + '_ {
+        let folded = *m * Mat4::from_translation(self.origin) * Mat4::from_scale(self.step);
+        self.quantised
+            .iter()
+            .map(move |q| folded.transform_point3(Vec3::new(q[0] as f32, q[1] as f32, q[2] as f32)))
+    }
+
+    fn dequantise(&self, q: [u16; 3]) -> Vec3 {
+        self.origin + self.step * Vec3::new(q[0] as f32, q[1] as f32, q[2] as f32)
+    }
 }
 
 /// Reads the uniform, noisy and ball query sets of an object, in the order of [`QUERY_SETS`];
 /// of the ball set only the first [`BALL_POINTS_PER_RADIUS`] points of each radius.
 pub fn query_candidates(object_dir: &Path) -> Result<[QueryCandidates; 3]> {
     let qpath = object_dir.join("queries.npz");
-    let mut sets: [QueryCandidates; 3] = Default::default();
+    let mut sets: [(Vec<Vec3>, Vec<bool>); 3] = Default::default();
     for (set, name) in sets.iter_mut().zip(QUERY_SETS) {
-        let (points, occupancies) =
-            labelled(&qpath, &format!("{name}_points"), &format!("{name}_occupancies"))?;
-        *set = QueryCandidates { points, occupancies };
+        *set = labelled(&qpath, &format!("{name}_points"), &format!("{name}_occupancies"))?;
     }
     let radii = match read_npz_array(&qpath, "ball_radii")?.data {
         NpyData::F32(r) => r.len(),
         _ => return Err(DatagenError::format(&qpath, "ball_radii must be float32")),
     };
-    let balls = &mut sets[2];
-    if radii == 0 || !balls.points.len().is_multiple_of(radii) {
+    let (ball_points, ball_occupancies) = &mut sets[2];
+    if radii == 0 || !ball_points.len().is_multiple_of(radii) {
         return Err(DatagenError::format(
             &qpath,
-            format!("{} ball points do not split into {radii} radius blocks", balls.points.len()),
+            format!("{} ball points do not split into {radii} radius blocks", ball_points.len()),
         ));
     }
-    let per = balls.points.len() / radii;
+    let per = ball_points.len() / radii;
     if per > BALL_POINTS_PER_RADIUS {
         let keep = |i: usize| i % per < BALL_POINTS_PER_RADIUS;
         let mut i = 0;
-        balls.points.retain(|_| (keep(i), i += 1).0);
+        ball_points.retain(|_| (keep(i), i += 1).0);
         i = 0;
-        balls.occupancies.retain(|_| (keep(i), i += 1).0);
+        ball_occupancies.retain(|_| (keep(i), i += 1).0);
     }
-    Ok(sets)
+    Ok(sets.map(|(points, occupancies)| QueryCandidates::new(&points, occupancies)))
 }
 
 /// How many of `n` queries each set gives: `mix` (normalised) times `n`, rounded so the counts
@@ -228,10 +298,9 @@ pub fn assemble(
     let in_cube: Vec<Vec<(Vec3, bool)>> = sets
         .iter()
         .map(|set| {
-            set.points
-                .iter()
+            set.transformed(&to_sample)
                 .zip(&set.occupancies)
-                .map(|(&q, &l)| (to_sample.transform_point3(q), l))
+                .map(|(s, &l)| (s, l))
                 .filter(|(s, _)| s.abs().max_element() <= 0.5)
                 .collect()
         })
@@ -290,9 +359,10 @@ pub struct DatasetObject {
 }
 
 /// One split of a dataset made by `data make`, read lazily and cached in memory: each view's
-/// segmented cloud is computed once, each object's query sets read once (about 3.9 MB per
-/// object at the default counts: 100,000 uniform, 100,000 noisy and 100,000 ball points), so
-/// that training epochs do not repeat the RANSAC and the npz decoding.
+/// segmented cloud is computed once, each object's query sets read once (2.1 MB per object at
+/// the default counts, 100,000 uniform, 100,000 noisy and 100,000 ball points, in 16-bit fixed
+/// point: [`QueryCandidates`]; 3.9 MB as f32), so that training epochs do not repeat the RANSAC
+/// and the npz decoding. `cargo bench -p shapegrasp-datagen --bench read` measures it.
 #[derive(Debug)]
 pub struct Dataset {
     /// Dataset root.
@@ -485,9 +555,12 @@ mod tests {
         assert_eq!(query_counts(9, &DEFAULT_QUERY_MIX, &[0, 0, 0]), [0, 0, 0]);
     }
 
+    fn raw_set(x: f32, n: usize) -> Vec<Vec3> {
+        (0..n).map(|i| Vec3::new(x, (i as f32 / n as f32) - 0.5, 0.1)).collect()
+    }
+
     fn set(x: f32, label: bool, n: usize) -> QueryCandidates {
-        let points = (0..n).map(|i| Vec3::new(x, (i as f32 / n as f32) - 0.5, 0.1)).collect();
-        QueryCandidates { points, occupancies: vec![label; n] }
+        QueryCandidates::new(&raw_set(x, n), vec![label; n])
     }
 
     #[test]
@@ -498,15 +571,14 @@ mod tests {
         let identity =
             [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
         // Sets told apart by x; half of the balls lie outside the cube (x = 0.7).
-        let mut balls = set(0.3, true, 500);
-        let outside = set(0.7, false, 500);
-        balls.points.extend(outside.points);
-        balls.occupancies.extend(outside.occupancies);
+        let balls = [raw_set(0.3, 500), raw_set(0.7, 500)].concat();
+        let balls = QueryCandidates::new(&balls, [vec![true; 500], vec![false; 500]].concat());
         let sets = [set(-0.3, true, 1000), set(0.0, false, 1000), balls];
         let ctx = Path::new("test");
         let s = assemble(&cloud, &sets, &identity, 100, &DEFAULT_QUERY_MIX, 3, ctx).unwrap();
         assert_eq!(s.queries.len(), 100);
-        let count = |x: f32| s.queries.iter().filter(|q| (q.x - x).abs() < 1e-6).count();
+        // (x is kept exactly where a set is flat in x; the balls' x is 1/65535 of 0.4 apart.)
+        let count = |x: f32| s.queries.iter().filter(|q| (q.x - x).abs() < 1e-5).count();
         assert_eq!((count(-0.3), count(0.0), count(0.3), count(0.7)), (40, 40, 20, 0));
         for (q, &l) in s.queries.iter().zip(&s.occupancies) {
             assert_eq!(l, q.x.abs() > 0.1, "{q}");
@@ -530,6 +602,48 @@ mod tests {
         assert_eq!((count(-0.3), count(0.0), count(0.9)), (50, 50, 0));
     }
 
+    /// Random sets (seeded), flat sets and single points come back within `max_error`, which
+    /// stays about 1/131,070 of the set's extent; the empty set is empty.
+    #[test]
+    fn quantised_query_points_stay_within_half_a_step() {
+        let mut r = rng::seeded(11);
+        for trial in 0..50 {
+            let n = r.random_range(1..2000);
+            let scale = 10f32.powf(r.random_range(-3.0..1.0));
+            let flat_z = trial % 5 == 0;
+            let pts: Vec<Vec3> = (0..n)
+                .map(|_| {
+                    let p = Vec3::new(r.random::<f32>(), r.random::<f32>(), r.random::<f32>()) - 0.3;
+                    if flat_z { Vec3::new(p.x, p.y, 0.25) * scale } else { p * scale }
+                })
+                .collect();
+            let occ: Vec<bool> = (0..n).map(|i| i % 2 == 0).collect();
+            let q = QueryCandidates::new(&pts, occ.clone());
+            assert_eq!((q.len(), &q.occupancies), (n, &occ));
+            assert!(q.max_error() <= 1.0001 * scale / 131_070.0 + 1e-6 * scale, "{trial}: {}", q.max_error());
+            for (i, (a, b)) in pts.iter().zip(q.points()).enumerate() {
+                assert!((*a - b).abs().max_element() <= q.max_error(), "{trial}/{i}: {a} -> {b}");
+                assert_eq!(q.point(i), b);
+                if flat_z {
+                    assert_eq!(b.z, a.z);
+                }
+            }
+        }
+        // The folded transform equals transforming the stored points.
+        let q =
+            QueryCandidates::new(&[Vec3::new(-0.4, 0.1, 0.3), Vec3::new(0.5, -0.2, 0.0)], vec![true, false]);
+        let m = Mat4::from_scale_rotation_translation(
+            Vec3::splat(1.7),
+            shapegrasp_geometry::math::Quat::from_rotation_z(0.6),
+            Vec3::new(0.2, -0.1, 0.05),
+        );
+        for (a, b) in q.points().zip(q.transformed(&m)) {
+            assert!((m.transform_point3(a) - b).abs().max_element() < 1e-6, "{a} -> {b}");
+        }
+        let empty = QueryCandidates::new(&[], Vec::new());
+        assert!(empty.is_empty() && empty.points().next().is_none());
+    }
+
     #[test]
     fn ball_sets_are_read_and_capped_per_radius() {
         use shapegrasp_geometry::io::npy::NpzBuilder;
@@ -549,14 +663,18 @@ mod tests {
         b.add("ball_radii", &[2], &[0.5f32, 0.9]).unwrap();
         b.write(&dir.path().join("queries.npz")).unwrap();
         let [u, n, ball] = query_candidates(dir.path()).unwrap();
+        assert_eq!(n.points().collect::<Vec<_>>(), vec![Vec3::ONE; 2]);
         assert_eq!(
-            (u.points.len(), u.occupancies, n.occupancies),
-            (4, vec![true, false, true, false], vec![false, true])
+            (u.len(), u.points().collect::<Vec<_>>(), u.occupancies, n.occupancies),
+            (4, vec![Vec3::ZERO; 4], vec![true, false, true, false], vec![false, true])
         );
-        assert_eq!(ball.points.len(), 2 * BALL_POINTS_PER_RADIUS);
-        for (j, (p, &l)) in ball.points.iter().zip(&ball.occupancies).enumerate() {
+        assert_eq!(ball.len(), 2 * BALL_POINTS_PER_RADIUS);
+        // Quantised over x in [0, 1], y in [0, 19,999]: within half a step of the point given.
+        assert!(ball.max_error() < 0.17 && ball.max_error() > 0.15, "{}", ball.max_error());
+        for (j, (p, &l)) in ball.points().zip(&ball.occupancies).enumerate() {
             let (k, i) = (j / BALL_POINTS_PER_RADIUS, j % BALL_POINTS_PER_RADIUS);
-            assert_eq!(*p, Vec3::new(k as f32, i as f32, 0.0));
+            let d = (p - Vec3::new(k as f32, i as f32, 0.0)).abs().max_element();
+            assert!(d <= ball.max_error(), "{j}: {p} is {d} off");
             assert_eq!(l, (k * per + i).is_multiple_of(3));
         }
     }

@@ -4,13 +4,14 @@ use std::collections::BTreeSet;
 use std::path::Path;
 
 use shapegrasp_datagen::{
-    Config, Outcome, PARTIAL_DIR, Source, is_complete, make_object, procedural_jobs, read_meta, read_split,
-    read_view_info, run, shard, split, view_dir,
+    Config, Manifest, Outcome, PARTIAL_DIR, Source, is_complete, make_object, procedural_jobs, read_meta,
+    read_split, read_view_info, run, shard, split, view_dir,
 };
 use shapegrasp_geometry::io::load_mesh;
 use shapegrasp_geometry::io::npy::{NpyData, npz_names, read_npz_array};
 use shapegrasp_geometry::math::Vec3;
 use shapegrasp_geometry::{Occupancy, primitives};
+use shapegrasp_objects::Category;
 use shapegrasp_objects::collection::MeshEntry;
 use shapegrasp_sensor::{Camera, DepthImage};
 
@@ -24,7 +25,7 @@ fn no_progress(_: &shapegrasp_datagen::Job, _: &Outcome) {}
 
 #[test]
 fn shards_are_disjoint_and_cover_everything() {
-    let jobs = procedural_jobs(37, 5);
+    let jobs = procedural_jobs(37, 5, &[]);
     let mut seen = BTreeSet::new();
     for s in 0..4 {
         let part = shard(&jobs, s, 4).unwrap();
@@ -39,20 +40,49 @@ fn shards_are_disjoint_and_cover_everything() {
 
 #[test]
 fn split_is_deterministic_90_10_per_category() {
-    let jobs = procedural_jobs(13 * 20, 9);
+    let jobs = procedural_jobs(13 * 20, 9, &Category::V1);
     let s = split(&jobs, 3);
     assert_eq!(s, split(&jobs, 3));
     assert_ne!(s, split(&jobs, 4));
     assert_eq!(s.val.len(), 13 * 2);
     assert_eq!(s.train.len() + s.val.len(), jobs.len());
     // Two validation objects per category.
-    for c in shapegrasp_objects::Category::ALL {
+    for c in Category::V1 {
         let n = s.val.iter().filter(|id| id.starts_with(&format!("{}_", c.name()))).count();
         assert_eq!(n, 2, "{}", c.name());
     }
     // Every shard computes it from the full list: the shard's own list would give another split.
     let part = shard(&jobs, 0, 2).unwrap();
     assert_ne!(split(&part, 3), s);
+}
+
+/// The library's families after 2026-12-24 take turns after the 13 of before; a dataset of those
+/// 13 (every dataset made before) keeps its manifest, and one with other families records them,
+/// so that a resume with the wrong `--families` is refused by name.
+#[test]
+fn procedural_families_take_turns_and_other_than_v1_are_in_the_manifest() {
+    let all = procedural_jobs(40, 2, &[]);
+    assert_eq!(all[13].id, "vessel_000013");
+    assert_eq!(all[16].id, "lid_000016");
+    assert_eq!(all[17].id, "box_000017");
+    let v1 = procedural_jobs(40, 2, &Category::V1);
+    assert_eq!(v1[13].id, "box_000013");
+    // The first 13 objects are the same whichever list: same family, same seed.
+    assert_eq!(all[..13], v1[..13]);
+    let cfg = Config::small(2);
+    let m_v1 = Manifest::new(&v1, &cfg);
+    assert!(!m_v1.options.contains_key("families"), "{:?}", m_v1.options.keys());
+    assert_eq!(Manifest::new(&all[..13], &cfg).options, Manifest::new(&v1[..13], &cfg).options);
+    let m_all = Manifest::new(&all, &cfg);
+    let fam = m_all.options["families"].as_str().unwrap();
+    assert!(fam.starts_with("box,can,") && fam.ends_with(",vessel,fruit,slab,lid"), "{fam}");
+    let new = procedural_jobs(8, 2, &[Category::Fruit, Category::Lid]);
+    assert_eq!(Manifest::new(&new, &cfg).options["families"], "fruit,lid");
+    // A v1 dataset resumed with every family is refused, naming the option.
+    let tmp = tempfile::tempdir().unwrap();
+    m_v1.check_or_write(tmp.path()).unwrap();
+    let e = m_all.check_or_write(tmp.path()).unwrap_err().to_string();
+    assert!(e.contains("`families`") && e.contains("(absent)"), "{e}");
 }
 
 /// A box as a collection file entry (category "boxes").
@@ -230,7 +260,7 @@ fn procedural_object_is_deterministic() {
     let tmp = tempfile::tempdir().unwrap();
     let mut cfg = tiny(4);
     cfg.views = 1;
-    let job = procedural_jobs(1, 4).remove(0);
+    let job = procedural_jobs(1, 4, &[]).remove(0);
     for k in 0..2 {
         make_object(&job, &tmp.path().join(format!("d{k}")), &cfg).unwrap();
     }
@@ -503,7 +533,7 @@ fn datasets_open_as_one_and_shared_objects_are_refused() {
     let tmp = tempfile::tempdir().unwrap();
     let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
     let cfg = tiny(4);
-    let procedural = procedural_jobs(2, 4);
+    let procedural = procedural_jobs(2, 4, &[]);
     run(&procedural, &procedural, &a, &cfg, &no_progress).unwrap();
     let boxes: Vec<_> = (0..2).map(|i| box_job(tmp.path(), i, true)).collect();
     run(&boxes, &boxes, &b, &cfg, &no_progress).unwrap();
@@ -525,7 +555,7 @@ fn datasets_open_as_one_and_shared_objects_are_refused() {
 
     // Another procedural dataset (other seed): the same ids, other objects, so accepted.
     let c = tmp.path().join("c");
-    let other = procedural_jobs(2, 5);
+    let other = procedural_jobs(2, 5, &[]);
     run(&other, &other, &c, &tiny(5), &no_progress).unwrap();
     let ac = Dataset::open_many(&[a.clone(), c.clone()], "train", InputDepth::Kinect, None).unwrap();
     assert_eq!(ac.objects.len(), 2 * da.objects.len());

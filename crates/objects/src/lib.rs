@@ -100,16 +100,23 @@ impl IndexEntry {
     }
 }
 
-/// Parses a comma-separated list of category names (`"mug,bowl"`); empty means all.
+/// Parses a comma-separated list of category names (`"mug,bowl"`); `v1` stands for the 13
+/// families of [`Category::V1`] (in their order), `all` for every family; empty means all.
 pub fn parse_categories(list: &str) -> Result<Vec<Category>> {
     let mut out = Vec::new();
     for name in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
-        let c = Category::from_name(name).ok_or_else(|| ObjectsError::UnknownCategory {
-            name: name.to_string(),
-            known: Category::ALL.map(|c| c.name()).join(", "),
-        })?;
-        if !out.contains(&c) {
-            out.push(c);
+        let group: Vec<Category> = match name {
+            "v1" => Category::V1.to_vec(),
+            "all" => Category::ALL.to_vec(),
+            _ => vec![Category::from_name(name).ok_or_else(|| ObjectsError::UnknownCategory {
+                name: name.to_string(),
+                known: format!("{}, or v1, all", Category::ALL.map(|c| c.name()).join(", ")),
+            })?],
+        };
+        for c in group {
+            if !out.contains(&c) {
+                out.push(c);
+            }
         }
     }
     if out.is_empty() {

@@ -49,11 +49,43 @@ pub enum Category {
     Tool,
     /// A superquadric (boxy to pinched shapes).
     Superquadric,
+    /// A thin-walled open container of any aspect ratio: a short stacking cup, or a pitcher
+    /// with a bulged body and a handle (added 2026-12-24; not in [`Category::V1`]).
+    Vessel,
+    /// A fruit: pear (two lobes), strawberry (pointed), lemon (pointed ends) or apple (dimpled).
+    Fruit,
+    /// A thin box (8-40 mm by 5-25 cm): food boxes and boards, which lie flat at rest.
+    Slab,
+    /// A lid: a shallow domed shell open underneath, with a knob on top.
+    Lid,
 }
 
 impl Category {
-    /// Every category, in a fixed order.
-    pub const ALL: [Category; 13] = [
+    /// Every category, in a fixed order (procedural object `i` of a run is of
+    /// `families[i % families.len()]`, so the order is part of every dataset's recipe).
+    pub const ALL: [Category; 17] = [
+        Self::Box,
+        Self::Can,
+        Self::Bottle,
+        Self::Bowl,
+        Self::Mug,
+        Self::Cup,
+        Self::Plate,
+        Self::Ellipsoid,
+        Self::Cone,
+        Self::Torus,
+        Self::Banana,
+        Self::Tool,
+        Self::Superquadric,
+        Self::Vessel,
+        Self::Fruit,
+        Self::Slab,
+        Self::Lid,
+    ];
+
+    /// The 13 families of the library before 2026-12-24 (`--categories v1`): the datasets and
+    /// object sets made before then cycle through these, and are made again with them.
+    pub const V1: [Category; 13] = [
         Self::Box,
         Self::Can,
         Self::Bottle,
@@ -85,6 +117,10 @@ impl Category {
             Self::Banana => "banana",
             Self::Tool => "tool",
             Self::Superquadric => "superquadric",
+            Self::Vessel => "vessel",
+            Self::Fruit => "fruit",
+            Self::Slab => "slab",
+            Self::Lid => "lid",
         }
     }
 
@@ -156,6 +192,10 @@ pub fn sample(category: Category, seed: u64) -> ObjectSpec {
         Category::Banana => s.banana(),
         Category::Tool => s.tool(),
         Category::Superquadric => s.superquadric(),
+        Category::Vessel => s.vessel(),
+        Category::Fruit => s.fruit(),
+        Category::Slab => s.slab(),
+        Category::Lid => s.lid(),
     };
     ObjectSpec { category, variant, seed, params: s.params, sdf, min_feature, exact_volume }
 }
@@ -204,6 +244,15 @@ fn shell_profile(
     profile(pts)
 }
 
+/// The volume of a box of sides `size` with edges rounded by `r` (the box shrunk by `r`, swept by
+/// a ball of radius `r`).
+fn round_box_volume(size: Vec3, r: f32) -> f64 {
+    let [a, b, c] = (size - Vec3::splat(2.0 * r)).to_array().map(|x| x as f64);
+    let rr = r as f64;
+    let pi = std::f64::consts::PI;
+    a * b * c + 2.0 * rr * (a * b + b * c + c * a) + pi * rr * rr * (a + b + c) + 4.0 / 3.0 * pi * rr.powi(3)
+}
+
 fn revolve(profile: Vec<Vec2>) -> (Sdf, f64) {
     let v = revolve_volume(&profile);
     (Sdf::Revolve { profile }, v)
@@ -235,14 +284,12 @@ impl Sampler {
             self.lu("size_z", 0.02, 0.25),
         );
         let r = self.u("rounding", 0.0005, (0.2 * size.min_element()).min(0.006));
-        let [a, b, c] = (size - Vec3::splat(2.0 * r)).to_array().map(|x| x as f64);
-        let rr = r as f64;
-        let pi = std::f64::consts::PI;
-        let v = a * b * c
-            + 2.0 * rr * (a * b + b * c + c * a)
-            + pi * rr * rr * (a + b + c)
-            + 4.0 / 3.0 * pi * rr.powi(3);
-        ("box", Sdf::RoundBox { half: 0.5 * size, radius: r }, size.min_element(), Some(v))
+        (
+            "box",
+            Sdf::RoundBox { half: 0.5 * size, radius: r },
+            size.min_element(),
+            Some(round_box_volume(size, r)),
+        )
     }
 
     fn can(&mut self) -> Built {
@@ -524,6 +571,180 @@ impl Sampler {
                 ("drill", sdf, 2.0 * chuck_r.min(bat.z), None)
             }
         }
+    }
+
+    fn vessel(&mut self) -> Built {
+        if self.rng.random_bool(0.5) {
+            // A short, wide cup or beaker: the thin-walled shape the cup family (6-16 cm tall)
+            // does not make.
+            let rb = self.u("base_radius", 0.02, 0.05);
+            let rt = self.u("top_radius", 1.05 * rb, 1.35 * rb);
+            let h = self.u("height", 0.6 * rt, 1.6 * rt).max(0.025);
+            self.set("height", h);
+            let wm = wall_min(h.max(2.0 * rt));
+            let t = self.u("wall", wm, 1.3 * wm);
+            let tb = self.u("base_thickness", t, 2.0 * t);
+            let out = move |z: f32| rb + (rt - rb) * z / h;
+            let (sdf, v) = revolve(shell_profile(out, move |z| out(z) - t, h, tb, 1));
+            // The wall moved in horizontally by t is t cos(slope) thick across.
+            let across = t / (1.0 + ((rt - rb) / h).powi(2)).sqrt();
+            ("stacking_cup", sdf, across.min(tb), Some(v))
+        } else {
+            self.pitcher()
+        }
+    }
+
+    /// A pitcher: a belly widening from the base and narrowing to a straight upper wall, which
+    /// carries a ring handle (on a straight wall, so that the handle's cut ends lie inside the
+    /// wall as the mug's do).
+    fn pitcher(&mut self) -> Built {
+        let h = self.u("height", 0.14, 0.24);
+        let ru = self.u("upper_radius", 0.035, 0.06);
+        let rm = self.u("belly_radius", 1.05 * ru, 1.3 * ru);
+        let rb = self.u("base_radius", 0.75 * rm, 0.95 * rm);
+        let zm = self.u("belly_height", 0.2 * h, 0.3 * h);
+        let za = self.u("straight_from", 0.45 * h, 0.55 * h);
+        // Cosine steps between the control radii: smooth, and never past them.
+        let out = move |z: f32| -> f32 {
+            let step = |a: f32, b: f32, s: f32| a + (b - a) * 0.5 * (1.0 - (PI * s.clamp(0.0, 1.0)).cos());
+            if z <= zm {
+                step(rb, rm, z / zm)
+            } else if z <= za {
+                step(rm, ru, (z - zm) / (za - zm))
+            } else {
+                ru
+            }
+        };
+        let wm = wall_min(h.max(2.0 * rm + 0.06));
+        let t = self.u("wall", wm, 1.4 * wm);
+        let tb = self.u("base_thickness", t, 2.0 * t);
+        // Steepest slope of the outer wall (numerically: the inner wall is moved in horizontally).
+        let slope = (0..256)
+            .map(|i| {
+                let (z0, z1) = (h * i as f32 / 256.0, h * (i + 1) as f32 / 256.0);
+                ((out(z1) - out(z0)) / (z1 - z0)).abs()
+            })
+            .fold(0.0f32, f32::max);
+        let body = Sdf::Revolve { profile: shell_profile(out, move |z| out(z) - t, h, tb, 48) };
+        let rh_max = 0.9 * (ru * t - 0.25 * t * t).sqrt();
+        let rh = self.u("handle_tube_radius", wm.min(rh_max), rh_max.min(0.009).max(wm));
+        let span = h - za;
+        let ring_max = 0.45 * span - rh;
+        let ring = self.u("handle_ring_radius", 0.6 * ring_max, ring_max);
+        let zc = self.u("handle_height", za + ring + rh + 0.002, h - ring - rh - 0.004);
+        let torus = Sdf::placed(
+            Sdf::Torus { major: ring, minor: rh },
+            Mat4::from_translation(Vec3::new(ru, 0.0, zc)) * Mat4::from_rotation_x(0.5 * PI),
+        );
+        let handle =
+            Sdf::Intersection(vec![torus, Sdf::HalfSpace { normal: Vec3::NEG_X, offset: -(ru - 0.5 * t) }]);
+        let across = t / (1.0 + slope * slope).sqrt();
+        ("pitcher", Sdf::smooth_union(body, handle, 0.5 * t), across.min(2.0 * rh).min(tb), None)
+    }
+
+    fn fruit(&mut self) -> Built {
+        match self.rng.random_range(0..4u32) {
+            0 => {
+                // Pear: a large lower lobe and a smaller upper one, smoothly joined.
+                let r1 = self.u("lower_radius", 0.025, 0.04);
+                let r2 = self.u("upper_radius", 0.55 * r1, 0.75 * r1);
+                let d = self.u("lobe_distance", 1.0 * r1, 1.4 * r1);
+                let lower = Sdf::translated(Sdf::Sphere { radius: r1 }, Vec3::new(0.0, 0.0, r1));
+                let upper = Sdf::translated(Sdf::Sphere { radius: r2 }, Vec3::new(0.0, 0.0, r1 + d));
+                ("pear", Sdf::smooth_union(lower, upper, 0.6 * r2), 2.0 * r2, None)
+            }
+            1 => {
+                // Strawberry: pointed below, round above.
+                let h = self.u("height", 0.03, 0.055);
+                let r = self.u("radius", 0.4 * h, 0.55 * h);
+                let p = self.u("tip_exponent", 0.55, 0.8);
+                self.revolved_fruit("strawberry", h, 0.0, 0.0, move |s| {
+                    r * (0.5 * PI * s).sin().powf(p) * (1.0 - s.powi(6)).max(0.0).powf(0.35)
+                })
+            }
+            2 => {
+                // Lemon: pointed at both ends.
+                let h = self.u("length", 0.06, 0.09);
+                let r = self.u("radius", 0.33 * h, 0.42 * h);
+                let p = self.u("end_exponent", 0.6, 0.8);
+                self.revolved_fruit("lemon", h, 0.0, 0.0, move |s| r * (PI * s).sin().powf(p))
+            }
+            _ => {
+                // Apple: round, with a dimple at the stem and at the base.
+                let h = self.u("height", 0.05, 0.09);
+                let r = self.u("radius", 0.5 * h, 0.6 * h);
+                let d_base = self.u("base_dimple", 0.05 * h, 0.12 * h);
+                let d_top = self.u("top_dimple", 0.08 * h, 0.15 * h);
+                let p = self.u("roundness_exponent", 0.4, 0.55);
+                self.revolved_fruit("apple", h, d_base, d_top, move |s| r * (PI * s).sin().powf(p))
+            }
+        }
+    }
+
+    /// A solid of revolution of height `h` with radius `radius(z / h)` (zero at both ends), its
+    /// axis points `d_base` above the bottom and `d_top` below the top (dimples).
+    fn revolved_fruit(
+        &mut self,
+        variant: &'static str,
+        h: f32,
+        d_base: f32,
+        d_top: f32,
+        radius: impl Fn(f32) -> f32,
+    ) -> Built {
+        let n = 48;
+        let mut pts = vec![Vec2::new(0.0, d_base)];
+        let mut widest = 0.0f32;
+        for i in 1..n {
+            let s = i as f32 / n as f32;
+            let r = radius(s);
+            widest = widest.max(r);
+            pts.push(Vec2::new(r, h * s));
+        }
+        pts.push(Vec2::new(0.0, h - d_top));
+        let (sdf, v) = revolve(profile(pts));
+        (variant, sdf, (2.0 * widest).min(h), Some(v))
+    }
+
+    fn slab(&mut self) -> Built {
+        let t = self.lu("thickness", 0.008, 0.04);
+        let a = self.u("length", 0.05, 0.25);
+        let b = self.u("width", 0.05, a);
+        let r = self.u("rounding", 0.0005, (0.2 * t).min(0.004));
+        // Lying flat, or (one in three) standing on a long edge, as boxes are put on a table.
+        let standing = self.rng.random_bool(1.0 / 3.0);
+        self.set("standing", if standing { 1.0 } else { 0.0 });
+        let size = if standing { Vec3::new(t, a, b) } else { Vec3::new(a, b, t) };
+        ("slab", Sdf::RoundBox { half: 0.5 * size, radius: r }, t, Some(round_box_volume(size, r)))
+    }
+
+    fn lid(&mut self) -> Built {
+        let rr = self.u("radius", 0.06, 0.14);
+        let h = self.u("dome_height", 0.15 * rr, 0.3 * rr).max(0.012);
+        self.set("dome_height", h);
+        let p = self.u("dome_exponent", 0.5, 1.0);
+        let wm = wall_min(2.0 * rr);
+        let t = self.u("wall", wm, 1.4 * wm);
+        let rk = self.u("knob_radius", 0.008, 0.016);
+        let hk = self.u("knob_height", 0.012, 0.025);
+        let dome = move |r: f32| h * (1.0 - (r / rr).powi(2)).max(0.0).powf(p);
+        // The inner surface is the outer one moved in by t and down by t (at least t thick
+        // across, as in `curved_shell`), cut by the rim's plane z = 0 at `r0`.
+        let r0 = rr * (1.0 - (t / h).powf(1.0 / p)).max(0.0).sqrt() - t;
+        let n = 40;
+        let mut pts = vec![Vec2::new(0.0, h + hk), Vec2::new(rk, h + hk), Vec2::new(rk, dome(rk))];
+        for i in 1..=n {
+            // Denser towards the rim, where the dome is steep.
+            let u = i as f32 / n as f32;
+            let r = rk + (rr - rk) * (1.0 - (1.0 - u).powi(2));
+            pts.push(Vec2::new(r, dome(r)));
+        }
+        pts.push(Vec2::new(r0, 0.0));
+        for i in (0..n).rev() {
+            let r = r0 * i as f32 / n as f32;
+            pts.push(Vec2::new(r, (dome(r + t) - t).max(0.0)));
+        }
+        let (sdf, v) = revolve(profile(pts));
+        ("lid", sdf, t.min(2.0 * rk), Some(v))
     }
 
     fn superquadric(&mut self) -> Built {

@@ -11,7 +11,7 @@ use shapegrasp_objects::{Category, MeshOptions, generate, object_seed, sample};
 /// Genus of the closed surface a variant must have (handles and through-holes).
 fn expected_genus(variant: &str) -> i64 {
     match variant {
-        "mug" | "torus" | "funnel" => 1,
+        "mug" | "torus" | "funnel" | "pitcher" => 1,
         _ => 0,
     }
 }
@@ -75,6 +75,19 @@ family_tests! {
     banana_family => Category::Banana,
     tool_family => Category::Tool,
     superquadric_family => Category::Superquadric,
+    vessel_family => Category::Vessel,
+    fruit_family => Category::Fruit,
+    slab_family => Category::Slab,
+    lid_family => Category::Lid,
+}
+
+/// The families added on 2026-12-24 have several variants each: more seeds, so that every one
+/// (pitcher with its handle, apple with its dimples, standing slabs) is meshed and checked.
+#[test]
+fn the_new_families_mesh_every_variant_closed() {
+    for c in [Category::Vessel, Category::Fruit, Category::Slab] {
+        check_category(c, 3..12);
+    }
 }
 
 #[test]
@@ -106,7 +119,23 @@ fn parameters_stay_in_range_over_many_seeds() {
             assert!(inside, "{what}: empty");
         }
     }
-    for v in ["hammer", "spatula", "drill", "funnel", "cone", "sphere", "ellipsoid"] {
+    for v in [
+        "hammer",
+        "spatula",
+        "drill",
+        "funnel",
+        "cone",
+        "sphere",
+        "ellipsoid",
+        "stacking_cup",
+        "pitcher",
+        "pear",
+        "strawberry",
+        "lemon",
+        "apple",
+        "slab",
+        "lid",
+    ] {
         assert!(variants.contains(v), "variant {v} never sampled");
     }
 }

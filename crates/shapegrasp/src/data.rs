@@ -737,7 +737,7 @@ mod tests {
         let tmp = tempfile::tempdir().unwrap();
         let mut cfg = shapegrasp_datagen::Config::small(3);
         cfg.views = 2;
-        let jobs = shapegrasp_datagen::procedural_jobs(3, 3);
+        let jobs = shapegrasp_datagen::procedural_jobs(3, 3, &[]);
         shapegrasp_datagen::run(&jobs, &jobs, tmp.path(), &cfg, &|_, _| {}).unwrap();
         let open = || DatasetSource::open(tmp.path(), "train", InputDepth::Kinect, None, 64).unwrap();
         let good = open();

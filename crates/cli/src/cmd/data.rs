@@ -31,9 +31,15 @@ pub enum DataCmd {
 /// Arguments of `data make`.
 #[derive(Args, Debug)]
 pub struct MakeArgs {
-    /// Generate N procedural objects (categories in turn).
+    /// Generate N procedural objects (the --families in turn).
     #[arg(long, value_name = "N", conflicts_with = "meshes", required_unless_present = "meshes")]
     procedural: Option<usize>,
+    /// The procedural families, comma-separated, taken in turn (object i is of family i mod
+    /// their number): `all` (every family of `shapegrasp objects --help`), `v1` (the 13 of the
+    /// library before 2026-12-24: resume the datasets made before then with `--families v1`),
+    /// or names (`vessel,fruit,slab,lid`). Recorded in manifest.json unless it is v1.
+    #[arg(long, default_value = "all", requires = "procedural")]
+    families: String,
     /// Use the meshes of a collection folder (ShapeNet, URDF folders or plain category folders).
     #[arg(long, value_name = "DIR")]
     meshes: Option<PathBuf>,
@@ -100,7 +106,12 @@ fn make(a: MakeArgs) -> Result<()> {
         RestArg::LowestPoint => Rest::LowestPoint,
     };
     let all = match (&a.procedural, &a.meshes) {
-        (Some(n), None) => procedural_jobs(*n, a.seed),
+        (Some(n), None) => procedural_jobs(
+            *n,
+            a.seed,
+            &shapegrasp::objects::parse_categories(&a.families)
+                .map_err(|e| anyhow::anyhow!("--families {}: {e}", a.families))?,
+        ),
         (None, Some(dir)) => collection_jobs(dir)?,
         _ => bail!("give exactly one of --procedural N and --meshes DIR"),
     };

@@ -52,7 +52,9 @@ struct MakeArgs {
     #[arg(long)]
     out: Option<PathBuf>,
     /// Comma-separated categories (default: all): box, can, bottle, bowl, mug, cup, plate,
-    /// ellipsoid, cone, torus, banana, tool, superquadric.
+    /// ellipsoid, cone, torus, banana, tool, superquadric, vessel, fruit, slab, lid; `v1` stands
+    /// for the first 13 in this order, the whole library before 2026-12-24 (object sets made
+    /// before then, e.g. `--n 130 --seed 601`, are made again with `--categories v1`).
     #[arg(long, default_value = "")]
     categories: String,
     /// Target triangles per mesh after decimation (0: keep the marching-cubes mesh).
