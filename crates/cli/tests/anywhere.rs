@@ -118,6 +118,31 @@ fn unusable_flags_are_refused_in_one_line() {
     }
 }
 
+/// `data make --families` only chooses procedural families: with `--meshes`, or with a name
+/// the library lacks, it is refused in one line before anything is written.
+#[test]
+fn data_make_families_are_checked_before_anything_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::create_dir(d.join("meshes")).unwrap();
+    for (args, says) in [
+        (
+            vec!["data", "make", "--meshes", "meshes", "--families", "v1", "--out", "out"],
+            "needs --procedural N",
+        ),
+        (
+            vec!["data", "make", "--procedural", "2", "--families", "mug,mugg", "--out", "out"],
+            "--families mug,mugg",
+        ),
+    ] {
+        let o = shapegrasp(d).args(&args).output().unwrap();
+        assert!(!o.status.success(), "{args:?} accepted");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(says) && err.trim().lines().count() == 1, "{args:?}: {err}");
+        assert!(!d.join("out").exists(), "{args:?} wrote its output folder");
+    }
+}
+
 #[test]
 fn grasp_writes_nothing_when_an_output_cannot_be_written() {
     let dir = tempfile::tempdir().unwrap();

@@ -38,8 +38,9 @@ pub struct MakeArgs {
     /// their number): `all` (every family of `shapegrasp objects --help`), `v1` (the 13 of the
     /// library before 2026-12-24: resume the datasets made before then with `--families v1`),
     /// or names (`vessel,fruit,slab,lid`). Recorded in manifest.json unless it is v1.
-    #[arg(long, default_value = "all", requires = "procedural")]
-    families: String,
+    /// [default: all]
+    #[arg(long, value_name = "LIST")]
+    families: Option<String>,
     /// Use the meshes of a collection folder (ShapeNet, URDF folders or plain category folders).
     #[arg(long, value_name = "DIR")]
     meshes: Option<PathBuf>,
@@ -106,12 +107,15 @@ fn make(a: MakeArgs) -> Result<()> {
         RestArg::LowestPoint => Rest::LowestPoint,
     };
     let all = match (&a.procedural, &a.meshes) {
-        (Some(n), None) => procedural_jobs(
-            *n,
-            a.seed,
-            &shapegrasp::objects::parse_categories(&a.families)
-                .map_err(|e| anyhow::anyhow!("--families {}: {e}", a.families))?,
-        ),
+        (Some(n), None) => {
+            let list = a.families.as_deref().unwrap_or("all");
+            let families = shapegrasp::objects::parse_categories(list)
+                .map_err(|e| anyhow::anyhow!("--families {list}: {e}"))?;
+            procedural_jobs(*n, a.seed, &families)
+        }
+        (None, Some(_)) if a.families.is_some() => {
+            bail!("--families chooses procedural families: it needs --procedural N, not --meshes")
+        }
         (None, Some(dir)) => collection_jobs(dir)?,
         _ => bail!("give exactly one of --procedural N and --meshes DIR"),
     };
