@@ -1,6 +1,7 @@
 //! The training reader's cache: bytes per object of the cached query sets (16-bit fixed point)
 //! against the f32 points they replace, the process's resident-set growth while the query sets
-//! of every object are read, and the time to assemble one training sample (2,048 queries).
+//! of every object are read, and the time to assemble one training sample (2,048 queries; every
+//! view of those objects in turn).
 //!
 //! On a dataset made by `data make` (`SHAPEGRASP_BENCH_DATA=DIR`, its train split; at most
 //! `SHAPEGRASP_BENCH_OBJECTS` objects, default 100), else on 6 small procedural objects made in a
@@ -58,11 +59,18 @@ fn bench(c: &mut Criterion) {
     );
     let mut g = c.benchmark_group("read");
     g.sample_size(20).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(3));
+    // Every usable view of the cached objects in turn (training replaces the others, e.g. a
+    // cloud of a few points whose sample cube holds no query).
+    let all = data.pairs();
+    let pairs: Vec<(usize, usize)> =
+        all.iter().copied().filter(|&(o, v)| data.sample(o, v, 2048, 0).is_ok()).collect();
+    eprintln!("{} of {} views usable", pairs.len(), all.len());
     let mut seed = 0u64;
     g.bench_function("sample_2048_queries", |b| {
         b.iter(|| {
             seed += 1;
-            data.sample(0, 0, 2048, seed).expect("sample")
+            let (o, v) = pairs[seed as usize % pairs.len()];
+            data.sample(o, v, 2048, seed).expect("sample")
         })
     });
     g.finish();

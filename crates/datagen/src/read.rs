@@ -195,15 +195,27 @@ impl QueryCandidates {
     /// The points mapped by the affine `m` (`m` applied to [`Self::points`], with the
     /// dequantisation folded into it: one matrix-vector product a point).
     pub fn transformed(&self, m: &Mat4) -> impl ExactSizeIterator<Item = Vec3> + '_ {
-        let folded = *m * Mat4::from_translation(self.origin) * Mat4::from_scale(self.step);
-        self.quantised
-            .iter()
-            .map(move |q| folded.transform_point3(Vec3::new(q[0] as f32, q[1] as f32, q[2] as f32)))
+        let folded = self.folded(m);
+        self.quantised.iter().map(move |&q| folded.transform_point3(as_vec(q)))
+    }
+
+    /// `m` after the dequantisation: maps [`Self::quantised_point`] as `m` maps the point.
+    fn folded(&self, m: &Mat4) -> Mat4 {
+        *m * Mat4::from_translation(self.origin) * Mat4::from_scale(self.step)
+    }
+
+    /// Point `i` in its quantised coordinates (0..=65535 per axis), for [`Self::folded`].
+    fn quantised_point(&self, i: usize) -> Vec3 {
+        as_vec(self.quantised[i])
     }
 
     fn dequantise(&self, q: [u16; 3]) -> Vec3 {
-        self.origin + self.step * Vec3::new(q[0] as f32, q[1] as f32, q[2] as f32)
+        self.origin + self.step * as_vec(q)
     }
+}
+
+fn as_vec(q: [u16; 3]) -> Vec3 {
+    Vec3::new(q[0] as f32, q[1] as f32, q[2] as f32)
 }
 
 /// Reads the uniform, noisy and ball query sets of an object, in the order of [`QUERY_SETS`];
@@ -295,6 +307,11 @@ pub fn assemble(
     let norm = Normalization::from_aabb(&bbox)?;
     let cloud: Vec<Vec3> = world_cloud.iter().map(|&p| norm.apply(p)).collect();
     let to_sample = norm.matrix() * from_rows(world_from_normalized);
+    if let Some((queries, occupancies)) = draw_by_rejection(sets, &to_sample, n, mix, &mut rng::seeded(seed))
+    {
+        return Ok(Sample { cloud, queries, occupancies, world_to_sample: norm });
+    }
+    // A set with few or no points in the cube: every point mapped, the counts from what is in.
     let in_cube: Vec<Vec<(Vec3, bool)>> = sets
         .iter()
         .map(|set| {
@@ -324,6 +341,49 @@ pub fn assemble(
         }
     }
     Ok(Sample { cloud, queries, occupancies, world_to_sample: norm })
+}
+
+/// The queries of [`assemble`] drawn without mapping every candidate: distinct indices of each
+/// set at random, kept when their point maps into the unit cube, until the set's share is
+/// reached. The kept ones are a uniform sample without replacement of the set's points in the
+/// cube, as the exhaustive path draws, at the cost of the share over the acceptance rate
+/// instead of the whole set (the sets hold 100,000 points and a share is ~800; mapping all
+/// 300,000 took 8-12 ms a sample, `cargo bench --bench read`, and 4.8 MB of buffers). `None` when a set yields fewer than one
+/// point in 64 tries (few or none of its points in the cube): then the shares depend on what
+/// is in the cube, and [`assemble`] maps every point.
+fn draw_by_rejection(
+    sets: &[QueryCandidates; 3],
+    to_sample: &Mat4,
+    n: usize,
+    mix: &[f32; 3],
+    r: &mut rng::Rng,
+) -> Option<(Vec<Vec3>, Vec<bool>)> {
+    let counts = query_counts(n, mix, &[sets[0].len(), sets[1].len(), sets[2].len()]);
+    let (mut queries, mut occupancies) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    for (set, &k) in sets.iter().zip(&counts) {
+        if k == 0 {
+            continue;
+        }
+        let folded = set.folded(to_sample);
+        let mut tried = vec![0u64; set.len().div_ceil(64)];
+        let (mut got, mut budget) = (0, 64 * k + 256);
+        while got < k {
+            budget = budget.checked_sub(1)?;
+            let i = r.random_range(0..set.len());
+            let (word, bit) = (i / 64, 1u64 << (i % 64));
+            if tried[word] & bit != 0 {
+                continue;
+            }
+            tried[word] |= bit;
+            let p = folded.transform_point3(set.quantised_point(i));
+            if p.abs().max_element() <= 0.5 {
+                queries.push(p);
+                occupancies.push(set.occupancies[i]);
+                got += 1;
+            }
+        }
+    }
+    Some((queries, occupancies))
 }
 
 /// Reads sample (`object_dir`, `view`) from the Kinect depth with `n` queries mixed from the
@@ -600,6 +660,45 @@ mod tests {
         let s = assemble(&cloud, &far, &identity, 100, &DEFAULT_QUERY_MIX, 3, ctx).unwrap();
         let count = |x: f32| s.queries.iter().filter(|q| (q.x - x).abs() < 1e-6).count();
         assert_eq!((count(-0.3), count(0.0), count(0.9)), (50, 50, 0));
+    }
+
+    /// The fast draw of `assemble` (distinct random indices kept when in the cube) samples the
+    /// points in the cube uniformly without replacement, as the exhaustive path does: over 3,000
+    /// samples every in-cube point is drawn about equally often and no other point ever.
+    #[test]
+    fn queries_are_drawn_uniformly_from_the_points_in_the_cube() {
+        let cloud: Vec<Vec3> =
+            (0..8).map(|k| Vec3::new((k & 1) as f32, (k >> 1 & 1) as f32, (k >> 2) as f32) - 0.5).collect();
+        let identity =
+            [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
+        // 1,000 points on a line, 396 of them in the cube (x <= 0.5).
+        let pts: Vec<Vec3> =
+            (0..1000).map(|i| Vec3::new(-0.45 + 2.4 * (i as f32 + 0.5) / 1000.0, 0.0, 0.1)).collect();
+        let inside = pts.iter().filter(|p| p.x <= 0.5).count();
+        assert_eq!(inside, 396);
+        let set = QueryCandidates::new(&pts, vec![true; 1000]);
+        let sets = [set, QueryCandidates::default(), QueryCandidates::default()];
+        let (samples, n) = (3000, 50);
+        let mut hits = std::collections::HashMap::<i64, usize>::new();
+        for seed in 0..samples {
+            let s = assemble(&cloud, &sets, &identity, n, &[1.0, 0.0, 0.0], seed, Path::new("t")).unwrap();
+            assert_eq!(s.queries.len(), n);
+            let mut keys: Vec<i64> = s.queries.iter().map(|q| ((q.x + 0.45) * 1e4).round() as i64).collect();
+            assert!(s.queries.iter().all(|q| q.abs().max_element() <= 0.5));
+            keys.sort_unstable();
+            keys.dedup();
+            assert_eq!(keys.len(), n, "seed {seed}: a point drawn twice");
+            for k in keys {
+                *hits.entry(k).or_default() += 1;
+            }
+        }
+        assert_eq!(hits.len(), inside, "every point in the cube is drawn, no other");
+        let expected = (samples as usize * n) as f64 / inside as f64;
+        let chi2: f64 = hits.values().map(|&h| (h as f64 - expected).powi(2) / expected).sum();
+        // Chi-square with 395 degrees of freedom (for draws without replacement it runs a little
+        // lower): far from the 395 +- 4 x 28 band only when the draw favours some points.
+        assert!(chi2 < 395.0 + 4.0 * 28.1, "chi2 {chi2}");
+        assert!(hits.values().all(|&h| (h as f64 - expected).abs() < 6.0 * expected.sqrt()), "{hits:?}");
     }
 
     /// Random sets (seeded), flat sets and single points come back within `max_error`, which
