@@ -615,6 +615,14 @@ mod tests {
         assert_eq!(query_counts(9, &DEFAULT_QUERY_MIX, &[0, 0, 0]), [0, 0, 0]);
     }
 
+    /// A cloud whose bounding box is the unit cube, seen with `world_from_normalized` the
+    /// identity: the sample frame is the world frame.
+    fn unit_cube_view() -> (Vec<Vec3>, [[f32; 4]; 4]) {
+        let cloud =
+            (0..8).map(|k| Vec3::new((k & 1) as f32, (k >> 1 & 1) as f32, (k >> 2) as f32) - 0.5).collect();
+        (cloud, [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+    }
+
     fn raw_set(x: f32, n: usize) -> Vec<Vec3> {
         (0..n).map(|i| Vec3::new(x, (i as f32 / n as f32) - 0.5, 0.1)).collect()
     }
@@ -625,11 +633,7 @@ mod tests {
 
     #[test]
     fn assemble_mixes_the_three_sets_and_crops_to_the_cube() {
-        // A cloud whose bounding box is the unit cube: the sample frame is the world frame.
-        let cloud: Vec<Vec3> =
-            (0..8).map(|k| Vec3::new((k & 1) as f32, (k >> 1 & 1) as f32, (k >> 2) as f32) - 0.5).collect();
-        let identity =
-            [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
+        let (cloud, identity) = unit_cube_view();
         // Sets told apart by x; half of the balls lie outside the cube (x = 0.7).
         let balls = [raw_set(0.3, 500), raw_set(0.7, 500)].concat();
         let balls = QueryCandidates::new(&balls, [vec![true; 500], vec![false; 500]].concat());
@@ -667,10 +671,7 @@ mod tests {
     /// samples every in-cube point is drawn about equally often and no other point ever.
     #[test]
     fn queries_are_drawn_uniformly_from_the_points_in_the_cube() {
-        let cloud: Vec<Vec3> =
-            (0..8).map(|k| Vec3::new((k & 1) as f32, (k >> 1 & 1) as f32, (k >> 2) as f32) - 0.5).collect();
-        let identity =
-            [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
+        let (cloud, identity) = unit_cube_view();
         // 1,000 points on a line, 396 of them in the cube (x <= 0.5).
         let pts: Vec<Vec3> =
             (0..1000).map(|i| Vec3::new(-0.45 + 2.4 * (i as f32 + 0.5) / 1000.0, 0.0, 0.1)).collect();

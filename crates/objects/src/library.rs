@@ -61,28 +61,6 @@ pub enum Category {
 }
 
 impl Category {
-    /// Every category, in a fixed order (procedural object `i` of a run is of
-    /// `families[i % families.len()]`, so the order is part of every dataset's recipe).
-    pub const ALL: [Category; 17] = [
-        Self::Box,
-        Self::Can,
-        Self::Bottle,
-        Self::Bowl,
-        Self::Mug,
-        Self::Cup,
-        Self::Plate,
-        Self::Ellipsoid,
-        Self::Cone,
-        Self::Torus,
-        Self::Banana,
-        Self::Tool,
-        Self::Superquadric,
-        Self::Vessel,
-        Self::Fruit,
-        Self::Slab,
-        Self::Lid,
-    ];
-
     /// The 13 families of the library before 2026-12-24 (`--categories v1`): the datasets and
     /// object sets made before then cycle through these, and are made again with them.
     pub const V1: [Category; 13] = [
@@ -100,6 +78,20 @@ impl Category {
         Self::Tool,
         Self::Superquadric,
     ];
+
+    /// Every category, in a fixed order: [`Self::V1`], then the families added since
+    /// (procedural object `i` of a run is of `families[i % families.len()]`, so the order is
+    /// part of every dataset's recipe).
+    pub const ALL: [Category; 17] = {
+        let added = [Self::Vessel, Self::Fruit, Self::Slab, Self::Lid];
+        let mut all = [Self::Box; 17];
+        let mut i = 0;
+        while i < all.len() {
+            all[i] = if i < Self::V1.len() { Self::V1[i] } else { added[i - Self::V1.len()] };
+            i += 1;
+        }
+        all
+    };
 
     /// The category's name (as in file names and the index).
     pub fn name(self) -> &'static str {
