@@ -316,8 +316,7 @@ pub fn assemble(
         .iter()
         .map(|set| {
             set.transformed(&to_sample)
-                .zip(&set.occupancies)
-                .map(|(s, &l)| (s, l))
+                .zip(set.occupancies.iter().copied())
                 .filter(|(s, _)| s.abs().max_element() <= 0.5)
                 .collect()
         })
@@ -348,9 +347,9 @@ pub fn assemble(
 /// reached. The kept ones are a uniform sample without replacement of the set's points in the
 /// cube, as the exhaustive path draws, at the cost of the share over the acceptance rate
 /// instead of the whole set (the sets hold 100,000 points and a share is ~800; mapping all
-/// 300,000 took 8-12 ms a sample, `cargo bench --bench read`, and 4.8 MB of buffers). `None` when a set yields fewer than one
-/// point in 64 tries (few or none of its points in the cube): then the shares depend on what
-/// is in the cube, and [`assemble`] maps every point.
+/// 300,000 took 8-12 ms a sample, `cargo bench --bench read`, and 4.8 MB of buffers). `None`
+/// when a set yields fewer than one point in 64 tries (few or none of its points in the cube):
+/// then the shares depend on what is in the cube, and [`assemble`] maps every point.
 fn draw_by_rejection(
     sets: &[QueryCandidates; 3],
     to_sample: &Mat4,

@@ -245,6 +245,29 @@ fn round_box_volume(size: Vec3, r: f32) -> f64 {
     a * b * c + 2.0 * rr * (a * b + b * c + c * a) + pi * rr * rr * (a + b + c) + 4.0 / 3.0 * pi * rr.powi(3)
 }
 
+/// A solid of revolution of height `h` with radius `radius(z / h)` (zero at both ends), its
+/// axis points `d_base` above the bottom and `d_top` below the top (dimples).
+fn revolved_fruit(
+    variant: &'static str,
+    h: f32,
+    d_base: f32,
+    d_top: f32,
+    radius: impl Fn(f32) -> f32,
+) -> Built {
+    let n = 48;
+    let mut pts = vec![Vec2::new(0.0, d_base)];
+    let mut widest = 0.0f32;
+    for i in 1..n {
+        let s = i as f32 / n as f32;
+        let r = radius(s);
+        widest = widest.max(r);
+        pts.push(Vec2::new(r, h * s));
+    }
+    pts.push(Vec2::new(0.0, h - d_top));
+    let (sdf, v) = revolve(profile(pts));
+    (variant, sdf, (2.0 * widest).min(h), Some(v))
+}
+
 fn revolve(profile: Vec<Vec2>) -> (Sdf, f64) {
     let v = revolve_volume(&profile);
     (Sdf::Revolve { profile }, v)
@@ -650,7 +673,7 @@ impl Sampler {
                 let h = self.u("height", 0.03, 0.055);
                 let r = self.u("radius", 0.4 * h, 0.55 * h);
                 let p = self.u("tip_exponent", 0.55, 0.8);
-                self.revolved_fruit("strawberry", h, 0.0, 0.0, move |s| {
+                revolved_fruit("strawberry", h, 0.0, 0.0, move |s| {
                     r * (0.5 * PI * s).sin().powf(p) * (1.0 - s.powi(6)).max(0.0).powf(0.35)
                 })
             }
@@ -659,7 +682,7 @@ impl Sampler {
                 let h = self.u("length", 0.06, 0.09);
                 let r = self.u("radius", 0.33 * h, 0.42 * h);
                 let p = self.u("end_exponent", 0.6, 0.8);
-                self.revolved_fruit("lemon", h, 0.0, 0.0, move |s| r * (PI * s).sin().powf(p))
+                revolved_fruit("lemon", h, 0.0, 0.0, move |s| r * (PI * s).sin().powf(p))
             }
             _ => {
                 // Apple: round, with a dimple at the stem and at the base.
@@ -668,33 +691,9 @@ impl Sampler {
                 let d_base = self.u("base_dimple", 0.05 * h, 0.12 * h);
                 let d_top = self.u("top_dimple", 0.08 * h, 0.15 * h);
                 let p = self.u("roundness_exponent", 0.4, 0.55);
-                self.revolved_fruit("apple", h, d_base, d_top, move |s| r * (PI * s).sin().powf(p))
+                revolved_fruit("apple", h, d_base, d_top, move |s| r * (PI * s).sin().powf(p))
             }
         }
-    }
-
-    /// A solid of revolution of height `h` with radius `radius(z / h)` (zero at both ends), its
-    /// axis points `d_base` above the bottom and `d_top` below the top (dimples).
-    fn revolved_fruit(
-        &mut self,
-        variant: &'static str,
-        h: f32,
-        d_base: f32,
-        d_top: f32,
-        radius: impl Fn(f32) -> f32,
-    ) -> Built {
-        let n = 48;
-        let mut pts = vec![Vec2::new(0.0, d_base)];
-        let mut widest = 0.0f32;
-        for i in 1..n {
-            let s = i as f32 / n as f32;
-            let r = radius(s);
-            widest = widest.max(r);
-            pts.push(Vec2::new(r, h * s));
-        }
-        pts.push(Vec2::new(0.0, h - d_top));
-        let (sdf, v) = revolve(profile(pts));
-        (variant, sdf, (2.0 * widest).min(h), Some(v))
     }
 
     fn slab(&mut self) -> Built {

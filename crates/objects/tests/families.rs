@@ -16,12 +16,15 @@ fn expected_genus(variant: &str) -> i64 {
     }
 }
 
-fn check_category(c: Category, seeds: std::ops::Range<u64>) {
+/// Checks the objects of `c` at `seeds`; returns the variants meshed.
+fn check_category(c: Category, seeds: std::ops::Range<u64>) -> std::collections::BTreeSet<&'static str> {
     let opts = MeshOptions::default();
+    let mut variants = std::collections::BTreeSet::new();
     for k in seeds {
         let seed = object_seed(42, k);
         let g = generate(c, seed, &opts).unwrap_or_else(|e| panic!("{c} seed {seed}: {e}"));
         let what = format!("{c}/{} seed {seed}", g.spec.variant);
+        variants.insert(g.spec.variant);
         // The project's loader cleaning (duplicate vertices, zero-area faces) must find nothing.
         let mut cleaned = g.mesh.clone();
         let cr = shapegrasp_geometry::io::clean::clean(&mut cleaned);
@@ -50,6 +53,7 @@ fn check_category(c: Category, seeds: std::ops::Range<u64>) {
             "{what}: vertex off the surface by {worst}"
         );
     }
+    variants
 }
 
 macro_rules! family_tests {
@@ -85,9 +89,12 @@ family_tests! {
 /// (pitcher with its handle, apple with its dimples, standing slabs) is meshed and checked.
 #[test]
 fn the_new_families_mesh_every_variant_closed() {
+    let mut meshed = std::collections::BTreeSet::new();
     for c in [Category::Vessel, Category::Fruit, Category::Slab] {
-        check_category(c, 3..12);
+        meshed.extend(check_category(c, 0..12));
     }
+    let all = ["apple", "lemon", "pear", "pitcher", "slab", "stacking_cup", "strawberry"];
+    assert_eq!(meshed, all.into_iter().collect(), "variants meshed and checked");
 }
 
 #[test]
